@@ -1,0 +1,104 @@
+"""One kinematics evaluation per state, handed to everything downstream (DESIGN.md: Model vs Data).
+
+:func:`kinematics` evaluates rotations (``rotationmatrices``), origins (``origin_body``), their
+rates and angle partials, and the angular-velocity map, for one state or a batch of states, once.
+:func:`point_kinematics` then gives positions, velocities and ∂position/∂θ of any set of
+body-fixed points (muscle path points, load points) from it.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import SpineRefInputError
+from .origin_body import origin_body
+from .rotationmatrices import angular_velocity_map, rotationmatrices
+
+#: |q2| closer than this to 90° is reported as near the gimbal singularity of the 1-2-3 angle set
+#: (the map q̇ → ω loses rank as cos q2 → 0); 1° leaves cond(W) ≲ 1/sin(1°) ≈ 57.
+GIMBAL_MARGIN_RAD = np.deg2rad(1.0)
+
+
+@dataclass(frozen=True)
+class Kinematics:
+    """Kinematics of a state (or batch, leading dims ``...``).
+
+    theta, thetad : (..., 18) rad, rad/s. R : (..., 7, 3, 3) R_N_b. dR : (..., 7, 3, 3).
+    dRdq : (..., 6, 3, 3, 3) ∂R_b/∂q_{b,k}. O, dO : (..., 7, 3) origins (m) and rates (m/s).
+    dOdq : (..., 7, 3, 18) ∂O_b/∂θ. W : (..., 6, 3, 3) ω_b = W_b·q̇_b. omega : (..., 6, 3) rad/s.
+    """
+
+    theta: np.ndarray
+    thetad: np.ndarray
+    R: np.ndarray
+    dR: np.ndarray
+    dRdq: np.ndarray
+    O: np.ndarray
+    dO: np.ndarray
+    dOdq: np.ndarray
+    W: np.ndarray
+    omega: np.ndarray
+
+    @property
+    def batch_shape(self) -> tuple:
+        return self.theta.shape[:-1]
+
+
+def split_state(x) -> tuple[np.ndarray, np.ndarray]:
+    """x (..., 36) → θ (..., 18), θ̇ (..., 18), with a clear error for a wrong shape or a
+    non-finite entry."""
+    x = np.asarray(x, dtype=float)
+    if x.shape[-1:] != (36,):
+        raise SpineRefInputError(f"state must have 36 values in its last axis, got shape {x.shape}",
+                                 parameter="x")
+    if not np.all(np.isfinite(x)):
+        idx = np.argwhere(~np.isfinite(x))[0]
+        raise SpineRefInputError(f"state has a non-finite value at index {tuple(int(i) for i in idx)}",
+                                 parameter="x")
+    return x[..., :18], x[..., 18:]
+
+
+def kinematics(params, x, *, check_gimbal: bool = True) -> Kinematics:
+    """Evaluate the kinematics of state(s) ``x`` (..., 36) for ``params`` (ModelParameters or a
+    Model). Raises SpineRefInputError near the gimbal singularity (|q2| within
+    :data:`GIMBAL_MARGIN_RAD` of 90°) unless ``check_gimbal`` is False."""
+    params = getattr(params, "params", params)
+    theta, thetad = split_state(x)
+    if check_gimbal:
+        q2 = theta.reshape(theta.shape[:-1] + (6, 3))[..., 1]
+        near = np.abs(np.cos(q2)) < np.sin(GIMBAL_MARGIN_RAD)
+        if np.any(near):
+            b = int(np.argwhere(near)[0][-1])
+            raise SpineRefInputError(
+                f"body {b}: q2 = {np.rad2deg(q2[tuple(np.argwhere(near)[0])]):.3f}° is within "
+                f"{np.rad2deg(GIMBAL_MARGIN_RAD):.0f}° of ±90°, the gimbal singularity of the "
+                "1-2-3 angle set; the angular-velocity map is singular there", parameter="x")
+    lam = params.lordosis_rad
+    R, dRdq, dR = rotationmatrices(theta, lam, thetad)
+    O, dOdq, dO = origin_body(R, dRdq, params.spacings, params.Lp, thetad)
+    W = angular_velocity_map(theta, lam)
+    omega = np.einsum("...bij,...bj->...bi", W, thetad.reshape(thetad.shape[:-1] + (6, 3)))
+    return Kinematics(theta, thetad, R, dR, dRdq, O, dO, dOdq, W, omega)
+
+
+def point_kinematics(kin: Kinematics, points: np.ndarray, bodies: np.ndarray, *,
+                     jacobian: bool = False):
+    """Positions, velocities (and ∂position/∂θ) of body-fixed points.
+
+    points : (P, 3) body-fixed coordinates, m; bodies : (P,) int 0..6.
+    Returns pos (..., P, 3), vel (..., P, 3) and, with ``jacobian``, J (..., P, 3, 18).
+    """
+    bodies = np.asarray(bodies, dtype=int)
+    Rb = kin.R[..., bodies, :, :]
+    pos = np.einsum("...pij,pj->...pi", Rb, points) + kin.O[..., bodies, :]
+    vel = np.einsum("...pij,pj->...pi", kin.dR[..., bodies, :, :], points) + kin.dO[..., bodies, :]
+    if not jacobian:
+        return pos, vel
+    J = kin.dOdq[..., bodies, :, :]  # (..., P, 3, 18), ∂O_b/∂θ
+    # ∂(R_b p)/∂q_{b,k} = (∂R_b/∂q_{b,k})·p, placed at column 3b + k via a one-hot of the body
+    onehot = (bodies[:, None] == np.arange(6)[None, :]).astype(float)  # pelvis rows all zero
+    own = np.einsum("...pkij,pj->...pik", kin.dRdq[..., np.minimum(bodies, 5), :, :, :], points)
+    J = J + np.einsum("...pik,pb->...pibk", own, onehot).reshape(own.shape[:-1] + (18,))
+    return pos, vel, J
+

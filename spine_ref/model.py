@@ -1,0 +1,138 @@
+"""The fixed model: parameters + anatomy + external loads, built once (DESIGN.md "Model vs Data").
+
+:func:`build_model` reads the shipped spreadsheets (or given ones) and precomputes the flat
+arrays every per-state computation uses: all muscle path points in geometric order
+(origin → node1 … node_k → terminal, SPEC §3), the segments between them, and the loads.
+Nothing here depends on a state.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from .errors import SpineRefInputError
+from .model_parameters import ModelParameters
+
+#: Specific tension, N/cm² (SPEC §7): fmax = 46 N/cm² × PCSA.
+SPECIFIC_TENSION_N_PER_CM2 = 46.0
+
+
+def geometric_slots(n_points: int) -> list[int]:
+    """Slots of M (0 origin, 1 terminal, 2..7 node1..node6) in geometric path order:
+    origin, node1 … node_{n−2}, terminal (SPEC §3)."""
+    if not 2 <= n_points <= 8:
+        raise SpineRefInputError(f"a muscle has 2..8 points, got {n_points}")
+    return [0, *range(2, n_points), 1]
+
+
+@dataclass(frozen=True, eq=False)
+class Model:
+    """Fixed model data.
+
+    params : ModelParameters. M : (90, 35) legacy anatomy, body-fixed (SPEC §3).
+    names : muscle names. pcsa_cm2, fmax_N : (90,). Path arrays: ``path_points`` (P, 3) body-fixed,
+    ``path_bodies`` (P,), segments ``seg_a``/``seg_b`` (S,) indices into the path points,
+    ``seg_muscle`` (S,). Loads: ``E`` (nf, 9) legacy layout, ``load_magnitudes_N`` (nf,),
+    ``load_kinds`` ("follower" | "dead"), ``load_names``.
+    """
+
+    params: ModelParameters
+    M: np.ndarray
+    names: tuple
+    pcsa_cm2: np.ndarray
+    path_points: np.ndarray
+    path_bodies: np.ndarray
+    seg_a: np.ndarray
+    seg_b: np.ndarray
+    seg_muscle: np.ndarray
+    E: np.ndarray
+    load_magnitudes_N: np.ndarray
+    load_kinds: tuple
+    load_names: tuple
+    sources: dict = field(default_factory=dict)
+
+    @property
+    def n_muscles(self) -> int:
+        return len(self.names)
+
+    @cached_property
+    def fmax_N(self) -> np.ndarray:
+        """Maximum isometric force, N: 46 N/cm² × PCSA (SPEC §7)."""
+        return SPECIFIC_TENSION_N_PER_CM2 * self.pcsa_cm2
+
+    @cached_property
+    def segment_sum(self) -> np.ndarray:
+        """(S, 90) 0/1 matrix summing path segments into muscles."""
+        S = np.zeros((len(self.seg_muscle), self.n_muscles))
+        S[np.arange(len(self.seg_muscle)), self.seg_muscle] = 1.0
+        return S
+
+    @cached_property
+    def load_points(self) -> np.ndarray:
+        """(nf, 2, 3) body-fixed origin and terminal points of each load."""
+        return np.stack([self.E[:, 1:4], self.E[:, 5:8]], axis=1) if len(self.E) else np.zeros((0, 2, 3))
+
+    @cached_property
+    def load_bodies(self) -> np.ndarray:
+        return np.stack([self.E[:, 4], self.E[:, 8]], axis=1).astype(int) if len(self.E) else np.zeros((0, 2), int)
+
+    def with_params(self, params: ModelParameters) -> "Model":
+        """Same anatomy and loads, other parameters (e.g. another lordosis case)."""
+        from dataclasses import replace
+        return replace(self, params=params)
+
+    def with_load(self, load_N: float) -> "Model":
+        """Same model, every load's magnitude set to ``load_N`` (N)."""
+        from dataclasses import replace
+        if not np.isfinite(load_N) or load_N < 0:
+            raise SpineRefInputError(f"load magnitude must be finite and >= 0 N, got {load_N}",
+                                     parameter="load_N")
+        return replace(self, load_magnitudes_N=np.full(len(self.E), float(load_N)))
+
+
+def _path_arrays(M: np.ndarray):
+    pts, bods, a, b, mus = [], [], [], [], []
+    for m in range(M.shape[0]):
+        slots = geometric_slots(int(round(M[m, 0])))
+        base = len(pts)
+        for s in slots:
+            pts.append(M[m, 1 + 4 * s:4 + 4 * s])
+            bods.append(int(round(M[m, 4 + 4 * s])))
+        for k in range(len(slots) - 1):
+            a.append(base + k)
+            b.append(base + k + 1)
+            mus.append(m)
+    return (np.array(pts, float), np.array(bods, int), np.array(a, int), np.array(b, int),
+            np.array(mus, int))
+
+
+def build_model(params: ModelParameters | None = None, musclefile=None, forcefile=None, *,
+                load_N: float | None = None) -> Model:
+    """Build the Model.
+
+    params : ModelParameters (default: :func:`thesis_2022`).
+    musclefile : path or loaded MuscleFile (default: the shipped musclefile_Cholewicki.xlsx).
+    forcefile : path or loaded ForceFile (default: the shipped LoadLift.xlsx).
+    load_N : override every load's magnitude (N), e.g. 0 or 200 for the thesis scenario.
+    """
+    from .load_forcefile import load_forcefile
+    from .load_musclefile import load_musclefile
+    from .model_parameters import thesis_2022
+
+    params = params or thesis_2022()
+    mf = musclefile if hasattr(musclefile, "M") else load_musclefile(musclefile)
+    ff = forcefile if hasattr(forcefile, "E") else load_forcefile(forcefile)
+    M = np.array(mf.M, dtype=float)
+    pts, bods, a, b, mus = _path_arrays(M)
+    mags = np.array(ff.magnitudes_N, dtype=float)
+    model = Model(params=params, M=M, names=tuple(mf.names), pcsa_cm2=np.array(mf.pcsa_cm2, float),
+                  path_points=pts, path_bodies=bods, seg_a=a, seg_b=b, seg_muscle=mus,
+                  E=np.array(ff.E, dtype=float).reshape(-1, 9), load_magnitudes_N=mags,
+                  load_kinds=tuple(ff.kinds), load_names=tuple(ff.names),
+                  sources={"musclefile": getattr(mf, "source", None),
+                           "forcefile": getattr(ff, "source", None)})
+    if load_N is not None:
+        model = model.with_load(load_N)
+    return model

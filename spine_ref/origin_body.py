@@ -1,0 +1,40 @@
+"""Body origins and their rates — port of ``origin_body.mlx`` (SPEC §2; task 5.1).
+
+Each body's origin is its inferior connection point. O_6 = 0 (pelvis), O_5 = R_6·[0, 0, Lp],
+O_{b-1} = O_b + R_b·[0, 0, L_b] for b = 5..1 (spacings, not the connection-point heights:
+ASSUMPTIONS.md A-1.2).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def origin_body(R: np.ndarray, dRdq: np.ndarray, spacings: np.ndarray, Lp: float,
+                thetad: np.ndarray | None = None):
+    """Origins, their angle partials and rates.
+
+    Parameters
+    ----------
+    R : (..., 7, 3, 3) from :func:`rotationmatrices`; dRdq : (..., 6, 3, 3, 3).
+    spacings : (6,) m, body 0..5. Lp : pelvis connection height, m.
+    thetad : (..., 18) rad/s, optional.
+
+    Returns
+    -------
+    O : (..., 7, 3) origin of each body in N, m (index 6 = pelvis = 0).
+    dOdq : (..., 7, 3, 18) ∂O_b/∂θ_i — also the partial velocities ∂v_b/∂θ̇_i (task 9.4).
+    dO : (..., 7, 3) dO_b/dt, m/s (None without thetad).
+    """
+    batch = R.shape[:-3]
+    L = np.asarray(spacings, dtype=float)
+    O = np.zeros(batch + (7, 3))
+    dOdq = np.zeros(batch + (7, 3, 18))
+    O[..., 5, :] = Lp * R[..., 6, :, 2]
+    for b in range(5, 0, -1):
+        O[..., b - 1, :] = O[..., b, :] + L[b] * R[..., b, :, 2]
+        dOdq[..., b - 1, :, :] = dOdq[..., b, :, :]
+        dOdq[..., b - 1, :, 3 * b:3 * b + 3] += L[b] * dRdq[..., b, :, :, 2].swapaxes(-1, -2)
+    dO = None
+    if thetad is not None:
+        dO = np.einsum("...bij,...j->...bi", dOdq, np.asarray(thetad, dtype=float))
+    return O, dOdq, dO

@@ -1,0 +1,22 @@
+"""Pytest configuration: one marker per verification group (``task_<g>``) and per task
+(``task_<g>_<n>``), registered from the thesis's task table so ``pytest -m task_9`` runs group 9
+and ``--strict-markers`` catches a typo."""
+import csv
+from pathlib import Path
+
+import pytest
+
+_TASKS = Path(__file__).resolve().parent.parent / "verification_tasks" / "thesis_tasks.csv"
+
+
+def _task_ids():
+    with _TASKS.open(newline="", encoding="utf-8") as fh:
+        return [row["task"] for row in csv.DictReader(fh)]
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "slow: long-running test (simulation, optimisation)")
+    for g in range(1, 17):
+        config.addinivalue_line("markers", f"task_{g}: verification group {g}")
+    for tid in _task_ids():
+        config.addinivalue_line("markers", f"task_{tid.replace('.', '_')}: verification task {tid}")

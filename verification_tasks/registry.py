@@ -1,0 +1,318 @@
+"""The registry of the thesis's 33 verification tasks (SPEC §12, Table 3-1).
+
+One registry feeds pytest (``tests/test_verification_tasks.py``) and the report
+(``spine-ref verify``). A task is two halves:
+
+* ``outputs(ctx) -> dict[str, ndarray]`` — the *candidate* side: what spine_ref computes for the
+  task. An oracle run replaces it with another implementation's exported arrays.
+* ``checks(ctx, out) -> list[CheckResult]`` — the *reference* side: computes the reference
+  independently of the code under test and compares ``out`` with it.
+
+The thesis facts (purpose, MATLAB files, variables, verdict, reported error) come from
+``thesis_tasks.csv`` (a copy of ``shared/data/verification_tasks.csv``); tasks without code are
+reported "not implemented", never as passed.
+"""
+from __future__ import annotations
+
+import csv
+import math
+import time
+import traceback
+from dataclasses import dataclass, field
+from functools import cached_property
+from importlib import resources
+from typing import Callable
+
+import numpy as np
+
+KINDS = ("hand calculation", "closed form", "identity/property", "independent implementation",
+         "independent derivation", "third-party engine", "golden array", "legacy data")
+
+#: Status values of a task result.
+PASS = "pass"
+FAIL = "fail"
+LEGACY_REPRODUCED = "fail — legacy error reproduced"
+LEGACY_UNAVAILABLE = "pass — legacy artefact unavailable, checked against independent reference"
+NOT_IMPLEMENTED = "not implemented"
+ERROR = "error"
+PARTIAL = "partial"
+
+
+# ---------------------------------------------------------------------------------------------
+# checks
+@dataclass(frozen=True)
+class CheckResult:
+    """One comparison inside a task. ``error`` is the largest absolute error (or the scalar
+    error the check computed); ``passed`` is ``error <= tol`` unless stated otherwise."""
+
+    name: str
+    error: float
+    tol: float
+    tol_reason: str
+    passed: bool
+    detail: str = ""
+    relative: bool = False
+    logical: bool = False
+
+    def as_dict(self) -> dict:
+        return {"name": self.name, "error": self.error, "tol": self.tol,
+                "tol_reason": self.tol_reason, "passed": self.passed, "detail": self.detail,
+                "relative": self.relative, "logical": self.logical}
+
+
+def compare(name: str, candidate, reference, tol: float, tol_reason: str, *,
+            rel: bool = False, detail: str = "") -> CheckResult:
+    """Largest absolute (or, with ``rel``, relative to max|reference|) error of ``candidate``
+    against ``reference``. A shape mismatch, a missing array or a NaN is a failed check with the
+    reason in ``detail`` — never an exception."""
+    try:
+        c = np.asarray(candidate, dtype=float)
+        r = np.asarray(reference, dtype=float)
+    except (TypeError, ValueError) as exc:
+        return CheckResult(name, math.inf, tol, tol_reason, False, f"not numeric: {exc}", rel)
+    if c.shape != r.shape:
+        return CheckResult(name, math.inf, tol, tol_reason, False,
+                           f"shape mismatch: candidate {c.shape}, reference {r.shape}", rel)
+    if not np.all(np.isfinite(r)):
+        return CheckResult(name, math.inf, tol, tol_reason, False, "reference not finite", rel)
+    if not np.all(np.isfinite(c)):
+        return CheckResult(name, math.inf, tol, tol_reason, False,
+                           f"candidate has {int(np.sum(~np.isfinite(c)))} non-finite entries", rel)
+    if c.size == 0:
+        return CheckResult(name, 0.0, tol, tol_reason, True, "empty arrays", rel)
+    diff = np.abs(c - r)
+    err = float(diff.max())
+    if rel:
+        scale = float(np.abs(r).max()) or 1.0
+        err = err / scale
+    where = np.unravel_index(int(diff.argmax()), diff.shape)
+    d = detail or f"largest at index {tuple(int(i) for i in where)} of shape {c.shape}"
+    return CheckResult(name, err, tol, tol_reason, bool(err <= tol), d, rel)
+
+
+def check(name: str, err: float, tol: float, tol_reason: str, detail: str = "") -> CheckResult:
+    """A scalar error computed by the task itself (e.g. ‖RᵀR − I‖)."""
+    err = float(err)
+    ok = math.isfinite(err) and err <= tol
+    return CheckResult(name, err, tol, tol_reason, bool(ok), detail)
+
+
+def check_bool(name: str, ok: bool, detail: str = "") -> CheckResult:
+    """A logical check (set equality, a verdict). Error is 0 when it holds, 1 when not."""
+    return CheckResult(name, 0.0 if ok else 1.0, 0.0, "logical check", bool(ok), detail,
+                       logical=True)
+
+
+# ---------------------------------------------------------------------------------------------
+# the verification context
+class Context:
+    """Verification inputs shared by all tasks of one run, built lazily and cached.
+
+    ``params`` — the verification parameter set; ``model`` — the Model built from it and the
+    shipped spreadsheets; ``stateo`` (36,), ``pango`` (18,) — the stored random inputs
+    (``golden/Stateo_Pango_Rand.mat``); ``memo(key, fn)`` caches shared expensive work.
+    """
+
+    def __init__(self, progress: Callable[[str], None] | None = None):
+        self._memo: dict = {}
+        self.progress = progress or (lambda msg: None)
+
+    def memo(self, key, fn):
+        if key not in self._memo:
+            self._memo[key] = fn()
+        return self._memo[key]
+
+    @cached_property
+    def params(self):
+        from spine_ref.model_parameters import verification
+        return verification()
+
+    @cached_property
+    def model(self):
+        from spine_ref.model import build_model
+        return build_model(self.params)
+
+    @cached_property
+    def _inputs(self):
+        from verification_tasks.inputs import load_verification_inputs
+        return load_verification_inputs()
+
+    @property
+    def stateo(self) -> np.ndarray:
+        return self._inputs["Stateo"]
+
+    @property
+    def pango(self) -> np.ndarray:
+        return self._inputs["Pango"]
+
+    def thesis_model(self, case: str = "normal_58.1", load_N: float = 200.0):
+        from spine_ref.model import build_model
+        from spine_ref.model_parameters import lordosis_case
+        return self.memo(("thesis_model", case, load_N),
+                         lambda: build_model(lordosis_case(case), load_N=load_N))
+
+
+# ---------------------------------------------------------------------------------------------
+# tasks
+@dataclass
+class Task:
+    id: str
+    reference: str
+    kind: str
+    outputs_fn: Callable | None = None
+    checks_fn: Callable | None = None
+    legacy_failure: str | None = None  # None, "reproduced" or "unavailable"
+    legacy_note: str = ""
+    slow: bool = False
+
+    def checks(self, fn):
+        """Decorator registering the reference/compare half."""
+        self.checks_fn = fn
+        return fn
+
+    @property
+    def group(self) -> int:
+        return int(self.id.split(".")[0])
+
+    @property
+    def marker(self) -> str:
+        return "task_" + self.id.replace(".", "_")
+
+    @property
+    def thesis(self) -> dict:
+        return thesis_rows().get(self.id, {})
+
+    @property
+    def implemented(self) -> bool:
+        return self.outputs_fn is not None and self.checks_fn is not None
+
+
+@dataclass
+class TaskResult:
+    task_id: str
+    status: str
+    checks: list = field(default_factory=list)
+    message: str = ""
+    seconds: float = 0.0
+
+    @property
+    def max_error(self) -> float | None:
+        errs = [c.error for c in self.checks if not c.logical] or [c.error for c in self.checks]
+        return max(errs) if errs else None
+
+    @property
+    def worst(self) -> CheckResult | None:
+        """The check with the largest error relative to its tolerance (for the report)."""
+        def ratio(c):
+            if not c.passed:
+                return math.inf
+            return c.error / c.tol if c.tol > 0 else 0.0
+        return max(self.checks, key=ratio) if self.checks else None
+
+    @property
+    def ok(self) -> bool:
+        return self.status in (PASS, LEGACY_REPRODUCED, LEGACY_UNAVAILABLE)
+
+
+_REGISTRY: dict[str, Task] = {}
+
+
+def task(task_id: str, *, reference: str, kind: str, legacy_failure: str | None = None,
+         legacy_note: str = "", slow: bool = False):
+    """Decorator for the candidate half of a task; returns the :class:`Task`, whose
+    ``.checks`` decorator registers the reference half."""
+    if kind not in KINDS:
+        raise ValueError(f"task {task_id}: kind {kind!r} not one of {KINDS}")
+    if legacy_failure not in (None, "reproduced", "unavailable"):
+        raise ValueError(f"task {task_id}: legacy_failure must be None, 'reproduced' or 'unavailable'")
+    if task_id not in thesis_rows():
+        raise ValueError(f"task {task_id} is not one of the thesis's tasks")
+
+    def deco(fn):
+        if task_id in _REGISTRY and _REGISTRY[task_id].implemented:
+            raise ValueError(f"task {task_id} registered twice")
+        t = Task(task_id, reference, kind, outputs_fn=fn, legacy_failure=legacy_failure,
+                 legacy_note=legacy_note, slow=slow)
+        _REGISTRY[task_id] = t
+        return t
+    return deco
+
+
+def thesis_rows() -> dict[str, dict]:
+    global _THESIS
+    if _THESIS is None:
+        path = resources.files("verification_tasks").joinpath("thesis_tasks.csv")
+        with path.open(newline="", encoding="utf-8") as fh:
+            _THESIS = {row["task"]: row for row in csv.DictReader(fh)}
+    return _THESIS
+
+
+_THESIS: dict | None = None
+
+GROUP_MODULES = [f"verification_tasks.group{g:02d}" for g in range(1, 17)]
+
+
+def all_tasks() -> list[Task]:
+    """All 33 thesis tasks in thesis order; unimplemented ones as placeholders."""
+    import importlib
+
+    for mod in GROUP_MODULES:
+        try:
+            importlib.import_module(mod)
+        except ModuleNotFoundError as exc:
+            if exc.name != mod:
+                raise
+    out = []
+    for tid, row in thesis_rows().items():
+        out.append(_REGISTRY.get(tid) or Task(tid, reference="", kind="identity/property"))
+    return out
+
+
+def get_task(task_id: str) -> Task:
+    for t in all_tasks():
+        if t.id == task_id:
+            return t
+    raise KeyError(task_id)
+
+
+def evaluate(t: Task, ctx: Context, outputs: dict | None = None) -> TaskResult:
+    """Run one task. ``outputs`` = the candidate arrays (default: spine_ref's own, from
+    ``t.outputs_fn``). Exceptions become an ``error`` result carrying the traceback text."""
+    if not t.implemented:
+        return TaskResult(t.id, NOT_IMPLEMENTED, message="no code for this task yet")
+    t0 = time.perf_counter()
+    try:
+        out = t.outputs_fn(ctx) if outputs is None else outputs
+        checks = list(t.checks_fn(ctx, out))
+    except Exception as exc:  # reported, not raised: one broken task must not hide the rest
+        return TaskResult(t.id, ERROR, message=f"{type(exc).__name__}: {exc}\n"
+                          + traceback.format_exc(limit=6), seconds=time.perf_counter() - t0)
+    dt = time.perf_counter() - t0
+    if not checks:
+        return TaskResult(t.id, ERROR, message="task produced no checks", seconds=dt)
+    all_ok = all(c.passed for c in checks)
+    if not all_ok:
+        status = FAIL
+    elif t.legacy_failure == "reproduced":
+        status = LEGACY_REPRODUCED
+    elif t.legacy_failure == "unavailable":
+        status = LEGACY_UNAVAILABLE
+    else:
+        status = PASS
+    return TaskResult(t.id, status, checks, message=t.legacy_note, seconds=dt)
+
+
+def run_all(ctx: Context | None = None, *, only: list[str] | None = None,
+            candidate: Callable[[Task], dict | None] | None = None,
+            progress: Callable[[str], None] | None = None) -> list[TaskResult]:
+    """Evaluate every task (or ``only`` those ids). ``candidate(task)`` may return another
+    implementation's outputs for a task (None = use spine_ref's own)."""
+    ctx = ctx or Context(progress=progress)
+    results = []
+    tasks = [t for t in all_tasks() if only is None or t.id in only]
+    for i, t in enumerate(tasks, 1):
+        if progress:
+            progress(f"[{i}/{len(tasks)}] task {t.id} {t.thesis.get('purpose', '')}")
+        outs = candidate(t) if candidate else None
+        results.append(evaluate(t, ctx, outs))
+    return results
