@@ -1,0 +1,386 @@
+"""Load the muscle anatomy spreadsheet (port of ``load_musclefile.m``; SPEC §3, tasks 2.1–2.5).
+
+``musclefile_Cholewicki.xlsx`` (shipped in ``spine_ref/data``, built by
+``tools/build_spreadsheets.py`` from ``muscle_paths.csv`` and ``skeletal_coordinates.csv``, thesis
+Tables A-4 and A-3) has two sheets:
+
+* sheet 1 ``paths``: ``muscle, pcsa_cm2, origin, terminal, node1 … node6`` — point *names*;
+* sheet 2 ``coordinates``: ``point, side, body, x_m, y_m, z_m[, note]`` — body-fixed coordinates
+  in metres (already aligned, no lordosis; SPEC §2).
+
+Row 1 of each sheet is the header; columns are found by header name (order free, extra columns
+ignored, except ``node7``… which would exceed the 8-point limit). The loader substitutes
+coordinates for names and returns the legacy anatomy matrix ``M`` (90 × 35):
+
+    column 0           number of points k (2 … 8)
+    columns 1+4s…4+4s  (x, y, z [m], body) of point slot s = 0 … 7, slots in the order
+                       origin, terminal, node1 … node6, zero-padded
+    column 33          PCSA (cm²)
+    column 34          tendon length — not given anywhere (SPEC §3 OPEN); stored as 0.0 (not NaN,
+                       so M stays finite and comparisons of M stay exact), never used.
+
+**Slot order ≠ geometric order.** The path runs origin → node1 → … → node_k → terminal, i.e. slots
+(0, 2, 3, …, k−1, 1). Use :func:`geometric_slot_order` / :func:`path_points` /
+:func:`path_slot_matrix` — the one definition downstream code (muscle lengths and velocities)
+must use.
+
+Validation (every problem raises :class:`~spine_ref.errors.SpineRefInputError` naming file, sheet,
+1-based spreadsheet row, column and what is wrong): missing sheet or column, empty/duplicate
+names, unknown point names, a node after an empty node, the same point twice in one path, more
+than 8 points, missing / non-numeric / non-finite coordinates, body not an integer 0…6, PCSA not
+a finite number > 0. Decision (docs/assumptions_data.md): a point named by the convention
+``[R|L](RIB|PEL|L1…L5)<n>`` must carry the body of its prefix (RIB → 0, L1…L5 → 1…5, PEL → 6) and
+the side of its first letter; a point with any other name is accepted with the body in its row.
+"""
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from spine_ref.errors import SpineRefInputError
+
+__all__ = [
+    "MuscleFile", "load_musclefile", "default_musclefile_path", "geometric_slot_order",
+    "path_points", "path_slot_matrix", "slot_xyz_columns", "slot_body_column",
+    "body_from_point_name", "N_COLUMNS", "MAX_POINTS", "COL_NPOINTS", "COL_PCSA", "COL_TENDON",
+    "PATHS_SHEET", "COORDINATES_SHEET",
+]
+
+N_COLUMNS = 35
+MAX_POINTS = 8
+MAX_NODES = MAX_POINTS - 2
+COL_NPOINTS = 0
+COL_PCSA = 33
+COL_TENDON = 34
+N_BODIES = 7  # 0 = thorax/cervical, 1..5 = L1..L5, 6 = pelvis
+PATHS_SHEET = "paths"
+COORDINATES_SHEET = "coordinates"
+PATHS_COLUMNS = ("muscle", "pcsa_cm2", "origin", "terminal") + tuple(
+    f"node{i}" for i in range(1, MAX_NODES + 1))
+COORDINATES_COLUMNS = ("point", "side", "body", "x_m", "y_m", "z_m")
+
+_NAME_RE = re.compile(r"^([RL])(RIB|PEL|L([1-5]))(\d+)$")
+
+
+def default_musclefile_path() -> Path:
+    """The shipped ``spine_ref/data/musclefile_Cholewicki.xlsx`` (resolved from the package)."""
+    return Path(str(resources.files("spine_ref").joinpath("data", "musclefile_Cholewicki.xlsx")))
+
+
+def body_from_point_name(name: str) -> tuple[str, int] | None:
+    """(side, body) implied by a conventional point name (SPEC §1: RIB → 0, L1x…L5x → 1…5,
+    PEL → 6; first letter R/L = side), or None for a name outside the convention."""
+    m = _NAME_RE.match(name)
+    if not m:
+        return None
+    side, part, lum = m.group(1), m.group(2), m.group(3)
+    body = 0 if part == "RIB" else 6 if part == "PEL" else int(lum)
+    return side, body
+
+
+# ------------------------------------------------------------------------------------------------
+# slot helpers (legacy layout of M)
+def geometric_slot_order(n_points: int) -> tuple[int, ...]:
+    """Point slots of one M row in geometric path order: (0, 2, 3, …, k−1, 1) for k points
+    (slot 0 = origin, 1 = terminal, 2… = node1…). ``k`` in 2…8."""
+    k = int(n_points)
+    if not 2 <= k <= MAX_POINTS:
+        raise SpineRefInputError(f"number of points must be 2..{MAX_POINTS}, got {n_points}",
+                                 parameter="n_points")
+    return (0,) + tuple(range(2, k)) + (1,)
+
+
+def path_points(muscle_file: "MuscleFile") -> tuple[tuple[int, ...], ...]:
+    """Per muscle, the slot indices of M in geometric order (see :func:`geometric_slot_order`)."""
+    return tuple(geometric_slot_order(k) for k in muscle_file.n_points)
+
+
+def path_slot_matrix(n_points) -> np.ndarray:
+    """(n, 8) int array: row i = geometric slot order of muscle i, padded with −1. Segment j of
+    muscle i runs from slot ``S[i, j]`` to ``S[i, j+1]`` for j < n_points[i] − 1."""
+    n = np.asarray(n_points).ravel()
+    S = -np.ones((n.size, MAX_POINTS), dtype=int)
+    for i, k in enumerate(n):
+        order = geometric_slot_order(int(k))
+        S[i, :len(order)] = order
+    return S
+
+
+def slot_xyz_columns(slot: int) -> slice:
+    """Columns of M holding (x, y, z) of point slot ``slot`` (0…7)."""
+    return slice(1 + 4 * slot, 4 + 4 * slot)
+
+
+def slot_body_column(slot: int) -> int:
+    """Column of M holding the body index of point slot ``slot`` (0…7)."""
+    return 4 + 4 * slot
+
+
+# ------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class MuscleFile:
+    """The loaded anatomy (SPEC §3). Arrays are read-only.
+
+    M           (n, 35) legacy anatomy matrix (see module docstring); metres, body index, cm².
+    names       (n,) muscle names in sheet order (thesis: 90, right side first).
+    point_names (n,) tuples of point names in M's slot order (origin, terminal, node1…).
+    n_points    (n,) int, points per muscle (2…8).
+    pcsa_cm2    (n,) physiological cross-sectional area, cm².
+    source      path of the spreadsheet read (string).
+    coordinate_names (p,) / coordinate_sides (p,) / coordinate_bodies (p,) int /
+    coordinates_m (p, 3): the coordinates sheet as read, in sheet order (thesis: 242 points).
+    """
+
+    M: np.ndarray
+    names: tuple[str, ...]
+    point_names: tuple[tuple[str, ...], ...]
+    n_points: np.ndarray
+    pcsa_cm2: np.ndarray
+    source: str
+    coordinate_names: tuple[str, ...] = ()
+    coordinate_sides: tuple[str, ...] = ()
+    coordinate_bodies: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    coordinates_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+
+    @property
+    def n_muscles(self) -> int:
+        return len(self.names)
+
+    @property
+    def path_slots(self) -> np.ndarray:
+        """(n, 8) geometric slot order, −1 padded (:func:`path_slot_matrix`)."""
+        return path_slot_matrix(self.n_points)
+
+    def geometric_path(self, i: int) -> np.ndarray:
+        """(k, 3) body-fixed coordinates (m) of muscle ``i``'s points in geometric order."""
+        return np.array([self.M[i, slot_xyz_columns(s)] for s in geometric_slot_order(
+            self.n_points[i])])
+
+    def geometric_bodies(self, i: int) -> np.ndarray:
+        """(k,) body index of muscle ``i``'s points in geometric order."""
+        return np.array([int(self.M[i, slot_body_column(s)]) for s in geometric_slot_order(
+            self.n_points[i])])
+
+    def index(self, name: str) -> int:
+        return self.names.index(name)
+
+
+# ------------------------------------------------------------------------------------------------
+# shared sheet reading (also used by load_forcefile)
+def _blank(v) -> bool:
+    return v is None or (isinstance(v, str) and v.strip() == "")
+
+
+def _open_workbook(path: Path):
+    import openpyxl
+
+    if not path.exists():
+        raise SpineRefInputError("file not found", file=str(path))
+    try:
+        return openpyxl.load_workbook(path, read_only=True, data_only=True)
+    except Exception as exc:  # zip/XML errors of a non-xlsx file
+        raise SpineRefInputError(f"cannot be read as an .xlsx workbook ({type(exc).__name__}: "
+                                 f"{exc})", file=str(path)) from None
+
+
+def _read_sheet(path: Path, sheet: str, required: tuple[str, ...]):
+    """Rows of ``sheet`` as (spreadsheet row number, {header: value}); validates the header.
+
+    Returns (header list, list of (row_number, dict)). Fully blank rows are skipped."""
+    wb = _open_workbook(path)
+    try:
+        if sheet not in wb.sheetnames:
+            raise SpineRefInputError(f"missing sheet '{sheet}' (workbook has {wb.sheetnames})",
+                                     file=str(path), sheet=sheet)
+        ws = wb[sheet]
+        rows = list(ws.iter_rows(values_only=True))
+    finally:
+        wb.close()
+    if not rows:
+        raise SpineRefInputError("sheet is empty (no header row)", file=str(path), sheet=sheet)
+    header = []
+    for j, h in enumerate(rows[0]):
+        header.append("" if h is None else str(h).strip())
+    seen = set()
+    for j, h in enumerate(header):
+        if h and h in seen:
+            raise SpineRefInputError(f"duplicate header '{h}'", file=str(path), sheet=sheet,
+                                     row=1, column=_col_letter(j))
+        seen.add(h)
+    for col in required:
+        if col not in header:
+            raise SpineRefInputError(f"missing column '{col}' in the header (found {header})",
+                                     file=str(path), sheet=sheet, row=1, column=col)
+    out = []
+    for r, values in enumerate(rows[1:], start=2):
+        if all(_blank(v) for v in values):
+            continue
+        d = {}
+        for j, v in enumerate(values):
+            h = header[j] if j < len(header) else ""
+            if h:
+                d[h] = v
+            elif not _blank(v):
+                raise SpineRefInputError(f"value {v!r} in a column without a header",
+                                         file=str(path), sheet=sheet, row=r,
+                                         column=_col_letter(j))
+        out.append((r, d))
+    return header, out
+
+
+def _col_letter(j: int) -> str:
+    s = ""
+    j += 1
+    while j:
+        j, rem = divmod(j - 1, 26)
+        s = chr(65 + rem) + s
+    return s
+
+
+class _Where:
+    def __init__(self, path: Path, sheet: str):
+        self.file, self.sheet = str(path), sheet
+
+    def err(self, msg, row=None, column=None):
+        return SpineRefInputError(msg, file=self.file, sheet=self.sheet, row=row, column=column)
+
+    def name(self, d, row, column) -> str:
+        v = d.get(column)
+        if _blank(v):
+            raise self.err("missing name", row, column)
+        if not isinstance(v, str):
+            raise self.err(f"expected a name (text), got {v!r}", row, column)
+        return v.strip()
+
+    def number(self, d, row, column) -> float:
+        v = d.get(column)
+        if _blank(v):
+            raise self.err("missing value (expected a number)", row, column)
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise self.err(f"non-numeric value {v!r} (expected a number)", row, column)
+        x = float(v)
+        if not math.isfinite(x):
+            raise self.err(f"non-finite value {v!r}", row, column)
+        return x
+
+    def body(self, d, row, column) -> int:
+        x = self.number(d, row, column)
+        if x != int(x) or not 0 <= x < N_BODIES:
+            raise self.err(f"body index must be an integer 0..{N_BODIES - 1} "
+                           f"(0 thorax, 1..5 L1..L5, 6 pelvis), got {d.get(column)!r}", row, column)
+        return int(x)
+
+
+# ------------------------------------------------------------------------------------------------
+def _read_coordinates(path: Path, sheet: str):
+    where = _Where(path, sheet)
+    _, rows = _read_sheet(path, sheet, COORDINATES_COLUMNS)
+    names, sides, bodies, xyz, rownum = [], [], [], [], {}
+    for r, d in rows:
+        name = where.name(d, r, "point")
+        if name in rownum:
+            raise where.err(f"duplicate point name '{name}' (first in row {rownum[name]})",
+                            r, "point")
+        side_v = d.get("side")
+        side = "" if _blank(side_v) else str(side_v).strip()
+        body = where.body(d, r, "body")
+        p = [where.number(d, r, c) for c in ("x_m", "y_m", "z_m")]
+        implied = body_from_point_name(name)
+        if implied is not None:
+            if body != implied[1]:
+                raise where.err(f"point '{name}' has body {body} but its name prefix implies body "
+                                f"{implied[1]} (RIB → 0, L1..L5 → 1..5, PEL → 6)", r, "body")
+            if side != implied[0]:
+                raise where.err(f"point '{name}' has side {side!r} but its name implies "
+                                f"{implied[0]!r}", r, "side")
+        elif side not in ("R", "L", ""):
+            raise where.err(f"side must be 'R' or 'L', got {side!r}", r, "side")
+        rownum[name] = r
+        names.append(name)
+        sides.append(side)
+        bodies.append(body)
+        xyz.append(p)
+    if not names:
+        raise where.err("no points (sheet has only a header)")
+    return names, sides, np.array(bodies, dtype=int), np.array(xyz, dtype=float).reshape(-1, 3)
+
+
+def load_musclefile(path: str | Path | None = None, *, paths_sheet: str = PATHS_SHEET,
+                    coordinates_sheet: str = COORDINATES_SHEET) -> MuscleFile:
+    """Read the anatomy spreadsheet and build the legacy anatomy matrix (``load_musclefile.m``).
+
+    ``path`` default: the shipped ``musclefile_Cholewicki.xlsx`` (package data, never the working
+    directory). Returns a :class:`MuscleFile` with ``M`` shape (n, 35) (thesis n = 90).
+    Raises :class:`SpineRefInputError` for any malformed input (see module docstring).
+    """
+    path = default_musclefile_path() if path is None else Path(path)
+    cnames, csides, cbodies, cxyz = _read_coordinates(path, coordinates_sheet)
+    lookup = {n: i for i, n in enumerate(cnames)}
+    where = _Where(path, paths_sheet)
+    header, rows = _read_sheet(path, paths_sheet, PATHS_COLUMNS[:4])
+    # node columns beyond node6 would exceed the legacy 8-point layout
+    extra_nodes = [h for h in header if re.fullmatch(r"node\d+", h) and int(h[4:]) > MAX_NODES]
+    node_cols = [f"node{i}" for i in range(1, MAX_NODES + 1)]
+
+    names, point_names, M_rows, rownum = [], [], [], {}
+    for r, d in rows:
+        name = where.name(d, r, "muscle")
+        if name in rownum:
+            raise where.err(f"duplicate muscle name '{name}' (first in row {rownum[name]})",
+                            r, "muscle")
+        pcsa = where.number(d, r, "pcsa_cm2")
+        if pcsa <= 0:
+            raise where.err(f"PCSA must be > 0 cm², got {d.get('pcsa_cm2')!r}", r, "pcsa_cm2")
+        pts = [where.name(d, r, "origin"), where.name(d, r, "terminal")]
+        cols = ["origin", "terminal"]
+        gap_at = None
+        for c in node_cols:
+            v = d.get(c)
+            if _blank(v):
+                gap_at = gap_at or c
+                continue
+            if gap_at is not None:
+                raise where.err(f"{c} is given but {gap_at} is empty (nodes must be contiguous)",
+                                r, c)
+            pts.append(where.name(d, r, c))
+            cols.append(c)
+        for c in extra_nodes:
+            if not _blank(d.get(c)):
+                raise where.err(f"more than {MAX_POINTS} points (origin, terminal and at most "
+                                f"{MAX_NODES} nodes): '{c}' = {d.get(c)!r}", r, c)
+        for p, c in zip(pts, cols):
+            if p not in lookup:
+                raise where.err(f"unknown point name '{p}' (not in sheet '{coordinates_sheet}')",
+                                r, c)
+        if len(set(pts)) != len(pts):
+            dup = next(p for p in pts if pts.count(p) > 1)
+            raise where.err(f"point '{dup}' appears more than once in the path of '{name}' "
+                            "(zero-length or repeated segment)", r, cols[pts.index(dup)])
+        row = np.zeros(N_COLUMNS)
+        row[COL_NPOINTS] = len(pts)
+        for s, p in enumerate(pts):
+            i = lookup[p]
+            row[slot_xyz_columns(s)] = cxyz[i]
+            row[slot_body_column(s)] = cbodies[i]
+        row[COL_PCSA] = pcsa
+        row[COL_TENDON] = 0.0
+        rownum[name] = r
+        names.append(name)
+        point_names.append(tuple(pts))
+        M_rows.append(row)
+    if not names:
+        raise where.err("no muscles (sheet has only a header)")
+    M = np.array(M_rows)
+    n_points = M[:, COL_NPOINTS].astype(int)
+    pcsa = M[:, COL_PCSA].copy()
+    for a in (M, n_points, pcsa, cbodies, cxyz):
+        a.setflags(write=False)
+    return MuscleFile(M=M, names=tuple(names), point_names=tuple(point_names), n_points=n_points,
+                      pcsa_cm2=pcsa, source=str(path), coordinate_names=tuple(cnames),
+                      coordinate_sides=tuple(csides), coordinate_bodies=cbodies,
+                      coordinates_m=cxyz)
