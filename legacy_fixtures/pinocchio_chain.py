@@ -29,7 +29,8 @@ Velocity map.  Our generalised coordinates are the absolute angles θ (18,).  Wi
 ``u3 = R1(λ_b+θ1)R2(θ2)e3`` (see docs/dynamics_references.md).
 
 Public API: :func:`build_pinocchio_model`, :func:`to_pinocchio`, :func:`velocity_map`,
-:func:`mass_matrix`, :func:`coriolis`, :func:`gravity`, :func:`dynamics_terms`,
+:func:`mass_matrix`, :func:`coriolis`, :func:`gravity`, :func:`dynamics_terms`, :func:`qdd`,
+:func:`kinetic_energy`, :func:`potential_energy`,
 :func:`body_velocities`, :func:`partial_velocities`, :func:`legacy_108x3`, :func:`crba_rnea`,
 :func:`make_crba_rnea`.
 """
@@ -262,6 +263,22 @@ def dynamics_terms(q, qd, params):
     Mm = _mass_matrix_1(q, params)
     Gm = _gravity_1(q, params)
     return Mm, _cg_1(q, qd, params, with_gravity=False), Gm
+
+
+def kinetic_energy(q, qd, params) -> float:
+    """KE from pinocchio (``computeKineticEnergy``), J (SPEC §5)."""
+    model = build_pinocchio_model(params)
+    data = model.createData()
+    qp, vp, _ = to_pinocchio(q, qd, params)
+    return float(pin.computeKineticEnergy(model, data, qp, vp))
+
+
+def potential_energy(q, params) -> float:
+    """PE = Σ m g z_com from pinocchio (``computePotentialEnergy``, gravity [0, 0, −g]), J (SPEC §2)."""
+    model = build_pinocchio_model(params)
+    data = model.createData()
+    qp, _, _ = to_pinocchio(q, None, params)
+    return float(pin.computePotentialEnergy(model, data, qp))
 
 
 def qdd(q, qd, params, Q=0.0) -> np.ndarray:
