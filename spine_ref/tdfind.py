@@ -1,0 +1,290 @@
+"""Locate the imaginary-axis crossings of a linear delay system (Chen's frequency sweep).
+
+Ports ``tdfind.m`` (SPEC §9). For ``ẋ = Ji·x(t) + Jd·x(t − τ)`` a characteristic root lies at
+s = jω for delay τ exactly when the generalised eigenproblem
+
+    (jω·I − Ji)·X = λ·Jd·X                                                        (Chen)
+
+has an eigenvalue on the unit circle, λ = e^{−jθ}; then τ = θ/ω (+ 2πk/ω, k = 0, 1, …).
+
+Implementation (derivation in ``docs/delay_analysis.md``):
+
+* ``method="reduced"`` (default). With μ = 1/λ the problem is μ·X = (jωI − Ji)⁻¹·Jd·X. Factor
+  the (often singular) Jd = L·R by a rank-revealing SVD (L: n×r, R: r×n, r = rank Jd). The
+  non-zero μ of the n×n matrix (jωI − Ji)⁻¹·L·R equal the eigenvalues of the r×r matrix
+  K(ω) = R·(jωI − Ji)⁻¹·L; the zero μ are exactly the infinite λ of the pencil, so dropping them
+  is automatic. All grid frequencies are done in one batched ``numpy.linalg.solve`` + ``eigvals``.
+* ``method="generalized"``: ``scipy.linalg.eig(jωI − Ji, Jd, homogeneous_eigvals=True)`` per
+  frequency, infinite λ (β ≈ 0) dropped — the literal MATLAB-style form, slower; kept as a cross
+  check.
+
+Crossings are detected as sign changes of g_k(ω) = |μ|_(k) − 1, where |μ|_(k) is the k-th
+largest modulus (a continuous function of ω, so no eigenvalue branch matching is needed), and
+each one is refined by ``scipy.optimize.brentq`` on that continuous function; cells where some
+g_k comes close to 0 without a sign change are subdivided once (catches two crossings inside one
+cell and near-tangencies).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+from scipy.optimize import brentq
+
+from spine_ref.tdfmax import validate_pair
+
+__all__ = ["Crossing", "tdfind", "frequency_grid", "unit_circle_moduli"]
+
+TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class Crossing:
+    """One imaginary-axis crossing s = ±jω of a characteristic root.
+
+    omega : rad/s, crossing frequency (0.0 for the "zero root" case, Ji + Jd singular).
+    theta : rad in [0, 2π): λ = e^{−jθ}; θ = 0 only if jω is an eigenvalue of Ji + Jd.
+    tau : s, the smallest delay of the family θ/ω + k·period, k = 0, 1, … (0 for a zero root).
+    period : s, 2π/ω (inf for ω = 0).
+    lam : complex, the unit-modulus eigenvalue λ of (jωI − Ji)X = λ·Jd·X at the refined ω.
+    residual : | |λ| − 1 | at the refined ω (brentq converges to ~1e-12 relative in ω).
+    direction : +1 if the root moves into Re s > 0 as τ increases through tau, −1 if it moves
+        into Re s < 0, 0 if undetermined. The sign is the same for every member of the family
+        (Cooke & van den Driessche 1986).
+    dsdtau : complex ds/dτ at the crossing (from the left/right null vectors of
+        Δ(s) = sI − Ji − Jd·e^{−sτ}); nan if Δ's null space is not simple.
+    """
+
+    omega: float
+    theta: float
+    tau: float
+    period: float
+    lam: complex
+    residual: float
+    direction: int
+    dsdtau: complex
+
+    def taus(self, k_max: int = 3) -> np.ndarray:
+        """The delays tau + k·period, k = 0 … k_max (s)."""
+        if not math.isfinite(self.period):
+            return np.array([self.tau])
+        return self.tau + self.period * np.arange(k_max + 1)
+
+
+def frequency_grid(omega_max: float, n_grid: int, decades: float = 8.0) -> np.ndarray:
+    """Sweep grid on (0, ω_max]: the sorted union of n_grid/2 geometric points from
+    ω_max·10^(−decades) and n_grid/2 uniform points up to ω_max (rad/s). The geometric half
+    resolves low-frequency crossings with constant relative resolution, the uniform half keeps
+    the absolute spacing bounded near ω_max."""
+    if not (omega_max > 0 and math.isfinite(omega_max)):
+        return np.zeros(0)
+    n_log = max(n_grid // 2, 2)
+    n_lin = max(n_grid - n_log, 2)
+    w_log = np.geomspace(omega_max * 10.0 ** (-decades), omega_max, n_log)
+    w_lin = np.linspace(omega_max / n_lin, omega_max, n_lin)
+    return np.unique(np.concatenate([w_log, w_lin]))
+
+
+class _Sweep:
+    """The reduced (r×r) or generalised eigenproblem at given frequencies."""
+
+    def __init__(self, Ji: np.ndarray, Jd: np.ndarray, method: str, rank_rtol: float):
+        self.Ji, self.Jd, self.method = Ji, Jd, method
+        self.n = Ji.shape[0]
+        U, S, Vh = np.linalg.svd(Jd)
+        smax = S[0] if S.size else 0.0
+        tol = rank_rtol * max(smax, 0.0)
+        self.r = int(np.sum(S > tol)) if smax > 0 else 0
+        self.L = U[:, : self.r].astype(complex)                    # (n, r)
+        self.R = (S[: self.r, None] * Vh[: self.r]).astype(complex)  # (r, n)
+        self.I = np.eye(self.n)
+
+    def mu(self, omegas: np.ndarray) -> np.ndarray:
+        """Non-zero eigenvalues μ = 1/λ at each frequency, shape (len(omegas), r)."""
+        omegas = np.atleast_1d(np.asarray(omegas, dtype=float))
+        if self.r == 0:
+            return np.zeros((omegas.size, 0), complex)
+        if self.method == "generalized":
+            return np.array([self._mu_generalized(w) for w in omegas])
+        A = 1j * omegas[:, None, None] * self.I - self.Ji          # (m, n, n)
+        try:
+            Y = np.linalg.solve(A, np.broadcast_to(self.L, A.shape[:1] + self.L.shape))
+        except np.linalg.LinAlgError:
+            # jω hit an eigenvalue of Ji exactly at some grid point: do points one by one and
+            # nudge the singular ones by a relative 1e-9 (|μ| is continuous there, ±∞ pole).
+            Y = np.empty(A.shape[:1] + self.L.shape, complex)
+            for i, w in enumerate(omegas):
+                try:
+                    Y[i] = np.linalg.solve(A[i], self.L)
+                except np.linalg.LinAlgError:
+                    w2 = w * (1 + 1e-9) + 1e-300
+                    Y[i] = np.linalg.solve(1j * w2 * self.I - self.Ji, self.L)
+        K = self.R @ Y                                             # (m, r, r)
+        return np.linalg.eigvals(K)
+
+    def _mu_generalized(self, w: float) -> np.ndarray:
+        ab = scipy.linalg.eigvals(1j * w * self.I - self.Ji, self.Jd.astype(complex),
+                                  homogeneous_eigvals=True)
+        alpha, beta = ab[0], ab[1]
+        # λ = α/β; infinite λ (β ≈ 0 relative to α) are the null space of Jd: μ = β/α = 0.
+        # Keep the r largest |μ| so the branch count equals rank Jd, as in the reduced form.
+        with np.errstate(divide="ignore", invalid="ignore"):
+            mu = np.where(np.abs(alpha) > 0, beta / np.where(alpha == 0, 1, alpha), np.inf)
+        order = np.argsort(-np.abs(mu))
+        return mu[order[: self.r]]
+
+    def moduli(self, omegas) -> np.ndarray:
+        """Sorted (descending) |μ| at each frequency, shape (m, r)."""
+        return -np.sort(-np.abs(self.mu(omegas)), axis=1)
+
+
+def unit_circle_moduli(Ji, Jd, omegas, method: str = "reduced",
+                       rank_rtol: float | None = None) -> np.ndarray:
+    """Sorted |μ| = 1/|λ| of Chen's eigenproblem at the given frequencies, shape (m, r).
+    A crossing is where one column passes through 1. For plots and tests."""
+    Ji, Jd = validate_pair(Ji, Jd)
+    rank_rtol = _default_rank_rtol(Ji.shape[0]) if rank_rtol is None else rank_rtol
+    return _Sweep(Ji, Jd, method, rank_rtol).moduli(omegas)
+
+
+def _default_rank_rtol(n: int) -> float:
+    # numpy.linalg.matrix_rank's default: σ ≤ σ_max·n·eps counts as zero
+    return n * np.finfo(float).eps
+
+
+def _crossing_direction(Ji, Jd, omega, tau) -> complex:
+    """ds/dτ at the root s = jω of det Δ(s, τ) = 0, Δ = sI − Ji − Jd·e^{−sτ}, by first-order
+    perturbation of a simple eigenvalue of the nonlinear eigenproblem:
+    ds/dτ = −(wᴴ ∂Δ/∂τ u)/(wᴴ ∂Δ/∂s u), ∂Δ/∂τ = s·Jd·e^{−sτ}, ∂Δ/∂s = I + τ·Jd·e^{−sτ}."""
+    n = Ji.shape[0]
+    s = 1j * omega
+    E = Jd * np.exp(-s * tau)
+    Delta = s * np.eye(n) - Ji - E
+    U, S, Vh = np.linalg.svd(Delta)
+    u = Vh[-1].conj()
+    w = U[:, -1]
+    if n > 1 and S[-2] <= 1e3 * S[-1]:
+        return complex(np.nan, np.nan)  # null space not (numerically) simple
+    num = w.conj() @ (s * E) @ u
+    den = w.conj() @ (np.eye(n) + tau * E) @ u
+    if den == 0:
+        return complex(np.nan, np.nan)
+    return complex(-num / den)
+
+
+def tdfind(Ji, Jd, omega_max: float, n_grid: int = 4000, *, method: str = "reduced",
+           rank_rtol: float | None = None, near_tol: float = 0.05, n_sub: int = 16,
+           zero_tol: float | None = None) -> list[Crossing]:
+    """All imaginary-axis crossings with 0 < ω ≤ ω_max, sorted by τ.
+
+    Port of ``tdfind.m`` (SPEC §9, Chen's method).
+
+    Parameters
+    ----------
+    Ji, Jd : array_like, shape (n, n)
+        ẋ = Ji·x(t) + Jd·x(t − τ) (1/s). Jd may be singular (rank r < n).
+    omega_max : float
+        Sweep limit in rad/s, e.g. :func:`spine_ref.tdfmax.tdfmax`.
+    n_grid : int
+        Number of sweep frequencies (half geometric over 8 decades, half uniform; see
+        :func:`frequency_grid`). The grid only brackets crossings; each is refined by brentq.
+    method : "reduced" (batched r×r standard eigenproblem) or "generalized" (scipy.linalg.eig
+        on the pencil, homogeneous output, infinite λ dropped).
+    rank_rtol : relative singular-value threshold for rank Jd (default n·eps).
+    near_tol : cells where some |μ|_(k) − 1 is within ``near_tol`` at an end point without a
+        sign change are re-swept with ``n_sub`` sub-points (two crossings in one cell, grazing).
+    zero_tol : Ji + Jd counts as singular (a root at s = 0 for every τ, the ω → 0 limit λ = 1)
+        if σ_min(Ji + Jd) ≤ zero_tol·max(1, ‖Ji + Jd‖₂); default 100·n·eps. Such a case is
+        returned as a Crossing with omega = 0, tau = 0.
+
+    Returns
+    -------
+    list[Crossing]
+        Sorted by ``tau``; empty when no root ever reaches the imaginary axis (delay-independent
+        behaviour, given stability at τ = 0).
+    """
+    Ji, Jd = validate_pair(Ji, Jd)
+    n = Ji.shape[0]
+    if method not in ("reduced", "generalized"):
+        raise ValueError(f"method must be 'reduced' or 'generalized', got {method!r}")
+    rank_rtol = _default_rank_rtol(n) if rank_rtol is None else rank_rtol
+    zero_tol = 100 * n * np.finfo(float).eps if zero_tol is None else zero_tol
+    crossings: list[Crossing] = []
+
+    # ω → 0: λ = 1 at ω = 0 ⇔ det(Ji + Jd) = 0: s = 0 is a root for every delay.
+    J0 = Ji + Jd
+    sv = np.linalg.svd(J0, compute_uv=False)
+    if sv[-1] <= zero_tol * max(1.0, sv[0]):
+        crossings.append(Crossing(0.0, 0.0, 0.0, math.inf, 1.0 + 0j, float(sv[-1]), 0,
+                                  complex(np.nan, np.nan)))
+
+    sweep = _Sweep(Ji, Jd, method, rank_rtol)
+    grid = frequency_grid(float(omega_max), int(n_grid))
+    if sweep.r == 0 or grid.size < 2:
+        return sorted(crossings, key=lambda c: c.tau)
+    g = sweep.moduli(grid) - 1.0                                   # (m, r)
+
+    brackets: set[tuple[int, float, float]] = set()
+
+    def collect(w: np.ndarray, gg: np.ndarray):
+        s = np.sign(gg)
+        idx_cell, idx_k = np.nonzero(s[:-1] * s[1:] < 0)
+        for i, k in zip(idx_cell, idx_k):
+            brackets.add((int(k), float(w[i]), float(w[i + 1])))
+        # exact zeros on the grid: bracket with the neighbours
+        for i, k in zip(*np.nonzero(gg == 0)):
+            lo, hi = w[max(i - 1, 0)], w[min(i + 1, len(w) - 1)]
+            brackets.add((int(k), float(lo), float(hi)))
+
+    collect(grid, g)
+    # near misses: re-sweep the cell finer (once)
+    near = np.nonzero(np.any((np.minimum(np.abs(g[:-1]), np.abs(g[1:])) < near_tol)
+                             & (np.sign(g[:-1]) == np.sign(g[1:])), axis=1))[0]
+    if near.size:
+        sub = np.concatenate([np.linspace(grid[i], grid[i + 1], n_sub + 1)[1:-1] for i in near])
+        gs = sweep.moduli(sub) - 1.0
+        # sub-cells: each near cell with its end points
+        for j, i in enumerate(near):
+            w = np.concatenate([[grid[i]], sub[j * (n_sub - 1):(j + 1) * (n_sub - 1)],
+                                [grid[i + 1]]])
+            gg = np.vstack([g[i], gs[j * (n_sub - 1):(j + 1) * (n_sub - 1)], g[i + 1]])
+            collect(w, gg)
+
+    for k, a, b in sorted(brackets):
+        f = lambda w, k=k: float(sweep.moduli([w])[0, k] - 1.0)  # noqa: E731
+        fa, fb = f(a), f(b)
+        if fa == 0:
+            w_star = a
+        elif fb == 0:
+            w_star = b
+        elif fa * fb > 0:
+            continue
+        else:
+            w_star = brentq(f, a, b, xtol=1e-15 * max(b, 1.0), rtol=4 * np.finfo(float).eps,
+                            maxiter=200)
+        mu = sweep.mu([w_star])[0]
+        j = int(np.argmin(np.abs(np.abs(mu) - 1.0)))
+        lam = 1.0 / mu[j]
+        theta = float(np.mod(-np.angle(lam), TWO_PI))
+        if theta >= TWO_PI:  # mod can round up to 2π
+            theta = 0.0
+        tau = theta / w_star
+        dsdtau = _crossing_direction(Ji, Jd, w_star, tau)
+        if np.isfinite(dsdtau.real) and abs(dsdtau.real) > 1e-12 * max(abs(dsdtau), 1e-300):
+            direction = int(np.sign(dsdtau.real))
+        else:
+            direction = 0
+        crossings.append(Crossing(float(w_star), theta, float(tau), TWO_PI / w_star,
+                                  complex(lam), float(abs(abs(lam) - 1.0)), direction, dsdtau))
+
+    # the same physical crossing can be bracketed twice (sub-sweep + coarse): deduplicate
+    crossings.sort(key=lambda c: (c.omega, c.tau))
+    unique: list[Crossing] = []
+    for c in crossings:
+        if unique and abs(c.omega - unique[-1].omega) <= 1e-9 * max(c.omega, 1e-300) \
+                and abs(c.theta - unique[-1].theta) <= 1e-7:
+            continue
+        unique.append(c)
+    return sorted(unique, key=lambda c: c.tau)
