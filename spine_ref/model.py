@@ -13,18 +13,11 @@ from functools import cached_property
 import numpy as np
 
 from .errors import SpineRefInputError
+from .load_musclefile import geometric_slot_order
 from .model_parameters import ModelParameters
 
 #: Specific tension, N/cm² (SPEC §7): fmax = 46 N/cm² × PCSA.
 SPECIFIC_TENSION_N_PER_CM2 = 46.0
-
-
-def geometric_slots(n_points: int) -> list[int]:
-    """Slots of M (0 origin, 1 terminal, 2..7 node1..node6) in geometric path order:
-    origin, node1 … node_{n−2}, terminal (SPEC §3)."""
-    if not 2 <= n_points <= 8:
-        raise SpineRefInputError(f"a muscle has 2..8 points, got {n_points}")
-    return [0, *range(2, n_points), 1]
 
 
 @dataclass(frozen=True, eq=False)
@@ -95,7 +88,7 @@ class Model:
 def _path_arrays(M: np.ndarray):
     pts, bods, a, b, mus = [], [], [], [], []
     for m in range(M.shape[0]):
-        slots = geometric_slots(int(round(M[m, 0])))
+        slots = geometric_slot_order(int(round(M[m, 0])))
         base = len(pts)
         for s in slots:
             pts.append(M[m, 1 + 4 * s:4 + 4 * s])
