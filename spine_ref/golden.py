@@ -1,0 +1,85 @@
+"""Golden arrays: the outputs of every implemented task at the verification inputs, with provenance.
+
+``golden/task_<id>.npz`` + ``golden/manifest.json`` (generating command, package and library
+versions, SHA-256 of the inputs and of each file). Goldens only guard against *change*; the
+correctness of the numbers is established by each task's independent reference. Regenerating is an
+explicit command (``spine-ref golden --regenerate``) that prints what changed; tests never write.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .oracle import inputs_hash, load_arrays, save_arrays, sha256, task_file_stem, versions
+from .report import atomic_write
+
+GOLDEN_DIR = Path(__file__).resolve().parent.parent / "golden"
+MANIFEST = GOLDEN_DIR / "manifest.json"
+
+
+def read_manifest() -> dict:
+    if not MANIFEST.exists():
+        return {"tasks": {}}
+    return json.loads(MANIFEST.read_text(encoding="utf-8"))
+
+
+def golden_path(task_id: str) -> Path:
+    return GOLDEN_DIR / f"{task_file_stem(task_id)}.npz"
+
+
+def diff_arrays(old: dict, new: dict) -> list[str]:
+    lines = []
+    for k in sorted(set(old) | set(new)):
+        if k not in old:
+            lines.append(f"  + {k} {np.shape(new[k])}")
+        elif k not in new:
+            lines.append(f"  - {k}")
+        else:
+            a, b = np.asarray(old[k]), np.asarray(new[k])
+            if a.shape != b.shape:
+                lines.append(f"  ~ {k}: shape {a.shape} -> {b.shape}")
+            elif a.dtype.kind in "fc" or b.dtype.kind in "fc":
+                d = float(np.max(np.abs(a.astype(float) - b.astype(float)))) if a.size else 0.0
+                if d != 0.0:
+                    lines.append(f"  ~ {k}: max abs change {d:.3g}")
+            elif not np.array_equal(a, b):
+                lines.append(f"  ~ {k}: values changed")
+    return lines
+
+
+def regenerate(only=None, progress=print) -> list[str]:
+    """Recompute the goldens of every implemented task (or ``only`` those), write them
+    atomically and return a description of what changed."""
+    from verification_tasks.registry import Context, all_tasks
+
+    ctx = Context()
+    manifest = read_manifest()
+    changes = []
+    tasks = [t for t in all_tasks() if t.implemented and (only is None or t.id in only)]
+    for i, t in enumerate(tasks, 1):
+        progress(f"[{i}/{len(tasks)}] golden for task {t.id}")
+        new = {k: np.asarray(v) for k, v in t.outputs_fn(ctx).items()}
+        p = golden_path(t.id)
+        if p.exists():
+            d = diff_arrays(load_arrays(p), new)
+            if d:
+                changes.append(f"task {t.id}:\n" + "\n".join(d))
+        else:
+            changes.append(f"task {t.id}: new golden file")
+        save_arrays(p, new, "npz")
+        manifest["tasks"][t.id] = {"file": p.name, "sha256": sha256(p),
+                                   "arrays": {k: list(v.shape) for k, v in new.items()}}
+    manifest.update({
+        "generated_by": "spine-ref golden --regenerate" + (f" --only {' '.join(only)}" if only else ""),
+        "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "versions": versions(), "inputs_sha256": inputs_hash(),
+        "inputs": "golden/Stateo_Pango_Rand.mat (seed in verification_tasks/inputs.py), shipped "
+                  "spreadsheets, verification parameter preset",
+        "note": "goldens guard against change only; correctness comes from each task's reference",
+    })
+    atomic_write(MANIFEST, lambda q: q.write_text(json.dumps(manifest, indent=2, sort_keys=True),
+                                                  encoding="utf-8"))
+    return changes
