@@ -1,0 +1,132 @@
+"""The oracle round trip, the report, and regression against the golden arrays.
+
+The oracle tests show the comparison can fail: a candidate whose arrays are perturbed beyond the
+task's tolerance must be reported as failing that task, and a missing array must not pass.
+"""
+import json
+
+import numpy as np
+import pytest
+
+from spine_ref import golden, oracle
+from spine_ref.report import COLUMNS, markdown, write_xlsx
+from verification_tasks.registry import (NOT_IMPLEMENTED, Context, TaskResult, all_tasks,
+                                         evaluate, get_task, run_all)
+
+FAST = ["4.1", "5.1", "7.1", "8.1"]
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    d = tmp_path_factory.mktemp("oracle")
+    oracle.export(d, only=FAST, progress=lambda m: None)
+    return d
+
+
+def test_export_writes_inputs_outputs_and_manifest(exported):
+    assert (exported / "inputs" / "Stateo_Pango_Rand.mat").exists()
+    assert (exported / "inputs" / "musclefile_Cholewicki.xlsx").exists()
+    params = json.loads((exported / "inputs" / "parameters.json").read_text())
+    assert params["verification"]["m3"] == 1.9
+    man = json.loads((exported / "manifest.json").read_text())
+    assert set(man["tasks"]) == set(FAST)
+    for t in FAST:
+        assert (exported / "outputs" / f"{oracle.task_file_stem(t)}.mat").exists()
+
+
+def test_exported_outputs_pass_when_compared(exported):
+    res = oracle.compare(exported, only=FAST, progress=lambda m: None)
+    assert [r.status for r in res] == ["pass"] * len(FAST)
+
+
+def test_matlab_shaped_vectors_are_accepted(exported, tmp_path):
+    """A .mat written as MATLAB would ((n,1) columns) compares equal after reshaping."""
+    arr = oracle.load_arrays(exported / "outputs" / "task_7_1.npz")
+    (tmp_path / "outputs").mkdir()
+    oracle.save_arrays(tmp_path / "outputs" / "task_7_1.mat",
+                       {k: v.reshape(-1, 1) for k, v in arr.items()}, "mat")
+    res = oracle.compare(tmp_path, only=["7.1"], progress=lambda m: None)
+    assert res[0].status == "pass"
+
+
+def test_perturbed_candidate_fails(exported, tmp_path):
+    arr = oracle.load_arrays(exported / "outputs" / "task_5_1.npz")
+    arr["O"] = arr["O"] + 1e-9  # far beyond the ~1e-15 tolerance
+    (tmp_path / "outputs").mkdir()
+    oracle.save_arrays(tmp_path / "outputs" / "task_5_1.npz", arr)
+    res = oracle.compare(tmp_path, only=["5.1"], progress=lambda m: None)
+    assert res[0].status == "fail"
+
+
+def test_missing_array_fails(exported, tmp_path):
+    arr = oracle.load_arrays(exported / "outputs" / "task_4_1.npz")
+    del arr["dR"]
+    (tmp_path / "outputs").mkdir()
+    oracle.save_arrays(tmp_path / "outputs" / "task_4_1.npz", arr)
+    res = oracle.compare(tmp_path, only=["4.1"], progress=lambda m: None)
+    assert res[0].status == "fail" and "dR" in res[0].message
+
+
+def test_report_has_33_rows_and_never_calls_unimplemented_passed(tmp_path):
+    tasks = all_tasks()
+    assert len(tasks) == 33
+    results = [TaskResult(t.id, NOT_IMPLEMENTED) for t in tasks]
+    text = markdown(results, tasks)
+    table = [l for l in text.splitlines() if l.startswith("| ") and not l.startswith("| task")]
+    verdicts = [l.split("|")[6].strip() for l in table]  # column 6 = "verdict"
+    assert verdicts == ["not implemented"] * 33
+    for col in COLUMNS:
+        assert col in text
+    p = write_xlsx(results, tasks, tmp_path / "r.xlsx")
+    from openpyxl import load_workbook
+    ws = load_workbook(p)["tasks"]
+    assert ws.max_row == 34 and [c.value for c in ws[1]] == COLUMNS
+
+
+def test_report_write_is_atomic(tmp_path, monkeypatch):
+    """A failure while writing leaves the previous file intact and no temporary file behind."""
+    target = tmp_path / "r.xlsx"
+    target.write_bytes(b"previous")
+    import openpyxl.workbook.workbook as wbmod
+
+    def boom(self, filename):
+        with open(filename, "wb") as fh:
+            fh.write(b"partial")
+        raise OSError("disk full")
+    monkeypatch.setattr(wbmod.Workbook, "save", boom)
+    tasks = all_tasks()
+    with pytest.raises(OSError):
+        write_xlsx([TaskResult(t.id, NOT_IMPLEMENTED) for t in tasks], tasks, target)
+    assert target.read_bytes() == b"previous"
+    assert [p.name for p in tmp_path.iterdir()] == ["r.xlsx"]
+
+
+def test_a_raising_task_is_an_error_result_not_a_crash():
+    t = get_task("4.1")
+    res = evaluate(t, Context(), outputs={"R": np.zeros((7, 3, 3))})  # no dR: KeyError inside
+    assert res.status == "error" and "KeyError" in res.message
+
+
+_MANIFEST = golden.read_manifest()
+
+
+@pytest.mark.parametrize("task_id", sorted(_MANIFEST.get("tasks", {})))
+def test_golden_regression(task_id):
+    """Outputs equal the golden arrays. Same code and inputs: only BLAS/ordering differences
+    across machines remain, ~1e-15 relative; 1e-11 relative to each array's max is generous for
+    that and far tighter than any modelling change."""
+    t = get_task(task_id)
+    gold = oracle.load_arrays(golden.golden_path(task_id))
+    new = t.outputs_fn(_CTX)
+    assert set(gold) == set(new), f"arrays differ: {sorted(set(gold) ^ set(new))}"
+    for k, g in gold.items():
+        v = np.asarray(new[k])
+        assert v.shape == g.shape, k
+        if g.dtype.kind in "fc":
+            scale = max(1.0, float(np.abs(g).max()) if g.size else 1.0)
+            assert np.abs(v - g).max(initial=0) <= 1e-11 * scale, k
+        else:
+            assert np.array_equal(v, g), k
+
+
+_CTX = Context()
