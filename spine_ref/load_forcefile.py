@@ -127,8 +127,8 @@ def load_forcefile(path: str | Path | None = None, sheet: str = "LoadLift") -> F
     an integer 0…6, or origin = terminal (no direction).
     """
     path = default_forcefile_path() if path is None else Path(path)
-    where = _Where(path, sheet)
-    _, rows = _read_sheet(path, sheet, FORCE_COLUMNS)
+    header, rows = _read_sheet(path, sheet, FORCE_COLUMNS)
+    where = _Where(path, sheet, header)
     E_rows, names, mags, kinds, rownum = [], [], [], [], {}
     for r, d in rows:
         name = where.name(d, r, "name")

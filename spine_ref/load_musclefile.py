@@ -198,7 +198,19 @@ def _read_sheet(path: Path, sheet: str, required: tuple[str, ...]):
             raise SpineRefInputError(f"missing sheet '{sheet}' (workbook has {wb.sheetnames})",
                                      file=str(path), sheet=sheet)
         ws = wb[sheet]
-        rows = list(ws.iter_rows(values_only=True))
+        try:
+            rows = list(ws.iter_rows(values_only=True))
+        except Exception as exc:  # openpyxl cannot parse a cell (e.g. <v>NaN</v>)
+            part = getattr(ws, "_worksheet_path", None)
+            bad = _locate_unparsable_cell(path, part) if part else None
+            if bad is not None:
+                ref, text = bad
+                m = re.match(r"([A-Z]+)(\d+)$", ref)
+                raise SpineRefInputError(f"cell {ref} holds {text!r}, which is not a finite number",
+                                         file=str(path), sheet=sheet, row=int(m.group(2)),
+                                         column=m.group(1)) from None
+            raise SpineRefInputError(f"cannot parse the sheet ({type(exc).__name__}: {exc})",
+                                     file=str(path), sheet=sheet) from None
     finally:
         wb.close()
     if not rows:
@@ -233,6 +245,33 @@ def _read_sheet(path: Path, sheet: str, required: tuple[str, ...]):
     return header, out
 
 
+def _locate_unparsable_cell(path: Path, part: str):
+    """(cell reference, text) of the first numeric cell of worksheet ``part`` whose value text
+    is not a finite number, or None. Used only to point at the cell openpyxl choked on."""
+    import zipfile
+    import xml.etree.ElementTree as ET
+
+    ns = "{http://schemas.openxmlformats.org/spreadsheetml/2006/main}"
+    try:
+        with zipfile.ZipFile(path) as z:
+            root = ET.fromstring(z.read(part.lstrip("/")))
+    except Exception:
+        return None
+    for c in root.iter(ns + "c"):
+        if c.get("t", "n") != "n":
+            continue
+        v = c.find(ns + "v")
+        if v is None or not v.text:
+            continue
+        try:
+            ok = math.isfinite(float(v.text))
+        except ValueError:
+            ok = False
+        if not ok:
+            return c.get("r"), v.text
+    return None
+
+
 def _col_letter(j: int) -> str:
     s = ""
     j += 1
@@ -243,10 +282,15 @@ def _col_letter(j: int) -> str:
 
 
 class _Where:
-    def __init__(self, path: Path, sheet: str):
+    """Builds located errors; a column named by its header is shown as ``header (letter)``."""
+
+    def __init__(self, path: Path, sheet: str, header=()):
         self.file, self.sheet = str(path), sheet
+        self.letters = {h: _col_letter(j) for j, h in enumerate(header) if h}
 
     def err(self, msg, row=None, column=None):
+        if column in self.letters:
+            column = f"{column} ({self.letters[column]})"
         return SpineRefInputError(msg, file=self.file, sheet=self.sheet, row=row, column=column)
 
     def name(self, d, row, column) -> str:
@@ -278,8 +322,8 @@ class _Where:
 
 # ------------------------------------------------------------------------------------------------
 def _read_coordinates(path: Path, sheet: str):
-    where = _Where(path, sheet)
-    _, rows = _read_sheet(path, sheet, COORDINATES_COLUMNS)
+    header, rows = _read_sheet(path, sheet, COORDINATES_COLUMNS)
+    where = _Where(path, sheet, header)
     names, sides, bodies, xyz, rownum = [], [], [], [], {}
     for r, d in rows:
         name = where.name(d, r, "point")
@@ -321,8 +365,8 @@ def load_musclefile(path: str | Path | None = None, *, paths_sheet: str = PATHS_
     path = default_musclefile_path() if path is None else Path(path)
     cnames, csides, cbodies, cxyz = _read_coordinates(path, coordinates_sheet)
     lookup = {n: i for i, n in enumerate(cnames)}
-    where = _Where(path, paths_sheet)
     header, rows = _read_sheet(path, paths_sheet, PATHS_COLUMNS[:4])
+    where = _Where(path, paths_sheet, header)
     # node columns beyond node6 would exceed the legacy 8-point layout
     extra_nodes = [h for h in header if re.fullmatch(r"node\d+", h) and int(h[4:]) > MAX_NODES]
     node_cols = [f"node{i}" for i in range(1, MAX_NODES + 1)]
