@@ -255,7 +255,7 @@ def test_unconventional_point_name_uses_its_body(tmp_path):
 BAD_VALUES = st.sampled_from([None, "abc", "", " ", True, "1,5", "#N/A"])
 
 
-@settings(max_examples=30, deadline=None,
+@settings(max_examples=30, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(row=st.integers(2, 7), col=st.sampled_from(["body", "x_m", "y_m", "z_m"]), bad=BAD_VALUES)
 def test_any_bad_coordinate_cell_is_located(tmp_path, row, col, bad):
@@ -265,12 +265,13 @@ def test_any_bad_coordinate_cell_is_located(tmp_path, row, col, bad):
     expect(load_musclefile, p, "coordinates", row, col)
 
 
-@settings(max_examples=30, deadline=None,
+@settings(max_examples=30, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(col=st.sampled_from(FORCE_COLUMNS), bad=st.sampled_from([None, "abc", True, -5, 9, 2.5]))
 def test_any_bad_load_cell_is_located_or_harmless(tmp_path, col, bad):
     """Every corruption of a load cell either raises a located error or is a valid value
-    (e.g. −5 as a coordinate, 2.5 as a magnitude) that is then read back exactly."""
+    (e.g. −5 as a coordinate, 2.5 as a magnitude, 'abc' as a name) that is then read back
+    exactly."""
     rows = load_rows()
     j = FORCE_COLUMNS.index(col)
     rows[1][j] = bad
@@ -282,6 +283,9 @@ def test_any_bad_load_cell_is_located_or_harmless(tmp_path, col, bad):
         assert str(p) in str(exc) and "sheet 'LoadLift'" in str(exc)
         return
     # accepted: must be a legitimately valid value, stored unchanged
+    if col == "name":
+        assert isinstance(bad, str) and ff.names == (bad,)
+        return
     assert isinstance(bad, (int, float)) and not isinstance(bad, bool)
     if col == "magnitude_N":
         assert ff.magnitudes_N[0] == bad

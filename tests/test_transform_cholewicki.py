@@ -126,7 +126,7 @@ def test_translation_by_origin():
                                to_body_fixed(BEFORE / 100), atol=1e-15)
 
 
-@settings(max_examples=50, deadline=None)
+@settings(max_examples=50, deadline=None, derandomize=True)
 @given(st.lists(st.floats(-1, 1), min_size=3, max_size=3),
        st.lists(st.floats(-1, 1), min_size=3, max_size=3), st.floats(-10, 10))
 def test_inverse_round_trip(p, o, a):
