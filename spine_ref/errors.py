@@ -49,3 +49,9 @@ def require_finite(name: str, value) -> "np.ndarray":
             f"contains non-finite values (first at index {tuple(int(i) for i in bad[0])})",
             parameter=name)
     return arr
+
+
+class SpineRefNumericalError(RuntimeError):
+    """An internal consistency check failed (e.g. the intervertebral-disc dummy plane not aligned
+    with its body after the planar and twist rotations, SPEC §6 / task 10.2). The message names
+    where (disc, body) and by how much."""
