@@ -19,8 +19,8 @@ pytestmark = [pytest.mark.task_2]
 ROOT = Path(__file__).resolve().parent.parent
 SHARED = ROOT.parent / "shared" / "data"
 RIB_CSV = SHARED / "legacy_franklin_rib_points.csv"
-if not RIB_CSV.exists():  # pragma: no cover - the published table lives outside the repo
-    pytest.skip("../shared/data/legacy_franklin_rib_points.csv not available", allow_module_level=True)
+if not RIB_CSV.exists():  # published table outside the repo; the repo keeps an identical copy
+    RIB_CSV = ROOT / "legacy_fixtures" / "legacy_franklin_rib_points.csv"
 
 POINTS = ("RIB10", "RIB21", "RIB22")
 

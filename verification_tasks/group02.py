@@ -45,7 +45,11 @@ def _published(name: str) -> tuple[Path, str]:
     p = SHARED / name
     if p.exists():
         return p, f"reference ../shared/data/{name}"
-    return REPO_DATA / name, f"../shared/data absent: reference = repo copy spine_ref/data/{name}"
+    for d in (REPO_DATA, ROOT / "legacy_fixtures"):
+        if (d / name).exists():
+            return d / name, (f"../shared/data absent: reference = repo copy "
+                              f"{(d / name).relative_to(ROOT)}")
+    raise FileNotFoundError(f"published table {name} found neither in ../shared/data nor in the repo")
 
 
 def _read_csv(path: Path) -> list[dict]:
