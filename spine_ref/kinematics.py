@@ -82,23 +82,67 @@ def kinematics(params, x, *, check_gimbal: bool = True) -> Kinematics:
     return Kinematics(theta, thetad, R, dR, dRdq, O, dO, dOdq, W, omega)
 
 
+def body_groups(bodies) -> tuple:
+    """((body, indices), …) of a body-index array, for :func:`point_kinematics` (precompute it
+    once for a fixed point set: the Model does so for the muscle path points)."""
+    bodies = np.asarray(bodies, dtype=int)
+    out = []
+    for b in np.unique(bodies):
+        idx = np.flatnonzero(bodies == b)
+        contiguous = idx[-1] - idx[0] + 1 == idx.size
+        out.append((int(b), slice(int(idx[0]), int(idx[-1]) + 1) if contiguous else idx))
+    return tuple(out)
+
+
 def point_kinematics(kin: Kinematics, points: np.ndarray, bodies: np.ndarray, *,
-                     jacobian: bool = False):
+                     jacobian: bool = False, groups: tuple | None = None):
     """Positions, velocities (and ∂position/∂θ) of body-fixed points.
 
-    points : (P, 3) body-fixed coordinates, m; bodies : (P,) int 0..6.
-    Returns pos (..., P, 3), vel (..., P, 3) and, with ``jacobian``, J (..., P, 3, 18).
+    points : (P, 3) body-fixed coordinates, m; bodies : (P,) int 0..6; groups : optional
+    precomputed :func:`body_groups` of ``bodies``.
+    Returns pos (..., P, 3) m, vel (..., P, 3) m/s and, with ``jacobian``, J (..., P, 3, 18).
+    Position of a point p of body b: R_b·p + O_b; velocity Ṙ_b·p + Ȯ_b.
     """
+    points = np.asarray(points, dtype=float)
     bodies = np.asarray(bodies, dtype=int)
-    Rb = kin.R[..., bodies, :, :]
-    pos = np.einsum("...pij,pj->...pi", Rb, points) + kin.O[..., bodies, :]
-    vel = np.einsum("...pij,pj->...pi", kin.dR[..., bodies, :, :], points) + kin.dO[..., bodies, :]
+    groups = groups if groups is not None else body_groups(bodies)
+    posT, velT = points_component_major(kin, points, groups)
+    pos, vel = np.swapaxes(posT, -1, -2), np.swapaxes(velT, -1, -2)
     if not jacobian:
         return pos, vel
-    J = kin.dOdq[..., bodies, :, :]  # (..., P, 3, 18), ∂O_b/∂θ
-    # ∂(R_b p)/∂q_{b,k} = (∂R_b/∂q_{b,k})·p, placed at column 3b + k via a one-hot of the body
-    onehot = (bodies[:, None] == np.arange(6)[None, :]).astype(float)  # pelvis rows all zero
-    own = np.einsum("...pkij,pj->...pik", kin.dRdq[..., np.minimum(bodies, 5), :, :, :], points)
-    J = J + np.einsum("...pik,pb->...pibk", own, onehot).reshape(own.shape[:-1] + (18,))
-    return pos, vel, J
+    return pos, vel, point_jacobian(kin, points, bodies, groups)
 
+
+def point_jacobian(kin: Kinematics, points: np.ndarray, bodies: np.ndarray, groups: tuple):
+    """∂(position)/∂θ of body-fixed points, shape (..., P, 3, 18): ∂O_b/∂θ plus, in the
+    columns 3b..3b+2 of the point's own body, (∂R_b/∂q_{b,k})·p."""
+    J = kin.dOdq[..., bodies, :, :].copy()
+    for b, idx in groups:
+        if b == 6:
+            continue
+        own = points[idx] @ np.swapaxes(kin.dRdq[..., b, :, :, :], -1, -2)  # (..., 3k, n_b, 3i)
+        J[..., idx, :, 3 * b:3 * b + 3] += np.moveaxis(own, -3, -1)
+    return J
+
+
+def points_component_major(kin: Kinematics, points: np.ndarray, groups: tuple):
+    """Positions and velocities of body-fixed points in component-major layout (..., 3, P),
+    the fast layout for gathers along the point axis. One GEMM per body: the batch of R_b is
+    flattened to (batch·3, 3) and multiplied by the body's points (3, n_b)."""
+    batch = kin.batch_shape
+    P = points.shape[0]
+    posT = np.empty(batch + (3, P))
+    velT = np.empty(batch + (3, P))
+    R = kin.R.reshape((-1, 7, 3, 3))
+    dR = kin.dR.reshape((-1, 7, 3, 3))
+    O = kin.O.reshape((-1, 7, 3))
+    dO = kin.dO.reshape((-1, 7, 3))
+    pT = points.T
+    for b, idx in groups:
+        pb = pT[:, idx]  # (3, n_b)
+        n = pb.shape[1]
+        pos_b = (R[:, b].reshape(-1, 3) @ pb).reshape(batch + (3, n)) + O[:, b].reshape(batch + (3, 1))
+        vel_b = (dR[:, b].reshape(-1, 3) @ pb).reshape(batch + (3, n)) + dO[:, b].reshape(batch + (3, 1))
+        posT[..., idx] = pos_b
+        velT[..., idx] = vel_b
+    return posT, velT

@@ -56,6 +56,12 @@ class Model:
         return SPECIFIC_TENSION_N_PER_CM2 * self.pcsa_cm2
 
     @cached_property
+    def path_groups(self) -> tuple:
+        """Path points grouped by body (for :func:`spine_ref.kinematics.point_kinematics`)."""
+        from .kinematics import body_groups
+        return body_groups(self.path_bodies)
+
+    @cached_property
     def segment_sum(self) -> np.ndarray:
         """(S, 90) 0/1 matrix summing path segments into muscles."""
         S = np.zeros((len(self.seg_muscle), self.n_muscles))
@@ -86,6 +92,9 @@ class Model:
 
 
 def _path_arrays(M: np.ndarray):
+    """Flatten the paths: points (P, 3) and bodies (P,), sorted by body (stable) so that each
+    body's points are one contiguous block, and the segments (start, end point index, muscle)
+    in geometric order."""
     pts, bods, a, b, mus = [], [], [], [], []
     for m in range(M.shape[0]):
         slots = geometric_slot_order(int(round(M[m, 0])))
@@ -97,7 +106,11 @@ def _path_arrays(M: np.ndarray):
             a.append(base + k)
             b.append(base + k + 1)
             mus.append(m)
-    return (np.array(pts, float), np.array(bods, int), np.array(a, int), np.array(b, int),
+    pts, bods = np.array(pts, float), np.array(bods, int)
+    order = np.argsort(bods, kind="stable")
+    new_index = np.empty_like(order)
+    new_index[order] = np.arange(order.size)
+    return (pts[order], bods[order], new_index[np.array(a, int)], new_index[np.array(b, int)],
             np.array(mus, int))
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .kinematics import Kinematics, point_kinematics
+from .kinematics import Kinematics, point_jacobian, point_kinematics, points_component_major
 
 
 def rotate_anatomy(model, kin: Kinematics) -> np.ndarray:
@@ -32,27 +32,25 @@ def muscle_lengths(model, kin: Kinematics, *, jacobian: bool = False):
     """ML (..., 90) m and MV (..., 90) m/s; with ``jacobian`` also ∂ML/∂θ (..., 90, 18)
     (= the muscle's moment arms with sign: a muscle of tension F contributes Q = −F·∂ML/∂θ).
 
-    Segments of zero length are an error of the anatomy (a path through the same point twice)
-    and give NaN here rather than a silently wrong number.
+    A segment of zero length (a path through the same point twice) gives NaN in MV and ∂ML/∂θ
+    rather than a silently wrong number.
     """
-    out = point_kinematics(kin, model.path_points, model.path_bodies, jacobian=jacobian)
-    pos, vel = out[0], out[1]
-    d = pos[..., model.seg_b, :] - pos[..., model.seg_a, :]
-    ell = np.sqrt(np.einsum("...si,...si->...s", d, d))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        u = d / ell[..., None]
-    dv = vel[..., model.seg_b, :] - vel[..., model.seg_a, :]
-    sdot = np.einsum("...si,...si->...s", dv, u)
-    n = model.n_muscles
+    posT, velT = points_component_major(kin, model.path_points, model.path_groups)
+    a, b = model.seg_a, model.seg_b
+    d = np.take(posT, b, axis=-1) - np.take(posT, a, axis=-1)       # (..., 3, S)
+    dv = np.take(velT, b, axis=-1) - np.take(velT, a, axis=-1)
+    ell = np.sqrt(d[..., 0, :] ** 2 + d[..., 1, :] ** 2 + d[..., 2, :] ** 2)
+    sdot = (dv[..., 0, :] * d[..., 0, :] + dv[..., 1, :] * d[..., 1, :]
+            + dv[..., 2, :] * d[..., 2, :]) / ell
     S = model.segment_sum
     ML = ell @ S
     MV = sdot @ S
     if not jacobian:
         return ML, MV
-    J = out[2]
-    dJ = J[..., model.seg_b, :, :] - J[..., model.seg_a, :, :]
+    J = point_jacobian(kin, model.path_points, model.path_bodies, model.path_groups)
+    u = np.swapaxes(d, -1, -2) / ell[..., None]                     # (..., S, 3)
+    dJ = np.take(J, b, axis=-3) - np.take(J, a, axis=-3)
     dl = np.einsum("...si,...sij->...sj", u, dJ)  # (..., S, 18)
-    dMLdq = np.einsum("...sj,sm->...mj", dl, S)
-    assert dMLdq.shape[-2] == n
+    dMLdq = S.T @ dl  # (..., 90, 18)
     return ML, MV, dMLdq
 

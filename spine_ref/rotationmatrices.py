@@ -6,6 +6,8 @@ the fixed pelvis. All functions take leading batch dimensions.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -25,23 +27,6 @@ def elementary(axis: int, t: np.ndarray) -> np.ndarray:
     return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
 
 
-def _elementary_and_derivative(axis: int, t: np.ndarray):
-    """(R_axis(t), dR_axis/dt), each t.shape + (3, 3)."""
-    c, s = np.cos(t), np.sin(t)
-    o, z = np.ones_like(t), np.zeros_like(t)
-    if axis == 1:
-        R = [[o, z, z], [z, c, -s], [z, s, c]]
-        D = [[z, z, z], [z, -s, -c], [z, c, -s]]
-    elif axis == 2:
-        R = [[c, z, s], [z, o, z], [-s, z, c]]
-        D = [[-s, z, c], [z, z, z], [-c, z, -s]]
-    else:
-        R = [[c, -s, z], [s, c, z], [z, z, o]]
-        D = [[-s, -c, z], [c, -s, z], [z, z, z]]
-    st = lambda m: np.stack([np.stack(r, axis=-1) for r in m], axis=-2)  # noqa: E731
-    return st(R), st(D)
-
-
 def rotationmatrices(theta: np.ndarray, lordosis_rad: np.ndarray, thetad: np.ndarray | None = None):
     """Body rotation matrices, their angle partials and time derivatives.
 
@@ -56,38 +41,71 @@ def rotationmatrices(theta: np.ndarray, lordosis_rad: np.ndarray, thetad: np.nda
     R : (..., 7, 3, 3) ``R_N_b`` (index 6 = pelvis).
     dRdq : (..., 6, 3, 3, 3) ∂R_b/∂q_{b,k} (body b, own angle k = 0..2).
     dR : (..., 7, 3, 3) dR_b/dt = Σ_k ∂R_b/∂q_k · q̇_k (pelvis rows zero), or None without thetad.
+
+    The entries of R1(a)·R2(b)·R3(c) are written out; the partials use ∂R/∂q_k = [w_k]×·R with
+    w_k the k-th column of the angular-velocity map (:func:`angular_velocity_map`), and
+    dR/dt = [ω]×·R — both exact identities for this angle set.
     """
     theta = np.asarray(theta, dtype=float)
     lam = np.asarray(lordosis_rad, dtype=float)
-    q = theta.reshape(theta.shape[:-1] + (6, 3))
-    a1 = q[..., 0] + lam[:6]
-    R1, D1 = _elementary_and_derivative(1, a1)
-    R2, D2 = _elementary_and_derivative(2, q[..., 1])
-    R3, D3 = _elementary_and_derivative(3, q[..., 2])
-    R12 = R1 @ R2
-    R = R12 @ R3
-    dRdq = np.stack([D1 @ R2 @ R3, R1 @ D2 @ R3, R12 @ D3], axis=-3)
-    Rp = np.broadcast_to(elementary(1, lam[6]), theta.shape[:-1] + (1, 3, 3))
-    Rall = np.concatenate([R, Rp], axis=-3)
+    batch = theta.shape[:-1]
+    q = theta.reshape(batch + (6, 3))
+    a = q[..., 0] + lam[:6]
+    ca, sa = np.cos(a), np.sin(a)
+    cb, sb = np.cos(q[..., 1]), np.sin(q[..., 1])
+    cc, sc = np.cos(q[..., 2]), np.sin(q[..., 2])
+    Rall = np.empty(batch + (7, 3, 3))
+    R = Rall[..., :6, :, :]
+    sasb, casb = sa * sb, ca * sb
+    R[..., 0, 0] = cb * cc
+    R[..., 0, 1] = -cb * sc
+    R[..., 0, 2] = sb
+    R[..., 1, 0] = sasb * cc + ca * sc
+    R[..., 1, 1] = ca * cc - sasb * sc
+    R[..., 1, 2] = -sa * cb
+    R[..., 2, 0] = sa * sc - casb * cc
+    R[..., 2, 1] = casb * sc + sa * cc
+    R[..., 2, 2] = ca * cb
+    c6, s6 = math.cos(lam[6]), math.sin(lam[6])
+    Rall[..., 6, :, :] = ((1.0, 0.0, 0.0), (0.0, c6, -s6), (0.0, s6, c6))
+    W = _omega_columns(ca, sa, cb, sb)                      # (..., 6, 3 comp, 3 k)
+    dRdq = _skew(np.swapaxes(W, -1, -2)) @ R[..., None, :, :]   # (..., 6, 3 k, 3, 3)
     dR = None
     if thetad is not None:
-        qd = np.asarray(thetad, dtype=float).reshape(theta.shape[:-1] + (6, 3))
-        dRm = np.einsum("...bkij,...bk->...bij", dRdq, qd)
-        dR = np.concatenate([dRm, np.zeros(theta.shape[:-1] + (1, 3, 3))], axis=-3)
+        qd = np.asarray(thetad, dtype=float).reshape(batch + (6, 3))
+        omega = (W @ qd[..., None])[..., 0]
+        dR = np.zeros(batch + (7, 3, 3))
+        dR[..., :6, :, :] = _skew(omega) @ R
     return Rall, dRdq, dR
+
+
+def _skew(w: np.ndarray) -> np.ndarray:
+    """[w]× for w (..., 3), shape (..., 3, 3)."""
+    S = np.zeros(w.shape + (3,))
+    S[..., 0, 1] = -w[..., 2]
+    S[..., 0, 2] = w[..., 1]
+    S[..., 1, 0] = w[..., 2]
+    S[..., 1, 2] = -w[..., 0]
+    S[..., 2, 0] = -w[..., 1]
+    S[..., 2, 1] = w[..., 0]
+    return S
+
+
+def _omega_columns(ca, sa, cb, sb) -> np.ndarray:
+    W = np.zeros(ca.shape + (3, 3))
+    W[..., 0, 0] = 1.0
+    W[..., 1, 1] = ca
+    W[..., 2, 1] = sa
+    W[..., 0, 2] = sb
+    W[..., 1, 2] = -sa * cb
+    W[..., 2, 2] = ca * cb
+    return W
 
 
 def angular_velocity_map(theta: np.ndarray, lordosis_rad: np.ndarray) -> np.ndarray:
     """W_b, shape (..., 6, 3, 3): ω_b (in N) = W_b · q̇_b, columns e1, R1(λ+q1)·e2, R1·R2·e3
     (SPEC §1 angle order). Also the partial velocities ∂ω_b/∂q̇_{b,k} (task 9.4)."""
     theta = np.asarray(theta, dtype=float)
-    lam = np.asarray(lordosis_rad, dtype=float)
     q = theta.reshape(theta.shape[:-1] + (6, 3))
-    a1 = q[..., 0] + lam[:6]
-    c1, s1 = np.cos(a1), np.sin(a1)
-    c2, s2 = np.cos(q[..., 1]), np.sin(q[..., 1])
-    o, z = np.ones_like(c1), np.zeros_like(c1)
-    col1 = np.stack([o, z, z], axis=-1)
-    col2 = np.stack([z, c1, s1], axis=-1)
-    col3 = np.stack([s2, -s1 * c2, c1 * c2], axis=-1)
-    return np.stack([col1, col2, col3], axis=-1)
+    a = q[..., 0] + np.asarray(lordosis_rad, dtype=float)[:6]
+    return _omega_columns(np.cos(a), np.sin(a), np.cos(q[..., 1]), np.sin(q[..., 1]))
