@@ -25,7 +25,8 @@ import numpy as np
 import scipy.linalg
 import sympy as sp
 
-__all__ = ["unit_delay_decay", "scalar_pieces", "scalar_exact", "linear_exact"]
+__all__ = ["unit_delay_decay", "scalar_pieces", "scalar_exact", "linear_exact",
+           "trunk_like_delay_system"]
 
 
 def unit_delay_decay(t) -> np.ndarray:
@@ -120,3 +121,24 @@ def linear_exact(A, B, tau: float, t, history, y0=None) -> np.ndarray:
         s = ti - k * tau
         out[:, i] = (scipy.linalg.expm(M_of(k) * s) @ w0[k])[:n]
     return out
+
+
+def trunk_like_delay_system(seed: int = 1, n2: int = 18, r: int = 8):
+    """A seeded 2·n2 × 2·n2 test system shaped like the trunk's linearisation (SPEC §8):
+    x = [θ; θ̇], ẋ = Ji x(t) + Jd x(t − τ) with
+
+        Ji = [[0, I], [−(K − 2G), −0.5 I]],   Jd = [[0, 0], [−3G, −0.1G]],
+
+    K = BBᵀ/n2 + 0.2 I (passive stiffness, B standard normal), G = PPᵀ/r of rank r (reflex
+    stiffness/damping feed only the acceleration rows, so rank Jd = r). Ji alone is unstable (the
+    −2G "gravity-like" negative stiffness), Ji + Jd is Hurwitz, so the delay margin is finite
+    (for seed 1: τm ≈ 0.0793 s at ω ≈ 2.31 rad/s). Returns (Ji, Jd)."""
+    rng = np.random.default_rng(seed)
+    Bm = rng.standard_normal((n2, n2))
+    K = Bm @ Bm.T / n2 + 0.2 * np.eye(n2)
+    P = rng.standard_normal((n2, r))
+    G = P @ P.T / r
+    Z = np.zeros((n2, n2))
+    Ji = np.block([[Z, np.eye(n2)], [-(K - 2 * G), -0.5 * np.eye(n2)]])
+    Jd = np.block([[Z, Z], [-3 * G, -0.1 * G]])
+    return Ji, Jd

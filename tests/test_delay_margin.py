@@ -1,0 +1,288 @@
+"""Delay margin (Chen's method: tdfmax / tdfind / tdinvest, SPEC §9) on linear delay systems
+with known answers, and against an independent pseudospectral eigenvalue computation.
+
+Closed forms are derived in docs/delay_analysis.md ("Delay analysis" section).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from spine_ref.errors import SpineRefInputError
+from spine_ref.tdfind import tdfind, unit_circle_moduli
+from spine_ref.tdfmax import tdfmax
+from spine_ref.tdinvest import (STATUS_DELAY_INDEPENDENT, STATUS_MARGIN, STATUS_UNSTABLE_0,
+                                tdinvest)
+from verification_tasks.references.linear_dde_exact import trunk_like_delay_system
+from verification_tasks.references.pseudospectral import rightmost_roots, spectral_abscissa
+
+pytestmark = [pytest.mark.task_15]
+
+EPS = np.finfo(float).eps
+# Refined crossings: brentq stops at ~4·eps relative in ω; |μ| − 1 carries a few eps of
+# round-off (r×r eigenvalues of an O(1)-conditioned matrix), which moves the root by
+# eps/|d|μ|/dω|·… — for the O(1) cases below |ω·d|μ|/dω| ≥ 0.1, so ≤ 1e2·eps relative.
+# 1e-12 relative leaves a further factor ~50 for θ = angle(λ) and τ = θ/ω.
+REL_TOL = 1e-12
+
+
+# --------------------------------------------------------------------------------------------
+# closed forms
+def scalar_margin(a: float, b: float) -> tuple[float, float]:
+    """ẋ = a x + b x(t − τ): ω = sqrt(b² − a²), τm = arccos(−a/b)/ω (|b| > |a|, a + b < 0)."""
+    w = math.sqrt(b * b - a * a)
+    return math.acos(-a / b) / w, w
+
+
+def second_order(c: float, k: float, g: float):
+    """ẍ + c ẋ + k x = −g x(t − τ) as 2×2 first order; Jd = [[0, 0], [−g, 0]] (rank 1)."""
+    Ji = np.array([[0.0, 1.0], [-k, -c]])
+    Jd = np.array([[0.0, 0.0], [-g, 0.0]])
+    return Ji, Jd
+
+
+def second_order_crossings(c: float, k: float, g: float) -> list[tuple[float, float]]:
+    """(ω, τ) with ω from (k − ω²)² + c²ω² = g² and τ = (π − atan2(cω, k − ω²))/ω."""
+    # quadratic in W = ω²: W² + (c² − 2k) W + (k² − g²) = 0
+    p, q = c * c - 2 * k, k * k - g * g
+    disc = p * p - 4 * q
+    out = []
+    if disc < 0:
+        return out
+    for W in ((-p + math.sqrt(disc)) / 2, (-p - math.sqrt(disc)) / 2):
+        if W > 0:
+            w = math.sqrt(W)
+            out.append((w, (math.pi - math.atan2(c * w, k - W)) / w))
+    return sorted(out)
+
+
+def rank_deficient_36(seed: int = 1, n2: int = 18, r: int = 8):
+    return trunk_like_delay_system(seed, n2, r)
+
+
+# --------------------------------------------------------------------------------------------
+# scalar
+SCALAR_MARGIN_CASES = [(-1.0, -2.0), (0.0, -1.0), (0.5, -1.0), (-3.0, -3.5), (2.0, -10.0),
+                       (-0.1, -0.2)]
+
+
+@pytest.mark.parametrize("a,b", SCALAR_MARGIN_CASES)
+def test_scalar_margin_matches_closed_form(a, b):
+    tau_m, w = scalar_margin(a, b)
+    res = tdinvest([[a]], [[b]])
+    assert res.status == STATUS_MARGIN
+    assert res.tau_m == pytest.approx(tau_m, rel=REL_TOL)
+    assert res.omega_c == pytest.approx(w, rel=REL_TOL)
+    assert len(res.crossings) == 1  # one crossing frequency; the others are τ + 2πk/ω
+    c = res.crossings[0]
+    assert c.direction == +1        # a scalar retarded DDE always crosses to the right
+    np.testing.assert_allclose(c.taus(2), tau_m + 2 * math.pi / w * np.arange(3), rtol=REL_TOL)
+
+
+@pytest.mark.parametrize("a,b", [(-1.0, -1.0), (-2.0, 1.0), (-2.0, -0.5), (-1.0, 0.0)])
+def test_scalar_delay_independent(a, b):
+    res = tdinvest([[a]], [[b]])
+    assert res.status == STATUS_DELAY_INDEPENDENT
+    assert res.tau_m == math.inf and not res.below_reflex_limit
+    assert res.crossings == ()
+
+
+@pytest.mark.parametrize("a,b", [(1.0, -0.5), (0.5, 0.0), (1.0, -1.0)])
+def test_scalar_unstable_at_zero_delay(a, b):
+    res = tdinvest([[a]], [[b]])
+    assert res.status == STATUS_UNSTABLE_0
+    assert res.tau_m == 0.0 and res.below_reflex_limit
+
+
+def test_zero_root_limit_reported_by_tdfind():
+    # a + b = 0: s = 0 is a root for every delay (λ = 1 at ω = 0)
+    cr = tdfind([[1.0]], [[-1.0]], omega_max=2.0)
+    assert cr[0].omega == 0.0 and cr[0].tau == 0.0
+
+
+def test_below_reflex_limit():
+    tau_m, _ = scalar_margin(-1.0, -50.0)
+    assert tau_m < 0.06
+    res = tdinvest([[-1.0]], [[-50.0]])
+    assert res.tau_m == pytest.approx(tau_m, rel=REL_TOL) and res.below_reflex_limit
+    res2 = tdinvest([[-1.0]], [[-50.0]], tau_min_reflex=0.01)
+    assert not res2.below_reflex_limit
+
+
+@settings(max_examples=60, deadline=None)
+@given(a=st.floats(-5, 5), b=st.floats(-5, 5))
+def test_scalar_property(a, b):
+    # keep away from the borders |b| = |a| (ω → 0, τm → ∞) and a + b = 0 (zero root)
+    assume(abs(abs(b) - abs(a)) > 1e-2 and abs(a + b) > 1e-2)
+    res = tdinvest([[a]], [[b]])
+    if a + b > 0:
+        assert res.status == STATUS_UNSTABLE_0
+    elif abs(b) <= -a:
+        assert res.status == STATUS_DELAY_INDEPENDENT
+    else:
+        tau_m, w = scalar_margin(a, b)
+        assert res.status == STATUS_MARGIN
+        # ω ≥ ~0.14 here, so |ω d|μ|/dω| = ω²/b² ≥ 8e-4: round-off 1e3 larger than REL_TOL's case
+        assert res.tau_m == pytest.approx(tau_m, rel=1e-9)
+        assert res.omega_c == pytest.approx(w, rel=1e-9)
+
+
+def test_tdfmax_bound_is_attained_for_pure_delay():
+    # ẋ = −β x(t − τ): crossing at ω = β = ‖Ji‖ + ‖Jd‖ exactly (the bound is tight)
+    beta = 2.0
+    assert tdfmax([[0.0]], [[-beta]]) == pytest.approx(beta, rel=4 * EPS)
+    res = tdinvest([[0.0]], [[-beta]])
+    assert res.omega_c == pytest.approx(beta, rel=REL_TOL)
+    assert res.tau_m == pytest.approx(math.pi / 2 / beta, rel=REL_TOL)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_tdfmax_bounds_every_crossing(seed):
+    Ji, Jd = rank_deficient_36(seed)
+    wmax = tdfmax(Ji, Jd)
+    # any root on the imaginary axis must satisfy σ_min(jωI − Ji − Jd e^{−jθ}) = 0; check the
+    # found crossings stay below the bound and that a wider sweep finds nothing new
+    wide = tdfind(Ji, Jd, 3 * wmax, n_grid=6000)
+    assert wide and all(c.omega <= wmax for c in wide)
+
+
+# --------------------------------------------------------------------------------------------
+# second order
+SECOND_ORDER_CASES = [(0.5, 1.0, 2.0), (1.0, 4.0, 10.0), (0.2, 1.0, 0.5), (0.1, 2.0, 1.0)]
+
+
+@pytest.mark.parametrize("c,k,g", SECOND_ORDER_CASES)
+def test_second_order_crossings(c, k, g):
+    Ji, Jd = second_order(c, k, g)
+    expected = second_order_crossings(c, k, g)
+    assert expected, "case must have a crossing"
+    res = tdinvest(Ji, Jd)
+    assert res.status == STATUS_MARGIN
+    got = sorted((x.omega, x.tau) for x in res.crossings)
+    assert len(got) == len(expected)
+    np.testing.assert_allclose(np.array(got), np.array(expected), rtol=REL_TOL)
+    assert res.tau_m == pytest.approx(min(t for _, t in expected), rel=REL_TOL)
+
+
+def test_second_order_stability_switch_directions():
+    # (c, k, g) = (0.2, 1, 0.5): two crossing frequencies; the higher one destabilises, the
+    # lower one re-stabilises (classic stability switch)
+    Ji, Jd = second_order(0.2, 1.0, 0.5)
+    cr = sorted(tdinvest(Ji, Jd).crossings, key=lambda x: x.omega)
+    assert [x.direction for x in cr] == [-1, +1]
+    # and the derivative agrees in sign with the pseudospectral roots moved by ±1e-4 s
+    for x in cr:
+        # the root through jω is not the rightmost one at the re-stabilising crossing:
+        # follow the root nearest jω
+        roots_lo = rightmost_roots(Ji, Jd, x.tau * (1 - 1e-4), N=24, k=None, refine=False)
+        roots_hi = rightmost_roots(Ji, Jd, x.tau * (1 + 1e-4), N=24, k=None, refine=False)
+        s_lo = roots_lo[np.argmin(abs(roots_lo - 1j * x.omega))]
+        s_hi = roots_hi[np.argmin(abs(roots_hi - 1j * x.omega))]
+        assert np.sign(s_hi.real - s_lo.real) == x.direction
+        # central difference of Re s over ±1e-4·τ: O((1e-4 τ)²·|d³s/dτ³|) ≪ 1e-3 relative
+        assert (s_hi.real - s_lo.real) / (2e-4 * x.tau) == pytest.approx(x.dsdtau.real, rel=1e-3)
+
+
+# --------------------------------------------------------------------------------------------
+# block diagonal
+def test_block_diagonal_margin_is_min_of_blocks():
+    Ji2, Jd2 = second_order(0.5, 1.0, 2.0)
+    blocks = [(np.array([[-1.0]]), np.array([[-2.0]])), (Ji2, Jd2),
+              (np.array([[-3.0]]), np.array([[-1.0]]))]  # last: delay-independent
+    n = sum(b[0].shape[0] for b in blocks)
+    Ji, Jd = np.zeros((n, n)), np.zeros((n, n))
+    i = 0
+    for A, B in blocks:
+        m = A.shape[0]
+        Ji[i:i + m, i:i + m], Jd[i:i + m, i:i + m] = A, B
+        i += m
+    per_block = [tdinvest(A, B).tau_m for A, B in blocks]
+    res = tdinvest(Ji, Jd)
+    assert res.tau_m == pytest.approx(min(per_block), rel=REL_TOL)
+    # analytic: scalar (−1, −2) margin 1.2092; second-order (0.5, 1, 2) margin 0.2580
+    assert res.tau_m == pytest.approx(second_order_crossings(0.5, 1.0, 2.0)[0][1], rel=REL_TOL)
+    assert len(res.crossings) == 2
+
+
+def test_jd_zero_is_delay_independent():
+    A = -np.eye(36) + 0.1 * np.random.default_rng(0).standard_normal((36, 36))
+    assert np.max(np.linalg.eigvals(A).real) < 0
+    res = tdinvest(A, np.zeros((36, 36)))
+    assert res.status == STATUS_DELAY_INDEPENDENT
+
+
+# --------------------------------------------------------------------------------------------
+# 36×36 rank-deficient, against the pseudospectral reference
+@pytest.fixture(scope="module")
+def big():
+    Ji, Jd = rank_deficient_36()
+    assert np.linalg.matrix_rank(Jd) == 8
+    return Ji, Jd, tdinvest(Ji, Jd)
+
+
+def test_36_margin_found(big):
+    Ji, Jd, res = big
+    assert res.status == STATUS_MARGIN and 0 < res.tau_m < math.inf
+    assert res.alpha0 < 0
+
+
+@pytest.mark.parametrize("factor,sign", [(0.99, -1), (1.01, +1)])
+def test_36_pseudospectral_abscissa_changes_sign(big, factor, sign):
+    Ji, Jd, res = big
+    # N = 24: the rightmost roots have |s|·τ ≈ ω_c·τm ≈ 0.2, resolved by a degree-24
+    # polynomial to ~1e-12 (checked against N = 48 in test_36_pseudospectral_converged);
+    # |α(1 ± 0.01)| ≈ 4e-3 1/s is 1e9 times larger.
+    alpha = spectral_abscissa(Ji, Jd, factor * res.tau_m, N=24)
+    assert np.sign(alpha) == sign
+
+
+def test_36_pseudospectral_root_on_axis_at_margin(big):
+    Ji, Jd, res = big
+    s = rightmost_roots(Ji, Jd, res.tau_m, N=24, k=4, refine=True)
+    top = s[np.argmin(abs(s - 1j * res.omega_c))]
+    # Newton-polished root: its real part is dRe(s)/dτ·δτ with δτ ≲ 1e-12·τm (REL_TOL) and
+    # dRe/dτ = crossing.dsdtau ≈ 5 1/s²; allow 1e-9 1/s
+    assert abs(top.real) < 1e-9
+    assert top.imag == pytest.approx(res.omega_c, rel=1e-9)
+
+
+def test_36_pseudospectral_converged(big):
+    Ji, Jd, res = big
+    a24 = rightmost_roots(Ji, Jd, 1.01 * res.tau_m, N=24, k=2)
+    a48 = rightmost_roots(Ji, Jd, 1.01 * res.tau_m, N=48, k=2)
+    np.testing.assert_allclose(a24, a48, atol=1e-9)
+
+
+def test_36_generalized_method_agrees(big):
+    Ji, Jd, res = big
+    res_g = tdinvest(Ji, Jd, method="generalized", n_grid=1500)
+    assert res_g.tau_m == pytest.approx(res.tau_m, rel=1e-10)
+
+
+def test_36_crossings_have_unit_modulus_eigenvalue(big):
+    Ji, Jd, res = big
+    for c in res.crossings:
+        m = unit_circle_moduli(Ji, Jd, [c.omega])[0]
+        assert np.min(np.abs(m - 1)) < 1e-12
+        # and s = jω is a root at τ = c.tau: Δ(jω) = jωI − Ji − Jd e^{−jωτ} is singular
+        D = 1j * c.omega * np.eye(36) - Ji - Jd * np.exp(-1j * c.omega * c.tau)
+        sv = np.linalg.svd(D, compute_uv=False)
+        assert sv[-1] / sv[0] < 1e-12
+
+
+# --------------------------------------------------------------------------------------------
+# input errors
+@pytest.mark.parametrize("Ji,Jd,name", [
+    (np.zeros((2, 3)), np.zeros((2, 3)), "Ji"),
+    (np.zeros((2, 2)), np.zeros((3, 3)), "Jd"),
+    (np.array([[np.nan, 0], [0, 1]]), np.zeros((2, 2)), "Ji"),
+    (np.zeros((2, 2)), np.array([[0, np.inf], [0, 1]]), "Jd"),
+    ("abc", np.zeros((2, 2)), "Ji"),
+])
+def test_bad_input_raises_naming_argument(Ji, Jd, name):
+    with pytest.raises(SpineRefInputError, match=f"'{name}'"):
+        tdinvest(Ji, Jd)
