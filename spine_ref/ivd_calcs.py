@@ -220,6 +220,22 @@ class IVDResult:
         return np.concatenate([M, z], axis=-2) - np.concatenate([z, M], axis=-2)
 
 
+def _misalignment_message(resid, tol, pt) -> str:
+    """Names every misaligned disc of the first offending state of the batch."""
+    first = tuple(int(i) for i in np.argwhere(~(resid <= tol))[0])
+    b = first[:-1]
+    where = f" (batch index {b})" if b else ""
+    parts = []
+    for d in range(6):
+        i = b + (d,)
+        if not resid[i] <= tol[i]:
+            parts.append(f"{disc_name(d)}: max |P0·S·R3(ψ) − R_{d}| = {float(resid[i]):.3e} > "
+                         f"tolerance {float(tol[i]):.3e} (planar angle {float(pt.phi[i]):.6g} rad, "
+                         f"twist {float(pt.psi[i]):.6g} rad)")
+    return (f"dummy plane not aligned with its body after the planar and twist rotations"
+            f"{where} (SPEC §6, task 10.2) — " + "; ".join(parts))
+
+
 def ivd_calcs(params, kin, *, on_misalignment: str = "raise",
               decompose: Callable[[np.ndarray], PlanarTwist] = planar_twist) -> IVDResult:
     """Disc angles, rates and moments (SPEC §6; port of IVD_calcs.mlx).
@@ -265,14 +281,7 @@ def ivd_calcs(params, kin, *, on_misalignment: str = "raise",
     resid = np.abs(P0 @ pt.S @ R3 - Rb).max(axis=(-2, -1))
     tol = alignment_tolerance(Q[..., 2, 2])
     if on_misalignment == "raise" and not np.all(resid <= tol):   # NaN also fails
-        bad = tuple(int(i) for i in np.argwhere(~(resid <= tol))[0])
-        d = bad[-1]
-        where = f" (batch index {bad[:-1]})" if len(bad) > 1 else ""
-        raise SpineRefNumericalError(
-            f"{disc_name(d)}{where}: dummy plane not aligned with body {d} after the planar and "
-            f"twist rotations: max |P0·S·R3(ψ) − R_{d}| = {float(resid[bad]):.3e} > tolerance "
-            f"{float(tol[bad]):.3e} (SPEC §6, task 10.2); planar angle "
-            f"{float(pt.phi[bad]):.6g} rad, twist {float(pt.psi[bad]):.6g} rad")
+        raise SpineRefNumericalError(_misalignment_message(resid, tol, pt))
 
     # angles in N: c = P0·(cx, cy, 0) = sinφ·n; φ·n = (φ/sinφ)·c
     cN = pt.cx[..., None] * P0[..., :, 0] + pt.cy[..., None] * P0[..., :, 1]
