@@ -48,7 +48,9 @@ class Kinematics:
 def split_state(x) -> tuple[np.ndarray, np.ndarray]:
     """x (..., 36) → θ (..., 18), θ̇ (..., 18), with a clear error for a wrong shape or a
     non-finite entry."""
-    x = np.asarray(x, dtype=float)
+    x = np.asarray(x)
+    if not np.iscomplexobj(x):
+        x = x.astype(float, copy=False)
     if x.shape[-1:] != (36,):
         raise SpineRefInputError(f"state must have 36 values in its last axis, got shape {x.shape}",
                                  parameter="x")
@@ -59,26 +61,29 @@ def split_state(x) -> tuple[np.ndarray, np.ndarray]:
     return x[..., :18], x[..., 18:]
 
 
-def kinematics(params, x, *, check_gimbal: bool = True) -> Kinematics:
+def kinematics(params, x, *, check_gimbal: bool = True, partials: bool = True) -> Kinematics:
     """Evaluate the kinematics of state(s) ``x`` (..., 36) for ``params`` (ModelParameters or a
     Model). Raises SpineRefInputError near the gimbal singularity (|q2| within
-    :data:`GIMBAL_MARGIN_RAD` of 90°) unless ``check_gimbal`` is False."""
+    :data:`GIMBAL_MARGIN_RAD` of 90°) unless ``check_gimbal`` is False. With ``partials=False``
+    ∂O/∂θ is skipped (``dOdq`` = None; point Jacobians then unavailable) —
+    what the state derivative needs. A complex ``x`` passes through (complex-step derivatives)."""
     params = getattr(params, "params", params)
     theta, thetad = split_state(x)
     if check_gimbal:
         q2 = theta.reshape(theta.shape[:-1] + (6, 3))[..., 1]
-        near = np.abs(np.cos(q2)) < np.sin(GIMBAL_MARGIN_RAD)
+        near = np.abs(np.cos(q2.real)) < np.sin(GIMBAL_MARGIN_RAD)
         if np.any(near):
             b = int(np.argwhere(near)[0][-1])
             raise SpineRefInputError(
-                f"body {b}: q2 = {np.rad2deg(q2[tuple(np.argwhere(near)[0])]):.3f}° is within "
+                f"body {b}: q2 = {np.rad2deg(q2.real[tuple(np.argwhere(near)[0])]):.3f}° is within "
                 f"{np.rad2deg(GIMBAL_MARGIN_RAD):.0f}° of ±90°, the gimbal singularity of the "
                 "1-2-3 angle set; the angular-velocity map is singular there", parameter="x")
     lam = params.lordosis_rad
     R, dRdq, dR = rotationmatrices(theta, lam, thetad)
-    O, dOdq, dO = origin_body(R, dRdq, params.spacings, params.Lp, thetad)
+    O, dOdq, dO = origin_body(R, dRdq if partials else None, params.spacings, params.Lp,
+                              thetad, dR)
     W = angular_velocity_map(theta, lam)
-    omega = np.einsum("...bij,...bj->...bi", W, thetad.reshape(thetad.shape[:-1] + (6, 3)))
+    omega = (W @ thetad.reshape(thetad.shape[:-1] + (6, 3))[..., None])[..., 0]
     return Kinematics(theta, thetad, R, dR, dRdq, O, dO, dOdq, W, omega)
 
 
@@ -131,8 +136,8 @@ def points_component_major(kin: Kinematics, points: np.ndarray, groups: tuple):
     flattened to (batch·3, 3) and multiplied by the body's points (3, n_b)."""
     batch = kin.batch_shape
     P = points.shape[0]
-    posT = np.empty(batch + (3, P))
-    velT = np.empty(batch + (3, P))
+    posT = np.empty(batch + (3, P), dtype=kin.R.dtype)
+    velT = np.empty(batch + (3, P), dtype=kin.R.dtype)
     R = kin.R.reshape((-1, 7, 3, 3))
     dR = kin.dR.reshape((-1, 7, 3, 3))
     O = kin.O.reshape((-1, 7, 3))

@@ -46,15 +46,17 @@ def rotationmatrices(theta: np.ndarray, lordosis_rad: np.ndarray, thetad: np.nda
     w_k the k-th column of the angular-velocity map (:func:`angular_velocity_map`), and
     dR/dt = [ω]×·R — both exact identities for this angle set.
     """
-    theta = np.asarray(theta, dtype=float)
+    theta = _as_num(theta)
     lam = np.asarray(lordosis_rad, dtype=float)
     batch = theta.shape[:-1]
+    qd = None if thetad is None else _as_num(thetad)
+    dt = np.result_type(theta, qd if qd is not None else theta)
     q = theta.reshape(batch + (6, 3))
     a = q[..., 0] + lam[:6]
     ca, sa = np.cos(a), np.sin(a)
     cb, sb = np.cos(q[..., 1]), np.sin(q[..., 1])
     cc, sc = np.cos(q[..., 2]), np.sin(q[..., 2])
-    Rall = np.empty(batch + (7, 3, 3))
+    Rall = np.empty(batch + (7, 3, 3), dtype=dt)
     R = Rall[..., :6, :, :]
     sasb, casb = sa * sb, ca * sb
     R[..., 0, 0] = cb * cc
@@ -72,16 +74,22 @@ def rotationmatrices(theta: np.ndarray, lordosis_rad: np.ndarray, thetad: np.nda
     dRdq = _skew(np.swapaxes(W, -1, -2)) @ R[..., None, :, :]   # (..., 6, 3 k, 3, 3)
     dR = None
     if thetad is not None:
-        qd = np.asarray(thetad, dtype=float).reshape(batch + (6, 3))
+        qd = qd.reshape(batch + (6, 3))
         omega = (W @ qd[..., None])[..., 0]
-        dR = np.zeros(batch + (7, 3, 3))
+        dR = np.zeros(batch + (7, 3, 3), dtype=dt)
         dR[..., :6, :, :] = _skew(omega) @ R
     return Rall, dRdq, dR
 
 
+def _as_num(a) -> np.ndarray:
+    """Float array, or complex when given complex (so a complex-step perturbation passes)."""
+    a = np.asarray(a)
+    return a if np.iscomplexobj(a) else a.astype(float, copy=False)
+
+
 def _skew(w: np.ndarray) -> np.ndarray:
     """[w]× for w (..., 3), shape (..., 3, 3)."""
-    S = np.zeros(w.shape + (3,))
+    S = np.zeros(w.shape + (3,), dtype=w.dtype)
     S[..., 0, 1] = -w[..., 2]
     S[..., 0, 2] = w[..., 1]
     S[..., 1, 0] = w[..., 2]
@@ -92,7 +100,7 @@ def _skew(w: np.ndarray) -> np.ndarray:
 
 
 def _omega_columns(ca, sa, cb, sb) -> np.ndarray:
-    W = np.zeros(ca.shape + (3, 3))
+    W = np.zeros(ca.shape + (3, 3), dtype=np.result_type(ca, cb))
     W[..., 0, 0] = 1.0
     W[..., 1, 1] = ca
     W[..., 2, 1] = sa
@@ -105,7 +113,7 @@ def _omega_columns(ca, sa, cb, sb) -> np.ndarray:
 def angular_velocity_map(theta: np.ndarray, lordosis_rad: np.ndarray) -> np.ndarray:
     """W_b, shape (..., 6, 3, 3): ω_b (in N) = W_b · q̇_b, columns e1, R1(λ+q1)·e2, R1·R2·e3
     (SPEC §1 angle order). Also the partial velocities ∂ω_b/∂q̇_{b,k} (task 9.4)."""
-    theta = np.asarray(theta, dtype=float)
+    theta = _as_num(theta)
     q = theta.reshape(theta.shape[:-1] + (6, 3))
     a = q[..., 0] + np.asarray(lordosis_rad, dtype=float)[:6]
     return _omega_columns(np.cos(a), np.sin(a), np.cos(q[..., 1]), np.sin(q[..., 1]))
