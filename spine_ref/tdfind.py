@@ -100,6 +100,16 @@ class _Sweep:
         self.L = U[:, : self.r].astype(complex)                    # (n, r)
         self.R = (S[: self.r, None] * Vh[: self.r]).astype(complex)  # (r, n)
         self.I = np.eye(self.n)
+        # modal form for the coarse sweep: Ji = P·diag(ev)·P⁻¹ ⇒
+        # K(ω) = (R P)·diag(1/(jω − ev))·(P⁻¹ L), O(m·r²·n) for all m frequencies at once.
+        # Used only when P is well conditioned (error ~ cond(P)·eps in |μ|, ≤ 1e-10 here);
+        # crossings are always refined with the exact solve-based K(ω).
+        self.modal = None
+        if method == "reduced" and self.r > 0:
+            ev, P = np.linalg.eig(Ji)
+            if np.linalg.cond(P) <= 1e6:
+                Pinv = np.linalg.inv(P)
+                self.modal = (ev, self.R @ P, Pinv @ self.L)
 
     def mu(self, omegas: np.ndarray) -> np.ndarray:
         """Non-zero eigenvalues μ = 1/λ at each frequency, shape (len(omegas), r)."""
@@ -136,8 +146,21 @@ class _Sweep:
         return mu[order[: self.r]]
 
     def moduli(self, omegas) -> np.ndarray:
-        """Sorted (descending) |μ| at each frequency, shape (m, r)."""
+        """Sorted (descending) |μ| at each frequency, shape (m, r) (exact solve-based K)."""
         return -np.sort(-np.abs(self.mu(omegas)), axis=1)
+
+    def moduli_sweep(self, omegas) -> np.ndarray:
+        """As :meth:`moduli`, through the modal form when available (grid bracketing only)."""
+        if self.modal is None:
+            return self.moduli(omegas)
+        ev, W, Z = self.modal
+        omegas = np.asarray(omegas, dtype=float)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            d = 1.0 / (1j * omegas[:, None] - ev[None, :])          # (m, n)
+        if not np.all(np.isfinite(d)):
+            return self.moduli(omegas)
+        K = np.einsum("kn,mn,nl->mkl", W, d, Z, optimize=True)
+        return -np.sort(-np.abs(np.linalg.eigvals(K)), axis=1)
 
 
 def unit_circle_moduli(Ji, Jd, omegas, method: str = "reduced",
@@ -224,7 +247,7 @@ def tdfind(Ji, Jd, omega_max: float, n_grid: int = 4000, *, method: str = "reduc
     grid = frequency_grid(float(omega_max), int(n_grid))
     if sweep.r == 0 or grid.size < 2:
         return sorted(crossings, key=lambda c: c.tau)
-    g = sweep.moduli(grid) - 1.0                                   # (m, r)
+    g = sweep.moduli_sweep(grid) - 1.0                                   # (m, r)
 
     brackets: set[tuple[int, float, float]] = set()
 
@@ -244,7 +267,7 @@ def tdfind(Ji, Jd, omega_max: float, n_grid: int = 4000, *, method: str = "reduc
                              & (np.sign(g[:-1]) == np.sign(g[1:])), axis=1))[0]
     if near.size:
         sub = np.concatenate([np.linspace(grid[i], grid[i + 1], n_sub + 1)[1:-1] for i in near])
-        gs = sweep.moduli(sub) - 1.0
+        gs = sweep.moduli_sweep(sub) - 1.0
         # sub-cells: each near cell with its end points
         for j, i in enumerate(near):
             w = np.concatenate([[grid[i]], sub[j * (n_sub - 1):(j + 1) * (n_sub - 1)],
@@ -255,6 +278,16 @@ def tdfind(Ji, Jd, omega_max: float, n_grid: int = 4000, *, method: str = "reduc
     for k, a, b in sorted(brackets):
         f = lambda w, k=k: float(sweep.moduli([w])[0, k] - 1.0)  # noqa: E731
         fa, fb = f(a), f(b)
+        if fa * fb > 0:
+            # the modal sweep and the exact K disagree in sign at an end point (|g| ≲ 1e-10):
+            # widen the bracket by one cell width on each side
+            d = b - a
+            a2, b2 = max(a - d, 0.5 * a), b + d
+            fa2, fb2 = f(a2), f(b2)
+            if fa2 * fb < 0:
+                a, fa = a2, fa2
+            elif fa * fb2 < 0:
+                b, fb = b2, fb2
         if fa == 0:
             w_star = a
         elif fb == 0:

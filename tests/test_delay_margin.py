@@ -152,7 +152,9 @@ def test_tdfmax_bounds_every_crossing(seed):
 
 # --------------------------------------------------------------------------------------------
 # second order
-SECOND_ORDER_CASES = [(0.5, 1.0, 2.0), (1.0, 4.0, 10.0), (0.2, 1.0, 0.5), (0.1, 2.0, 1.0)]
+# (2, 1, 3): c² = 4k, Ji is defective (double eigenvalue −1), the modal sweep is skipped
+SECOND_ORDER_CASES = [(0.5, 1.0, 2.0), (1.0, 4.0, 10.0), (0.2, 1.0, 0.5), (0.1, 2.0, 1.0),
+                      (2.0, 1.0, 3.0)]
 
 
 @pytest.mark.parametrize("c,k,g", SECOND_ORDER_CASES)
@@ -261,6 +263,17 @@ def test_36_generalized_method_agrees(big):
     Ji, Jd, res = big
     res_g = tdinvest(Ji, Jd, method="generalized", n_grid=1500)
     assert res_g.tau_m == pytest.approx(res.tau_m, rel=1e-10)
+
+
+def test_modal_sweep_matches_solve(big):
+    from spine_ref.tdfind import _Sweep, frequency_grid
+
+    Ji, Jd, res = big
+    sw = _Sweep(Ji, Jd, "reduced", 36 * EPS)
+    assert sw.modal is not None
+    w = frequency_grid(res.omega_max, 400)
+    # modal error ~ cond(P)·eps·|μ|; cond(P) of this Ji ≈ 10–100, |μ| ≤ 1e3 near poles
+    np.testing.assert_allclose(sw.moduli_sweep(w), sw.moduli(w), rtol=1e-9, atol=1e-12)
 
 
 def test_36_crossings_have_unit_modulus_eigenvalue(big):
