@@ -1,0 +1,272 @@
+"""One scenario end to end — port of ``spine_main`` (SPEC §8–§11).
+
+A :class:`Scenario` is a plain value (frozen, hashable, JSON-serialisable); :func:`run_scenario`
+is a pure function of it: build the model (lordosis case, load) → Jacobian pieces and equilibrium
+constraints at the reference state → optimal activations (≥ 5 seeded starts) → eigenvalues →
+delay margin (Chen) → nonlinear delay simulation at 0.99·τm → D(t) and its verdict.
+Solver trouble at any step is a reported outcome (``status``/``messages``), never an exception.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+
+from .errors import SpineRefInputError
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Inputs of one run (SPEC §11 defaults: normal lordosis, 200 N at T4, q = 20, b = 2,
+    Gp = 10, Gd = 0).
+
+    case : lordosis case name or total lordosis; load_N : N; q, b : stiffness and damping gains;
+    Gp, Gd : reflex gains; n_starts, seed : optimiser starts; t_end : simulated time, s;
+    tau_factor : simulated delay / delay margin; disturbance_deg : initial flexion of body 0;
+    rtol, atol : DDE tolerances (dde23 defaults); reflex_scaling, clip_activation : the OPEN reflex
+    choices (ASSUMPTIONS.md); margin : stability margin of the optimisation, 1/s.
+    """
+
+    case: str = "normal_58.1"
+    load_N: float = 200.0
+    q: float = 20.0
+    b: float = 2.0
+    Gp: float = 10.0
+    Gd: float = 0.0
+    n_starts: int = 5
+    seed: int = 0
+    t_end: float = 5.0
+    simulate: bool = True
+    tau_factor: float = 0.99
+    disturbance_deg: float = 0.01
+    rtol: float = 1e-3
+    atol: float = 1e-6
+    reflex_scaling: str = "alpha_t"
+    clip_activation: bool = True
+    margin: float = 1e-6
+
+    def __post_init__(self):
+        from .model_parameters import lordosis_case
+        object.__setattr__(self, "case", str(self.case))
+        lordosis_case(self.case)  # raises a clear error for an unknown case
+        for name in ("load_N", "q", "b", "Gp", "Gd", "t_end", "tau_factor", "disturbance_deg",
+                     "rtol", "atol", "margin"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise SpineRefInputError(f"must be a finite number, got {v!r}", parameter=name)
+        for name in ("load_N", "q", "b"):
+            if getattr(self, name) < 0:
+                raise SpineRefInputError(f"must be >= 0, got {getattr(self, name)}", parameter=name)
+        if self.t_end <= 0 or self.tau_factor <= 0 or self.rtol <= 0 or self.atol <= 0:
+            raise SpineRefInputError("t_end, tau_factor, rtol and atol must be > 0",
+                                     parameter="t_end/tau_factor/rtol/atol")
+        if not isinstance(self.n_starts, int) or self.n_starts < 1:
+            raise SpineRefInputError(f"must be an integer >= 1, got {self.n_starts!r}",
+                                     parameter="n_starts")
+        if self.reflex_scaling not in ("alpha_t", "alpha0"):
+            raise SpineRefInputError("must be 'alpha_t' or 'alpha0'", parameter="reflex_scaling")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Scenario":
+        known = {f.name for f in fields(cls)}
+        unknown = set(d) - known
+        if unknown:
+            raise SpineRefInputError(f"unknown scenario fields: {sorted(unknown)}", parameter="scenario")
+        return cls(**d)
+
+    @property
+    def label(self) -> str:
+        return (f"{self.case}_{self.load_N:g}N_q{self.q:g}_b{self.b:g}_Gp{self.Gp:g}_Gd{self.Gd:g}"
+                .replace("/", "-"))
+
+
+@dataclass
+class ScenarioResult:
+    scenario: Scenario
+    status: str
+    messages: list = field(default_factory=list)
+    optimization: object = None
+    problem: object = None
+    delay: object = None
+    simulation: object = None
+    eigenvalues: np.ndarray | None = None
+    muscle_names: tuple = ()
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    def summary(self) -> str:
+        sc = self.scenario
+        lines = [f"scenario {sc.label}: {self.status}"]
+        o = self.optimization
+        if o is not None:
+            lines.append(f"  optimisation: {o.status}; metabolic power {o.power:.4g} W, "
+                         f"muscle force {o.muscle_force_sum:.4g} N, max Re λ "
+                         f"{o.max_real_eigenvalue:.3g} 1/s, equilibrium residual "
+                         f"{o.equilibrium_residual:.2g}")
+        d = self.delay
+        if d is not None:
+            lines.append(f"  delay margin: {d.status}; τm = {d.tau_m:.4g} s"
+                         + (" (below the 60 ms reflex limit: counts as unstable)"
+                            if d.below_reflex_limit else ""))
+        s = self.simulation
+        if s is not None:
+            lines.append(f"  simulation: {s.status}; τ = {s.tau:.4g} s over {s.t[-1]:.3g} s; "
+                         f"D(t) {s.trend.verdict} (slope of log envelope {s.trend.slope:.3g} 1/s)")
+        for m in self.messages:
+            lines.append(f"  note: {m}")
+        lines.append("  timings: " + ", ".join(f"{k} {v:.2f} s" for k, v in self.timings.items()))
+        return "\n".join(lines)
+
+    def to_json(self) -> dict:
+        o, d, s = self.optimization, self.delay, self.simulation
+        out = {"scenario": self.scenario.to_dict(), "status": self.status,
+               "messages": list(self.messages), "timings_s": self.timings}
+        if o is not None:
+            out["optimization"] = {
+                "status": o.status, "reason": o.reason, "power_W": _f(o.power),
+                "muscle_force_N": _f(o.muscle_force_sum),
+                "max_real_eigenvalue": _f(o.max_real_eigenvalue),
+                "equilibrium_residual": _f(o.equilibrium_residual),
+                "alpha": None if o.alpha is None else dict(zip(self.muscle_names, map(float, o.alpha))),
+                "starts": [{"index": st.index, "power_W": _f(st.power), "feasible": st.feasible,
+                            "max_real_eigenvalue": _f(st.max_real_eigenvalue),
+                            "exit_status": st.exit_status, "message": st.message,
+                            "iterations": st.iterations, "time_s": st.time_s} for st in o.starts],
+                "seed": o.seed, "method": o.method, "tolerances": o.tolerances}
+        if self.eigenvalues is not None:
+            out["eigenvalues"] = [[float(z.real), float(z.imag)] for z in self.eigenvalues]
+        if d is not None:
+            out["delay_margin"] = {"status": d.status, "tau_m_s": _f(d.tau_m),
+                                   "omega_c_rad_s": _f(d.omega_c),
+                                   "below_reflex_limit": bool(d.below_reflex_limit),
+                                   "message": d.message}
+        if s is not None:
+            out["simulation"] = {"status": s.status, "message": s.message, "tau_s": s.tau,
+                                 "verdict": s.trend.verdict, "log_slope": _f(s.trend.slope),
+                                 "r2": _f(s.trend.r2)}
+        return out
+
+
+def _f(x):
+    x = float(x)
+    return x if math.isfinite(x) else str(x)
+
+
+def build_problem(model, sc: Scenario):
+    """The optimisation problem of a scenario: equilibrium constraints and the Jacobian pieces at
+    the reference state (SPEC §8), muscle masses (ASSUMPTIONS.md) and fmax."""
+    from .jacobians import jacobian_pieces
+    from .musclemodel import muscle_masses
+    from .nlcon import StabilityProblem
+
+    pieces = jacobian_pieces(model, q=sc.q, b=sc.b, Gp=sc.Gp, Gd=sc.Gd)
+    problem = StabilityProblem(masses=muscle_masses(model), Aeq=pieces.Aeq, beq=pieces.beq,
+                               J0=pieces.J0, Ja=pieces.Ja, Jd0=pieces.Jd0, Jda=pieces.Jda,
+                               fmax=model.fmax_N, names=model.names)
+    return problem, pieces
+
+
+def run_scenario(sc: Scenario, progress=lambda msg: None) -> ScenarioResult:
+    """Run one scenario (see module docstring). Never raises for solver trouble."""
+    from .model import build_model
+    from .model_parameters import lordosis_case
+    from .optimize import optimize
+    from .tdinvest import tdinvest
+
+    timings = {}
+    t0 = time.perf_counter()
+    model = build_model(lordosis_case(sc.case), load_N=sc.load_N)
+    res = ScenarioResult(sc, status="ok", muscle_names=model.names)
+    progress(f"{sc.label}: building Jacobian pieces")
+    problem, pieces = build_problem(model, sc)
+    res.problem = problem
+    timings["jacobian pieces"] = time.perf_counter() - t0
+
+    progress(f"{sc.label}: optimising ({sc.n_starts} starts)")
+    t1 = time.perf_counter()
+    opt = optimize(problem, n_starts=sc.n_starts, seed=sc.seed, margin=sc.margin)
+    res.optimization = opt
+    timings["optimisation"] = time.perf_counter() - t1
+    if not opt.success:
+        res.status = f"no optimum: {opt.status}"
+        res.messages.append(opt.reason)
+        res.timings = timings
+        return res
+    res.eigenvalues = np.asarray(opt.eigenvalues)
+
+    progress(f"{sc.label}: delay margin")
+    t2 = time.perf_counter()
+    Ji, Jd = problem.jacobian_parts(opt.alpha)
+    dm = tdinvest(Ji, Jd)
+    res.delay = dm
+    timings["delay margin"] = time.perf_counter() - t2
+    if dm.status == "unstable at zero delay":
+        res.status = "unstable at zero delay"
+        res.messages.append(dm.message)
+    elif dm.below_reflex_limit:
+        res.messages.append(f"τm = {dm.tau_m:.4g} s < 0.06 s: reflexes cannot act this fast; the "
+                            "posture counts as unstable (SPEC §9)")
+
+    if sc.simulate and dm.stable_at_zero_delay:
+        from .spinedyn import spinedyn
+        tau = sc.tau_factor * dm.tau_m if math.isfinite(dm.tau_m) else 0.1
+        if not math.isfinite(dm.tau_m):
+            res.messages.append("delay-independent stability: simulated with τ = 0.1 s")
+        progress(f"{sc.label}: nonlinear delay simulation, τ = {tau:.4g} s, {sc.t_end:g} s")
+        t3 = time.perf_counter()
+        res.simulation = spinedyn(model, opt.alpha, sc, tau)
+        timings["simulation"] = time.perf_counter() - t3
+        if res.simulation.status != "ok":
+            res.messages.append(f"simulation: {res.simulation.message}")
+    timings["total"] = time.perf_counter() - t0
+    res.timings = timings
+    return res
+
+
+# ---------------------------------------------------------------------------------------------
+# output
+def write_results(res: ScenarioResult, out_dir, *, plots: bool = True) -> Path:
+    """results folder ``out_dir/<label>/``: results.json, activations.csv, eigenvalues.csv,
+    D_t.csv and plots (eigenvalues, right/left activations, D(t)). Each file is written atomically."""
+    from .report import atomic_write
+
+    folder = Path(out_dir) / res.scenario.label
+    folder.mkdir(parents=True, exist_ok=True)
+    atomic_write(folder / "results.json",
+                 lambda p: p.write_text(json.dumps(res.to_json(), indent=2), encoding="utf-8"))
+    o = res.optimization
+    if o is not None and o.alpha is not None:
+        from .costfun import costfun
+        masses = res.problem.masses
+        def w(p):
+            with open(p, "w", newline="", encoding="utf-8") as fh:
+                wr = csv.writer(fh)
+                wr.writerow(["muscle", "side", "activation", "force_N", "mass_kg", "power_W"])
+                for i, n in enumerate(res.muscle_names):
+                    pw = costfun(o.alpha[i:i + 1], masses[i:i + 1])[0]
+                    wr.writerow([n, n[0], f"{o.alpha[i]:.10g}", f"{o.forces[i]:.10g}",
+                                 f"{masses[i]:.6g}", f"{pw:.10g}"])
+        atomic_write(folder / "activations.csv", w)
+    if res.eigenvalues is not None:
+        ev = res.eigenvalues
+        atomic_write(folder / "eigenvalues.csv", lambda p: np.savetxt(
+            p, np.c_[ev.real, ev.imag], delimiter=",", header="real,imag", comments=""))
+    s = res.simulation
+    if s is not None:
+        atomic_write(folder / "D_t.csv", lambda p: np.savetxt(
+            p, np.c_[s.t, s.D, s.D_robust], delimiter=",", header="t_s,D_thesis,D_robust", comments=""))
+    if plots:
+        from .plots import scenario_plots
+        scenario_plots(res, folder)
+    return folder

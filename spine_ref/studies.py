@@ -1,0 +1,206 @@
+"""The thesis's parameter studies (SPEC §11), each a list of plain :class:`Scenario` values run by
+the pure function :func:`spine_ref.spine_main.run_scenario`.
+
+* ``stiffness``: q ∈ {0.9, 1, 2, 4, 5, 10, 15, 20, 25, 30, 35, 40}, 200 N at T4, Gp = 10, Gd = 0,
+  b = 2, normal lordosis → metabolic power and muscle force per q, and q_critical.
+* ``lordosis``: the five cases unloaded and with 200 N, q = 20 → power per case, right-side
+  activations, share of power per muscle group, left/right asymmetry; q_critical for 32.1°, 58.1°,
+  84.1° with 200 N; optionally the nonlinear verification (D(t)) for 32.1°, 58.1°, 84.1°.
+* ``qcritical``: q_critical of the normal case with 200 N.
+
+q_critical is the smallest q (on a 0.1 grid) for which a stable optimum exists. Searched by
+bisection over the grid, which assumes stability is monotone in q (more short-range stiffness
+never destabilises; ASSUMPTIONS.md A-11.1) — the bracketing runs are reported so it can be checked.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from .spine_main import Scenario, run_scenario
+
+STIFFNESS_GAINS = (0.9, 1, 2, 4, 5, 10, 15, 20, 25, 30, 35, 40)
+LORDOSIS_CASES = ("hypolordosis_10", "hypolordosis_32.1", "normal_58.1", "hyperlordosis_84.1",
+                  "hyperlordosis_89")
+QCRIT_CASES = ("hypolordosis_32.1", "normal_58.1", "hyperlordosis_84.1")
+BASE = Scenario(case="normal_58.1", load_N=200.0, q=20.0, b=2.0, Gp=10.0, Gd=0.0, simulate=False)
+
+#: muscle groups of SPEC §11 by name stem (side letter removed)
+MUSCLE_GROUPS = {
+    "external obliques": "ExtOb", "internal obliques": "IntOb", "pars lumborum": "ParsL",
+    "longissimus thoracis": "LongT", "latissimus dorsi": "LatD", "multifidus": "Mult",
+    "quadratus lumborum": "Quad", "iliocostalis lumborum": "IlioLum", "rectus abdominis": "RectAb",
+    "psoas": "Psoa",
+}
+
+
+def muscle_group(name: str) -> str:
+    stem = name[1:]
+    for group, prefix in MUSCLE_GROUPS.items():
+        if stem.startswith(prefix):
+            return group
+    return "other"
+
+
+def power_shares(names, alpha, masses) -> dict[str, float]:
+    """Share of metabolic power per muscle group (fractions summing to 1)."""
+    from .costfun import costfun
+    per = np.array([costfun(np.array([a]), np.array([m]))[0] for a, m in zip(alpha, masses)])
+    total = per.sum()
+    out = {g: 0.0 for g in list(MUSCLE_GROUPS) + ["other"]}
+    for n, p in zip(names, per):
+        out[muscle_group(n)] += p
+    return {g: (v / total if total > 0 else math.nan) for g, v in out.items() if v or g != "other"}
+
+
+def asymmetry(names, alpha) -> float:
+    """max |α_right − α_left| over mirrored pairs (0 for a symmetric solution)."""
+    names = list(names)
+    return max(abs(alpha[i] - alpha[names.index("L" + n[1:])])
+               for i, n in enumerate(names) if n.startswith("R"))
+
+
+def stable_optimum_exists(sc: Scenario) -> tuple[bool, object]:
+    res = run_scenario(replace(sc, simulate=False))
+    return bool(res.optimization is not None and res.optimization.success), res
+
+
+def q_critical(base: Scenario, q_lo: float = 0.1, q_hi: float = 40.0, step: float = 0.1,
+               progress=lambda m: None) -> dict:
+    """Smallest q on the grid q_lo, q_lo+step, … ≤ q_hi with a stable optimum (bisection)."""
+    grid = np.round(np.arange(q_lo, q_hi + step / 2, step), 10)
+    runs = {}
+
+    def ok(i):
+        q = float(grid[i])
+        if q not in runs:
+            progress(f"  q_critical search ({base.case}, {base.load_N:g} N): q = {q:g}")
+            runs[q] = stable_optimum_exists(replace(base, q=q))[0]
+        return runs[q]
+
+    if not ok(len(grid) - 1):
+        return {"q_critical": None, "message": f"no stable optimum up to q = {q_hi:g}", "runs": runs}
+    if ok(0):
+        return {"q_critical": float(grid[0]), "message": f"stable already at q = {grid[0]:g}",
+                "runs": runs}
+    lo, hi = 0, len(grid) - 1  # ok(lo) False, ok(hi) True
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if ok(mid):
+            hi = mid
+        else:
+            lo = mid
+    return {"q_critical": float(grid[hi]), "message": f"unstable at q = {grid[lo]:g}, stable at "
+            f"q = {grid[hi]:g} (bisection on a {step:g} grid, monotonicity assumed)", "runs": runs}
+
+
+def _row(res) -> dict:
+    o = res.optimization
+    d = res.delay
+    return {"case": res.scenario.case, "load_N": res.scenario.load_N, "q": res.scenario.q,
+            "status": res.status,
+            "power_W": None if o is None else o.power,
+            "muscle_force_N": None if o is None else o.muscle_force_sum,
+            "max_real_eigenvalue": None if o is None else o.max_real_eigenvalue,
+            "tau_m_s": None if d is None else d.tau_m,
+            "delay_status": None if d is None else d.status}
+
+
+def _write_rows(path: Path, rows: list[dict]):
+    from .report import atomic_write
+    def w(p):
+        with open(p, "w", newline="", encoding="utf-8") as fh:
+            wr = csv.DictWriter(fh, fieldnames=list(rows[0]))
+            wr.writeheader()
+            wr.writerows(rows)
+    atomic_write(path, w)
+
+
+def run_study(name: str, out_dir, *, n_starts: int = 5, simulate: bool = False,
+              progress=print) -> Path:
+    from .plots import _plt, save
+    from .report import atomic_write
+
+    folder = Path(out_dir) / f"study_{name}"
+    folder.mkdir(parents=True, exist_ok=True)
+    base = replace(BASE, n_starts=n_starts)
+    summary = {"study": name, "base": base.to_dict()}
+    if name == "stiffness":
+        rows = []
+        for i, q in enumerate(STIFFNESS_GAINS, 1):
+            progress(f"[{i}/{len(STIFFNESS_GAINS)}] stiffness study: q = {q:g}")
+            rows.append(_row(run_scenario(replace(base, q=float(q)))))
+        _write_rows(folder / "stiffness.csv", rows)
+        summary["rows"] = rows
+        summary["q_critical"] = q_critical(base, progress=progress)
+        plt = _plt()
+        fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+        qs = [r["q"] for r in rows if r["power_W"] is not None and math.isfinite(r["power_W"])]
+        ax[0].plot(qs, [r["power_W"] for r in rows if r["q"] in qs], "o-")
+        ax[0].set_xlabel("stiffness gain q")
+        ax[0].set_ylabel("metabolic power (W)")
+        ax[1].plot(qs, [r["muscle_force_N"] for r in rows if r["q"] in qs], "o-")
+        ax[1].set_xlabel("stiffness gain q")
+        ax[1].set_ylabel("required muscle force (N)")
+        fig.suptitle(f"stiffness study (q_critical = {summary['q_critical']['q_critical']})")
+        save(fig, folder / "stiffness.png")
+    elif name == "lordosis":
+        rows, shares, activ = [], {}, {}
+        scen = [replace(base, case=c, load_N=L) for L in (0.0, 200.0) for c in LORDOSIS_CASES]
+        for i, sc in enumerate(scen, 1):
+            progress(f"[{i}/{len(scen)}] lordosis study: {sc.case}, {sc.load_N:g} N")
+            res = run_scenario(replace(sc, simulate=simulate and sc.case in QCRIT_CASES))
+            row = _row(res)
+            o = res.optimization
+            if o is not None and o.success:
+                row["asymmetry"] = asymmetry(res.muscle_names, o.alpha)
+                shares[f"{sc.case}_{sc.load_N:g}N"] = power_shares(res.muscle_names, o.alpha,
+                                                                  res.problem.masses)
+                activ[f"{sc.case}_{sc.load_N:g}N"] = {n: float(a) for n, a in
+                                                      zip(res.muscle_names, o.alpha) if n.startswith("R")}
+            if res.simulation is not None:
+                row["D_verdict"] = res.simulation.trend.verdict
+                from .spine_main import write_results
+                write_results(res, folder / "simulations")
+            rows.append(row)
+        keys = sorted({k for r in rows for k in r})
+        _write_rows(folder / "lordosis.csv", [{k: r.get(k) for k in keys} for r in rows])
+        summary.update({"rows": rows, "power_shares": shares, "right_activations": activ})
+        summary["q_critical"] = {c: q_critical(replace(base, case=c), progress=progress)
+                                 for c in QCRIT_CASES}
+        if shares:
+            plt = _plt()
+            fig, ax = plt.subplots(figsize=(10, 5))
+            labels = list(shares)
+            bottom = np.zeros(len(labels))
+            for g in MUSCLE_GROUPS:
+                v = np.array([shares[k].get(g, 0.0) for k in labels])
+                ax.bar(labels, v, bottom=bottom, label=g)
+                bottom += v
+            ax.set_ylabel("share of metabolic power")
+            ax.tick_params(axis="x", rotation=45)
+            ax.legend(fontsize=7, ncol=2)
+            save(fig, folder / "power_shares.png")
+    elif name == "qcritical":
+        summary["q_critical"] = q_critical(base, progress=progress)
+    else:
+        raise ValueError(f"unknown study {name!r}")
+
+    def clean(o):
+        if isinstance(o, dict):
+            return {str(k): clean(v) for k, v in o.items()}
+        if isinstance(o, (list, tuple)):
+            return [clean(v) for v in o]
+        if isinstance(o, float) and not math.isfinite(o):
+            return str(o)
+        if isinstance(o, (np.floating, np.integer)):
+            return clean(o.item())
+        return o
+    atomic_write(folder / "summary.json",
+                 lambda p: p.write_text(json.dumps(clean(summary), indent=2), encoding="utf-8"))
+    return folder
