@@ -62,7 +62,8 @@ _EPS = np.finfo(float).eps
 #: being orthonormal only to round-off → 128 eps. The term c·cᵀ/(1 + cosφ) of S amplifies an
 #: absolute error δ of cosφ by ~2δ/(1 + cosφ)² · sin²φ ≈ 2δ/(1 + cosφ), hence the second term of
 #: the tolerance, which matters only as φ → π (a body upside down on the one below). Measured worst
-#: over 10⁵ random postures with |angles| ≤ 1.5 rad: see docs/assumptions_discs_muscles.md A-10.3.
+#: over 10⁵ random postures with |angles| ≤ 1.5 rad: 3.5 eps for φ < 90°, worst residual/tolerance
+#: 0.084 (φ up to 3.136 rad) — docs/assumptions_discs_muscles.md A-10.3.
 ALIGN_TOL_EPS = 128.0
 ALIGN_TOL_EPS_POLE = 32.0
 
