@@ -1,0 +1,113 @@
+"""Group 11 — generalised forces (task 11.1; generalizedForce.mlx, SPEC §5).
+
+Candidate: spine_ref.generalized_force (segment forces on both endpoints → per-body wrenches →
+partial velocities). Reference, sharing no code with it (legacy_fixtures/legacy_kinematics.py):
+
+* muscles — virtual work, Q = −∂(Σ_m T_m·ML_m)/∂θ with ML read from the legacy anatomy matrix M
+  (slots origin, node1…, terminal) and differentiated by complex step;
+* load — virtual work, Q_i = F·∂p/∂θ_i of the application point by complex step (dead load: the
+  direction of origin → terminal at θ = 0);
+* discs — virtual power, Q_i = Σ_b τ_b·∂ω_b/∂θ̇_i with ω from vee(Ṙ Rᵀ) by complex step and the
+  disc moments of ivd_calcs (task 10's subject) as the given input, +M_d on body d, −M_d on d+1.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from legacy_fixtures import legacy_kinematics as lk
+from spine_ref.generalized_force import disc_Q, generalized_force, load_Q, muscle_Q
+from spine_ref.ivd_calcs import ivd_calcs
+from spine_ref.kinematics import kinematics
+
+from .registry import compare, task
+
+EPS = np.finfo(float).eps
+SEED = 1111
+
+
+def _tensions(ctx):
+    """Deterministic test tensions: fmax·U(0, 1) (seeded), N."""
+    rng = np.random.default_rng(SEED)
+    return ctx.model.fmax_N * rng.uniform(0.0, 1.0, ctx.model.n_muscles)
+
+
+def _paths(M):
+    out = []
+    for row in M:
+        n = int(round(row[0]))
+        slots = [0, *range(2, n), 1]                 # origin, node1.., terminal (SPEC §3)
+        out.append([(row[1 + 4 * s:4 + 4 * s], int(round(row[4 + 4 * s]))) for s in slots])
+    return out
+
+
+def _ref_muscle(ctx, th, T):
+    p = ctx.params
+    lam, L, Lp = p.lordosis_rad, p.spacings, p.Lp
+    paths = _paths(ctx.model.M)
+
+    def work(t):
+        return sum(Tm * lk.muscle_length(t, lam, L, Lp, path) for Tm, path in zip(T, paths))
+    return -np.array([lk.partial(work, th, i) for i in range(18)])
+
+
+def _ref_load(ctx, th):
+    p, m = ctx.params, ctx.model
+    lam, L, Lp = p.lordosis_rad, p.spacings, p.Lp
+    Q = np.zeros(18)
+    for row, mag, kind in zip(m.E, m.load_magnitudes_N, m.load_kinds):
+        po, bo, pt, bt = row[1:4], int(row[4]), row[5:8], int(row[8])
+        at = th if kind == "follower" else np.zeros(18)
+        d = (lk.point_position(at, lam, L, Lp, pt, bt) - lk.point_position(at, lam, L, Lp, po, bo))
+        F = mag * d / np.linalg.norm(d)
+        for i in range(18):
+            Q[i] += F @ lk.partial(lambda t: lk.point_position(t, lam, L, Lp, po, bo), th, i)
+    return Q
+
+
+def _ref_disc(ctx, th, M):
+    p = ctx.params
+    lam = p.lordosis_rad
+    R = lk.body_to_n(th, lam)
+    tau = M - np.concatenate([np.zeros((1, 3)), M[:-1]])       # net on bodies 0..5
+    Q = np.zeros(18)
+    for i in range(18):
+        e = np.zeros(18)
+        e[i] = 1.0
+        Om = lk.along(lambda t: lk.body_to_n(t, lam), th, e)[:6] @ np.swapaxes(R[:6], -1, -2)
+        w = np.stack([Om[:, 2, 1], Om[:, 0, 2], Om[:, 1, 0]], axis=-1)
+        Q[i] = np.sum(tau * w)
+    return Q
+
+
+@task("11.1", reference="virtual work by complex step of the independent legacy chain (muscles: "
+      "−∂(ΣT·ML)/∂θ; load: F·∂p/∂θ) and virtual power of the disc moments",
+      kind="independent implementation")
+def outputs_11_1(ctx):
+    kin = kinematics(ctx.params, ctx.stateo)
+    T = _tensions(ctx)
+    M = ivd_calcs(ctx.params, kin).moments
+    return {"Q": generalized_force(ctx.model, kin, muscle_tension=T, disc_moments=M),
+            "Q_muscle": muscle_Q(ctx.model, kin, T), "Q_load": load_Q(ctx.model, kin),
+            "Q_disc": disc_Q(ctx.model, kin, M)}
+
+
+@outputs_11_1.checks
+def checks_11_1(ctx, out):
+    th = ctx.stateo[:18]
+    T = _tensions(ctx)
+    M = ivd_calcs(ctx.params, kinematics(ctx.params, ctx.stateo)).moments
+    Qm, Ql, Qd = _ref_muscle(ctx, th, T), _ref_load(ctx, th), _ref_disc(ctx, th, M)
+    # round-off: ≈ 150 segment terms of |T|·|moment arm| (≤ 0.6 m), each a few rounded products
+    tol_m = 64 * EPS * float(np.sum(np.abs(T))) * 0.6
+    tol_l = 64 * EPS * float(np.sum(ctx.model.load_magnitudes_N)) * 0.8
+    tol_d = 64 * EPS * float(np.sum(np.abs(M)))
+    return [
+        compare("Q muscles vs −∂(ΣT·ML)/∂θ (complex step)", out["Q_muscle"], Qm, tol_m,
+                "64·eps·Σ|T|·0.6 m: ≈ 150 segment terms, each a few rounded products"),
+        compare("Q load vs virtual work F·∂p/∂θ (complex step)", out["Q_load"], Ql, tol_l,
+                "64·eps·|F|·0.8 m (lever ≤ 0.8 m)"),
+        compare("Q discs vs virtual power τ·∂ω/∂θ̇ (complex step)", out["Q_disc"], Qd, tol_d,
+                "64·eps·Σ|M|: a few rounded products per term"),
+        compare("Q total vs sum of the references", out["Q"], Qm + Ql + Qd, tol_m + tol_l + tol_d,
+                "sum of the three tolerances"),
+    ]
