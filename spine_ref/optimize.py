@@ -163,6 +163,53 @@ class Confirmation:
 
 
 # ---------------------------------------------------------------------------- helpers
+def _openblas_thread_setters():
+    """(get, set) pairs of the OpenBLAS libraries numpy and scipy have loaded (wheel builds name
+    them scipy_openblas[64_]); empty where none is found (other BLAS, other OS)."""
+    import ctypes
+    try:
+        with open("/proc/self/maps") as fh:
+            paths = sorted({ln.split()[-1] for ln in fh if "openblas" in ln.lower()
+                            and ln.split()[-1].startswith("/")})
+    except OSError:
+        return []
+    out = []
+    for path in paths:
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for suffix in ("", "64_"):
+            for stem in ("scipy_openblas", "openblas"):
+                g = getattr(lib, f"{stem}_get_num_threads{suffix}", None)
+                st = getattr(lib, f"{stem}_set_num_threads{suffix}", None)
+                if g is not None and st is not None:
+                    out.append((g, st))
+                    break
+    return out
+
+
+class _BlasThreads:
+    """Context manager limiting OpenBLAS threads (restored on exit). The optimisation does many
+    tiny BLAS/LAPACK calls (36×36 eig, 90×90 SLSQP subproblems) that threads only slow down —
+    by up to 10× on a loaded machine (measured, docs/optimisation.md)."""
+
+    def __init__(self, n):
+        self.n, self.saved = n, []
+
+    def __enter__(self):
+        if self.n is not None:
+            for g, st in _openblas_thread_setters():
+                self.saved.append((st, int(g())))
+                st(int(self.n))
+        return self
+
+    def __exit__(self, *exc):
+        for st, k in self.saved:
+            st(k)
+        return False
+
+
 def solver_options(method: str, options: dict | None = None) -> dict:
     """scipy options equivalent to fmincon's defaults (SPEC §8), updated by ``options``.
 
@@ -405,7 +452,8 @@ def _run_start(problem, index, a0, method, opts, ev, As, bs, margin, ctol) -> St
 def optimize(problem: StabilityProblem, n_starts: int = 5, seed: int | None = 0,
              margin: float = DEFAULT_MARGIN, method: str = "SLSQP", options: dict | None = None,
              formulation: str = "all", smoothing: float = DEFAULT_SMOOTHING,
-             start_points=None, precheck: bool = True) -> OptimizationResult:
+             start_points=None, precheck: bool = True,
+             blas_threads: int | None = 1) -> OptimizationResult:
     """Minimise metabolic power subject to equilibrium, bounds and stability (SPEC §8).
 
     Ports ``optimize.m`` (problem set-up) and ``run_fmincon.mlx`` (multi-start fmincon).
@@ -424,6 +472,7 @@ def optimize(problem: StabilityProblem, n_starts: int = 5, seed: int | None = 0,
         draw them; ``seed`` is recorded as None).
     precheck : run :func:`check_equilibrium` first (an LP; gives a clear "infeasible
         equilibrium" instead of five failed solves).
+    blas_threads : OpenBLAS threads during the call (restored afterwards); None = leave alone.
 
     Returns an :class:`OptimizationResult`; never raises for solver trouble.
     """
@@ -472,8 +521,9 @@ def optimize(problem: StabilityProblem, n_starts: int = 5, seed: int | None = 0,
 
     As, bs, _, _ = _scaled_equality(problem)
     ev = _Evaluator(problem, float(margin), formulation, float(smoothing))
-    starts = tuple(_run_start(problem, i, X0[i], method, opts, ev, As, bs, float(margin), ctol)
-                   for i in range(X0.shape[0]))
+    with _BlasThreads(blas_threads):
+        starts = tuple(_run_start(problem, i, X0[i], method, opts, ev, As, bs, float(margin),
+                                  ctol) for i in range(X0.shape[0]))
 
     feas = [s for s in starts if s.feasible]
     if feas:

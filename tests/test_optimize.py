@@ -269,3 +269,10 @@ def test_solver_options_mapping():
 def test_bad_arguments_raise(kw, param):
     with pytest.raises(SpineRefInputError, match=param):
         optimize(_oscillator_problem(), **kw)
+
+
+def test_blas_threads_restored():
+    from spine_ref.optimize import _openblas_thread_setters
+    before = [g() for g, _ in _openblas_thread_setters()]
+    optimize(_oscillator_problem(), n_starts=1, blas_threads=1)
+    assert [g() for g, _ in _openblas_thread_setters()] == before
