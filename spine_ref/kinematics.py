@@ -13,11 +13,12 @@ import numpy as np
 
 from .errors import SpineRefInputError
 from .origin_body import origin_body
-from .rotationmatrices import angular_velocity_map, rotationmatrices
+from .rotationmatrices import rotation_kinematics
 
 #: |q2| closer than this to 90° is reported as near the gimbal singularity of the 1-2-3 angle set
 #: (the map q̇ → ω loses rank as cos q2 → 0); 1° leaves cond(W) ≲ 1/sin(1°) ≈ 57.
 GIMBAL_MARGIN_RAD = np.deg2rad(1.0)
+_SIN_GIMBAL = float(np.sin(GIMBAL_MARGIN_RAD))
 
 
 @dataclass(frozen=True)
@@ -54,7 +55,7 @@ def split_state(x) -> tuple[np.ndarray, np.ndarray]:
     if x.shape[-1:] != (36,):
         raise SpineRefInputError(f"state must have 36 values in its last axis, got shape {x.shape}",
                                  parameter="x")
-    if not np.all(np.isfinite(x)):
+    if not np.isfinite(x).all():
         idx = np.argwhere(~np.isfinite(x))[0]
         raise SpineRefInputError(f"state has a non-finite value at index {tuple(int(i) for i in idx)}",
                                  parameter="x")
@@ -65,25 +66,22 @@ def kinematics(params, x, *, check_gimbal: bool = True, partials: bool = True) -
     """Evaluate the kinematics of state(s) ``x`` (..., 36) for ``params`` (ModelParameters or a
     Model). Raises SpineRefInputError near the gimbal singularity (|q2| within
     :data:`GIMBAL_MARGIN_RAD` of 90°) unless ``check_gimbal`` is False. With ``partials=False``
-    ∂O/∂θ is skipped (``dOdq`` = None; point Jacobians then unavailable) —
+    the angle partials are skipped (``dRdq`` = ``dOdq`` = None; no point Jacobians) —
     what the state derivative needs. A complex ``x`` passes through (complex-step derivatives)."""
     params = getattr(params, "params", params)
     theta, thetad = split_state(x)
+    lam = params.lordosis_rad
+    R, dRdq, dR, W, omega, cos_q2 = rotation_kinematics(theta, lam, thetad, partials)
     if check_gimbal:
-        q2 = theta.reshape(theta.shape[:-1] + (6, 3))[..., 1]
-        near = np.abs(np.cos(q2.real)) < np.sin(GIMBAL_MARGIN_RAD)
-        if np.any(near):
+        near = np.abs(cos_q2.real) < _SIN_GIMBAL
+        if near.any():
+            q2 = theta.reshape(theta.shape[:-1] + (6, 3))[..., 1]
             b = int(np.argwhere(near)[0][-1])
             raise SpineRefInputError(
                 f"body {b}: q2 = {np.rad2deg(q2.real[tuple(np.argwhere(near)[0])]):.3f}° is within "
                 f"{np.rad2deg(GIMBAL_MARGIN_RAD):.0f}° of ±90°, the gimbal singularity of the "
                 "1-2-3 angle set; the angular-velocity map is singular there", parameter="x")
-    lam = params.lordosis_rad
-    R, dRdq, dR = rotationmatrices(theta, lam, thetad)
-    O, dOdq, dO = origin_body(R, dRdq if partials else None, params.spacings, params.Lp,
-                              thetad, dR)
-    W = angular_velocity_map(theta, lam)
-    omega = (W @ thetad.reshape(thetad.shape[:-1] + (6, 3))[..., None])[..., 0]
+    O, dOdq, dO = origin_body(R, dRdq, params.spacings, params.Lp, thetad, dR)
     return Kinematics(theta, thetad, R, dR, dRdq, O, dO, dOdq, W, omega)
 
 
@@ -136,6 +134,9 @@ def points_component_major(kin: Kinematics, points: np.ndarray, groups: tuple):
     flattened to (batch·3, 3) and multiplied by the body's points (3, n_b)."""
     batch = kin.batch_shape
     P = points.shape[0]
+    nb = int(np.prod(batch)) if batch else 1
+    if nb <= _SMALL_BATCH and all(isinstance(idx, slice) for _, idx in groups):
+        return _points_all_bodies(kin, points, groups)
     posT = np.empty(batch + (3, P), dtype=kin.R.dtype)
     velT = np.empty(batch + (3, P), dtype=kin.R.dtype)
     R = kin.R.reshape((-1, 7, 3, 3))
@@ -151,3 +152,33 @@ def points_component_major(kin: Kinematics, points: np.ndarray, groups: tuple):
         posT[..., idx] = pos_b
         velT[..., idx] = vel_b
     return posT, velT
+
+
+_SMALL_BATCH = 4  # up to this many states: one GEMM for all 7 bodies (7× the flops, fewer calls)
+
+
+def _points_all_bodies(kin, points, groups):
+    batch = kin.batch_shape
+    pT = points.T
+    X = kin.R.reshape(batch + (21, 3)) @ pT          # (..., 21, P): every body applied to every point
+    V = kin.dR.reshape(batch + (21, 3)) @ pT
+    body_of = _body_of_points(groups, points.shape[0])
+    cols = np.arange(points.shape[0])
+    rows = 3 * body_of
+    posT = np.stack([X[..., rows + i, cols] for i in range(3)], axis=-2) + np.swapaxes(kin.O[..., body_of, :], -1, -2)
+    velT = np.stack([V[..., rows + i, cols] for i in range(3)], axis=-2) + np.swapaxes(kin.dO[..., body_of, :], -1, -2)
+    return posT, velT
+
+
+def _body_of_points(groups, P):
+    key = tuple((b, idx.start, idx.stop) for b, idx in groups)
+    out = _BODY_OF_CACHE.get(key)
+    if out is None:
+        out = np.empty(P, dtype=int)
+        for b, idx in groups:
+            out[idx] = b
+        _BODY_OF_CACHE[key] = out
+    return out
+
+
+_BODY_OF_CACHE: dict = {}

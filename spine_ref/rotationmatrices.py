@@ -28,6 +28,12 @@ def elementary(axis: int, t: np.ndarray) -> np.ndarray:
 
 
 def rotationmatrices(theta: np.ndarray, lordosis_rad: np.ndarray, thetad: np.ndarray | None = None):
+    """R, ∂R/∂q, dR/dt — see :func:`rotation_kinematics` (which also returns W and ω)."""
+    return rotation_kinematics(theta, lordosis_rad, thetad)[:3]
+
+
+def rotation_kinematics(theta: np.ndarray, lordosis_rad: np.ndarray,
+                        thetad: np.ndarray | None = None, partials: bool = True):
     """Body rotation matrices, their angle partials and time derivatives.
 
     Parameters
@@ -41,6 +47,9 @@ def rotationmatrices(theta: np.ndarray, lordosis_rad: np.ndarray, thetad: np.nda
     R : (..., 7, 3, 3) ``R_N_b`` (index 6 = pelvis).
     dRdq : (..., 6, 3, 3, 3) ∂R_b/∂q_{b,k} (body b, own angle k = 0..2).
     dR : (..., 7, 3, 3) dR_b/dt = Σ_k ∂R_b/∂q_k · q̇_k (pelvis rows zero), or None without thetad.
+    W : (..., 6, 3, 3) angular-velocity map (:func:`angular_velocity_map`).
+    omega : (..., 6, 3) ω_b in N, rad/s (None without thetad).
+    cos_q2 : (..., 6) cos q2 per body (for the gimbal check).
 
     The entries of R1(a)·R2(b)·R3(c) are written out; the partials use ∂R/∂q_k = [w_k]×·R with
     w_k the k-th column of the angular-velocity map (:func:`angular_velocity_map`), and
@@ -71,14 +80,14 @@ def rotationmatrices(theta: np.ndarray, lordosis_rad: np.ndarray, thetad: np.nda
     c6, s6 = math.cos(lam[6]), math.sin(lam[6])
     Rall[..., 6, :, :] = ((1.0, 0.0, 0.0), (0.0, c6, -s6), (0.0, s6, c6))
     W = _omega_columns(ca, sa, cb, sb)                      # (..., 6, 3 comp, 3 k)
-    dRdq = _skew(np.swapaxes(W, -1, -2)) @ R[..., None, :, :]   # (..., 6, 3 k, 3, 3)
-    dR = None
+    dRdq = _skew(np.swapaxes(W, -1, -2)) @ R[..., None, :, :] if partials else None  # (..., 6, 3k, 3, 3)
+    dR = omega = None
     if thetad is not None:
         qd = qd.reshape(batch + (6, 3))
         omega = (W @ qd[..., None])[..., 0]
         dR = np.zeros(batch + (7, 3, 3), dtype=dt)
         dR[..., :6, :, :] = _skew(omega) @ R
-    return Rall, dRdq, dR
+    return Rall, dRdq, dR, W, omega, cb
 
 
 def _as_num(a) -> np.ndarray:
