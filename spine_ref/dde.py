@@ -30,13 +30,14 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
-from scipy.integrate import OdeSolver
-from scipy.integrate._ivp.ivp import METHODS
+from scipy.integrate import BDF, DOP853, LSODA, RK23, RK45, OdeSolver, Radau
 
 from spine_ref.errors import SpineRefInputError
 
 __all__ = ["DDESolution", "solve_dde", "StitchedSolution"]
 
+METHODS = {"RK45": RK45, "RK23": RK23, "DOP853": DOP853, "Radau": Radau, "BDF": BDF,
+           "LSODA": LSODA}
 _ORDER = {"RK45": 5, "RK23": 3, "DOP853": 8, "Radau": 5, "BDF": 5, "LSODA": 5}
 
 
