@@ -353,7 +353,7 @@ def kinetic_energy(params, kin):
     v_com = Ȯ_b + ω_b × r_b (SPEC §5). Used by the property tests (½ θ̇ᵀ Mm θ̇ = KE)."""
     params = getattr(params, "params", params)
     fr = kin if isinstance(kin, BodyFrames) else frames_from_kinematics(params, kin)
-    m, _, com, Ib, _ = _mass_props(params)
+    m, _, com, Ib = _mass_props(params)[:4]
     R6 = fr.R[..., :6, :, :]
     r = (R6 @ com[:, :, None])[..., 0]
     v = fr.dO[..., :6, :] + cross(fr.omega, r)
@@ -365,6 +365,6 @@ def potential_energy(params, kin):
     """PE (...) J = Σ m_b g z_com,b (SPEC §2)."""
     params = getattr(params, "params", params)
     fr = kin if isinstance(kin, BodyFrames) else frames_from_kinematics(params, kin)
-    m, _, com, _, g = _mass_props(params)
+    m, _, com, _, g = _mass_props(params)[:5]
     z = fr.O[..., :6, 2] + (fr.R[..., :6, 2, :] * com).sum(-1)
     return np.sum(m * g * z, -1)
