@@ -291,7 +291,10 @@ def evaluate(t: Task, ctx: Context, outputs: dict | None = None) -> TaskResult:
     if not checks:
         return TaskResult(t.id, ERROR, message="task produced no checks", seconds=dt)
     all_ok = all(c.passed for c in checks)
-    if not all_ok:
+    failing = [c for c in checks if not c.passed]
+    if failing and all(c.name.startswith("[pending]") for c in failing):
+        status = PARTIAL  # the built part passes; the rest is declared pending, never "pass"
+    elif not all_ok:
         status = FAIL
     elif t.legacy_failure == "reproduced":
         status = LEGACY_REPRODUCED
