@@ -254,6 +254,25 @@ def _scaled_equality(problem: StabilityProblem):
     return As, bs, s, zero
 
 
+def _solver_equality(problem: StabilityProblem):
+    """Equality rows handed to the solver: row-scaled, and reduced to an orthonormal row basis
+    when they are linearly dependent (SLSQP stops with "Singular matrix C in LSQ subproblem" on
+    dependent equality rows). Rank from the SVD with the LAPACK-style threshold
+    max(r, n)·eps·σ_max. Returns (A, b, rank, n_rows); acceptance is still tested on the
+    original rows."""
+    As, bs, _, _ = _scaled_equality(problem)
+    r = As.shape[0]
+    if r == 0:
+        return As, bs, 0, 0
+    U, sv, Vt = np.linalg.svd(As, full_matrices=False)
+    tol = max(As.shape) * np.finfo(float).eps * (sv[0] if sv.size else 0.0)
+    k = int(np.sum(sv > tol))
+    if k == r:
+        return As, bs, k, r
+    # U_kᵀ·As = diag(σ_k)·V_kᵀ: rescale to orthonormal rows V_kᵀ, rhs U_kᵀ·bs / σ_k
+    return Vt[:k].copy(), (U[:, :k].T @ bs) / sv[:k], k, r
+
+
 def _scaled_residual(problem, s, alpha):
     r = problem.Aeq @ alpha - problem.beq
     den = np.where(s > 0, s, 1.0)
@@ -519,7 +538,10 @@ def optimize(problem: StabilityProblem, n_starts: int = 5, seed: int | None = 0,
         return _empty(STATUS_INFEASIBLE_EQUILIBRIUM,
                       "no α in [0,1]^n satisfies Aeq·α = beq: " + str(pre["message"]), pre)
 
-    As, bs, _, _ = _scaled_equality(problem)
+    As, bs, rank, n_rows = _solver_equality(problem)
+    if rank < n_rows:
+        pre = dict(pre, equality_rank=f"Aeq has rank {rank} < {n_rows} rows: the solver gets "
+                                      f"an orthonormal basis of its {rank}-dimensional row space")
     ev = _Evaluator(problem, float(margin), formulation, float(smoothing))
     with _BlasThreads(blas_threads):
         starts = tuple(_run_start(problem, i, X0[i], method, opts, ev, As, bs, float(margin),

@@ -276,3 +276,19 @@ def test_blas_threads_restored():
     before = [g() for g, _ in _openblas_thread_setters()]
     optimize(_oscillator_problem(), n_starts=1, blas_threads=1)
     assert [g() for g, _ in _openblas_thread_setters()] == before
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_dependent_equality_rows(method):
+    # the same equilibrium written with 3 redundant rows (SLSQP alone fails on these with
+    # "Singular matrix C in LSQ subproblem"); the optimum must not change
+    p, _ = synthetic_problem(seed=2, n=16, dof=4)
+    A = np.vstack([p.Aeq, 2.0 * p.Aeq[:2], p.Aeq[0] + p.Aeq[1]])
+    b = np.concatenate([p.beq, 2.0 * p.beq[:2], [p.beq[0] + p.beq[1]]])
+    q = StabilityProblem(masses=p.masses, Aeq=A, beq=b, J0=p.J0, Ja=p.Ja)
+    ref = optimize(p, method="SLSQP")
+    res = optimize(q, method=method)
+    assert res.status == STATUS_OPTIMAL, res.summary()
+    assert "rank 4 < 7" in res.precheck["equality_rank"]
+    # both at 1e−6-level optimality → powers agree to confirm()'s 1e−5 relative
+    assert abs(res.power - ref.power) <= 1e-5 * ref.power
