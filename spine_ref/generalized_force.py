@@ -31,17 +31,13 @@ from .errors import SpineRefInputError
 # fixed, per-model index arrays (built once per Model; the Model is immutable)
 @dataclass(frozen=True, eq=False)
 class _Prep:
-    pts_all: np.ndarray          # (3, P) body-fixed path points
-    take_r: np.ndarray           # (3, P) flat index into (21, P): row 3·body + i, column p
-    pt_body: np.ndarray          # (P,)
+    C: np.ndarray                # (28, 2S): [H_0 … H_6]·C = [segment vectors | start points]
     seg_a: np.ndarray
     seg_b: np.ndarray
     seg_muscle: np.ndarray
     starts: np.ndarray           # (90,) first segment of each muscle (segments are contiguous)
     DT: np.ndarray               # (S, 6) one-hot(body of start) − one-hot(body of end)
-    EaEbT: np.ndarray            # (2S, 6) [one-hot(start body); −one-hot(end body)]
-    Z: np.ndarray                # (S, 90·6) segment → (muscle, body) for forces
-    Z2: np.ndarray               # (2S, 90·6) start/end moments → (muscle, body)
+    Z: np.ndarray                # (S, 90·6) segment → (muscle, body), same signs as DT
     load_pts: np.ndarray         # (nf, 2, 3)
     load_bodies: np.ndarray      # (nf, 2)
     load_onehot: np.ndarray      # (6, nf)
@@ -59,7 +55,6 @@ def prepare(model) -> _Prep:
     bodies = np.asarray(model.path_bodies, int)
     pts = np.asarray(model.path_points, float)
     P = len(bodies)
-    take_r = (3 * bodies[None, :] + np.arange(3)[:, None]) * P + np.arange(P)[None, :]
     seg_m = np.asarray(model.seg_muscle, int)
     n = model.n_muscles
     if np.any(np.diff(seg_m) < 0) or set(seg_m.tolist()) != set(range(n)):
@@ -70,14 +65,20 @@ def prepare(model) -> _Prep:
     eye7 = np.eye(7)[:, :6]                      # pelvis row → all zero
     oh_a, oh_b = eye7[bodies[a]], eye7[bodies[b]]
     S = len(a)
+    # H_b = [R_b | O_b] (and [Ṙ_b | Ȯ_b]) acting on homogeneous body points [p; 1]:
+    # segment vector d_s = H_{βb}[p_b; 1] − H_{βa}[p_a; 1], start point = H_{βa}[p_a; 1]
+    ph = np.hstack([pts, np.ones((P, 1))])
+    C = np.zeros((7, 4, 2 * S))
+    C[bodies[b], :, np.arange(S)] += ph[b]
+    C[bodies[a], :, np.arange(S)] -= ph[a]
+    C[bodies[a], :, S + np.arange(S)] = ph[a]
+    C = C.reshape(28, 2 * S)
+    S = len(a)
     mus = np.eye(n)[seg_m]                                       # (S, 90)
     Z = ((oh_a - oh_b)[:, None, :] * mus[:, :, None]).reshape(S, 6 * n)
-    Z2 = np.concatenate([(oh_a[:, None, :] * mus[:, :, None]).reshape(S, 6 * n),
-                         -(oh_b[:, None, :] * mus[:, :, None]).reshape(S, 6 * n)], axis=0)
     lb = np.asarray(model.load_bodies, int).reshape(-1, 2)
-    prep = _Prep(np.ascontiguousarray(pts.T), take_r, bodies, a, b, seg_m, starts,
-                 oh_a - oh_b, np.concatenate([oh_a, -oh_b], axis=0), Z, Z2,
-                 np.asarray(model.load_points, float).reshape(-1, 2, 3), lb,
+    prep = _Prep(C, a, b, seg_m, starts,
+                 oh_a - oh_b, Z, np.asarray(model.load_points, float).reshape(-1, 2, 3), lb,
                  eye7[lb[:, 0]].T if len(lb) else np.zeros((6, 0)), n)
     _PREP[model] = prep
     return prep
@@ -94,57 +95,69 @@ def _cross_cm(a, b):
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-2)
 
 
+def _matmul2d(A, B):
+    """A (..., k, s) @ B (s, t). Deliberately the broadcast (one small gemm per state) form, not
+    one big 2-D gemm: the big gemm is multithreaded by OpenBLAS and, on a loaded 2-core machine,
+    measured up to 20× slower (threads waiting for a busy core); the per-state gemms stay
+    single-threaded (docs/performance.md)."""
+    return A @ B
+
+
 # ---------------------------------------------------------------------------------------------
 # muscles
 @dataclass(frozen=True)
 class MuscleGeometry:
     """Muscle path geometry of a state (leading dims ``...``), SPEC §3 (rotate_anatomy_sym.mlx).
 
-    ML, MV (..., 90) m, m/s; u (..., 3, S) unit segment vectors (start → end); ra, rb (..., 3, S)
-    segment start/end points from their bodies' origins, m. (Component-major layout: the last axis
-    runs over segments, which keeps batched gathers and products contiguous.)
+    ML, MV (..., 90) m, m/s; u (..., 3, S) unit segment vectors (start → end); pa (..., 3, S)
+    segment start points in N, m; O (..., 6, 3) body origins (for moments about them).
+    (Component-major layout: the last axis runs over segments, which keeps batched gathers and
+    products contiguous.)
     """
 
     ML: np.ndarray
     MV: np.ndarray
     u: np.ndarray
-    ra: np.ndarray
-    rb: np.ndarray
+    pa: np.ndarray
+    O: np.ndarray
 
 
 def muscle_geometry(model, kin) -> MuscleGeometry:
     """ML, MV and the segment directions from the body frames (same numbers as
     :func:`spine_ref.rotate_anatomy.muscle_lengths`, computed without the (…, 90, 18) point
-    Jacobians): r_p = R_b p, x_p = O_b + r_p, ẋ_p = Ȯ_b + ω_b × r_p."""
+    Jacobians): x_p = [R_b | O_b]·[p; 1], ẋ_p = [Ṙ_b | Ȯ_b]·[p; 1] with Ṙ_b = [ω_b]×R_b, all
+    points and both in one 2-D matrix product."""
     fr = _frames(model, kin)
     P = prepare(model)
-    batch = fr.batch_shape
-    allr = fr.R.reshape(batch + (21, 3)) @ P.pts_all             # (..., 21, P): every body × point
-    r = np.take(allr.reshape(batch + (-1,)), P.take_r, axis=-1)  # (..., 3, P)
-    OT = np.swapaxes(fr.O, -1, -2)                                # (..., 3, 7)
-    dOT = np.swapaxes(fr.dO, -1, -2)
-    wT = np.concatenate([np.swapaxes(fr.omega, -1, -2), np.zeros_like(OT[..., :1])], axis=-1)
-    pos = r + np.take(OT, P.pt_body, axis=-1)
-    vel = np.take(dOT, P.pt_body, axis=-1) + _cross_cm(np.take(wT, P.pt_body, axis=-1), r)
-    d = np.take(pos, P.seg_b, axis=-1) - np.take(pos, P.seg_a, axis=-1)
+    R = fr.R
+    omega7 = np.concatenate([fr.omega, np.zeros_like(fr.omega[..., :1, :])], axis=-2)
+    Rd = np.swapaxes(cross(omega7[..., :, None, :], np.swapaxes(R, -1, -2)), -1, -2)
+    H = np.concatenate([np.concatenate([R, fr.O[..., None]], axis=-1),
+                        np.concatenate([Rd, fr.dO[..., None]], axis=-1)], axis=-2)  # (..,7,6,4)
+    Hf = np.swapaxes(H, -3, -2).reshape(H.shape[:-3] + (6, 28))
+    out = Hf @ P.C                                               # (..., 6, 2S), no gathers
+    S = P.C.shape[1] // 2
+    d, dv, pa = out[..., :3, :S], out[..., 3:, :S], out[..., :3, S:]
     ell = np.sqrt(np.sum(d * d, axis=-2))
     u = d / ell[..., None, :]
-    dv = np.take(vel, P.seg_b, axis=-1) - np.take(vel, P.seg_a, axis=-1)
     sdot = np.sum(dv * u, axis=-2)
     ML = np.add.reduceat(ell, P.starts, axis=-1)
     MV = np.add.reduceat(sdot, P.starts, axis=-1)
-    return MuscleGeometry(ML, MV, u, np.take(r, P.seg_a, axis=-1), np.take(r, P.seg_b, axis=-1))
+    return MuscleGeometry(ML, MV, u, pa, fr.O[..., :6, :])
 
 
 def muscle_wrenches(model, geo: MuscleGeometry, tension):
-    """Net muscle force and moment (about the origin) on each body 0..5, (..., 6, 3) each, for
-    muscle tensions (..., 90) N (positive pulls): +T·u on each segment's start point, −T·u on its
-    end point."""
+    """Net muscle force and moment (about the body origin) on each body 0..5, (..., 6, 3) each,
+    for muscle tensions (..., 90) N (positive pulls): +T·u on each segment's start point a, −T·u
+    on its end point b. Both forces lie on the segment's line, so their moments about the N origin
+    are equal, p_a × T·u = p_b × T·u; moments about the body origin follow as
+    τ_b = Σ p × f − O_b × F_b."""
     P = prepare(model)
     f = np.take(np.asarray(tension), P.seg_muscle, axis=-1)[..., None, :] * geo.u   # (..., 3, S)
-    F = f @ P.DT                                                                     # (..., 3, 6)
-    tau = np.concatenate([_cross_cm(geo.ra, f), _cross_cm(geo.rb, f)], axis=-1) @ P.EaEbT
-    return np.swapaxes(F, -1, -2), np.swapaxes(tau, -1, -2)
+    FT = _matmul2d(np.concatenate([f, _cross_cm(geo.pa, f)], axis=-2), P.DT)       # (..., 6, 6)
+    F = np.swapaxes(FT[..., :3, :], -1, -2)
+    tau = np.swapaxes(FT[..., 3:, :], -1, -2) - cross(geo.O, F)
+    return F, tau
 
 
 def muscle_Q(model, kin, tension, geo: MuscleGeometry | None = None):
@@ -163,11 +176,10 @@ def muscle_Q_per_unit_tension(model, kin, geo: MuscleGeometry | None = None):
     P = prepare(model)
     n = P.n_muscles
     batch = fr.batch_shape
-    F = (geo.u @ P.Z).reshape(batch + (3, n, 6))
-    tau = (np.concatenate([_cross_cm(geo.ra, geo.u), _cross_cm(geo.rb, geo.u)], axis=-1)
-           @ P.Z2).reshape(batch + (3, n, 6))
-    F = np.moveaxis(F, -3, -1)                                   # (..., 90, 6, 3)
-    tau = np.moveaxis(tau, -3, -1)
+    FT = _matmul2d(np.concatenate([geo.u, _cross_cm(geo.pa, geo.u)], axis=-2), P.Z)
+    FT = np.moveaxis(FT.reshape(batch + (6, n, 6)), -3, -1)         # (..., 90, 6 bodies, 6)
+    F = FT[..., :3]
+    tau = FT[..., 3:] - cross(geo.O[..., None, :, :], F)
     return np.swapaxes(wrench_to_Q(fr, F, tau), -1, -2)
 
 
