@@ -613,7 +613,7 @@ def confirm(problem: StabilityProblem, result: OptimizationResult, method: str |
 
 # ---------------------------------------------------------------------------- synthetic problem
 def synthetic_problem(seed: int = 0, n: int = 90, dof: int = 18, q: float = 10.0,
-                      b: float = 2.0, gravity: float = 80.0) -> tuple[StabilityProblem, np.ndarray]:
+                      b: float = 2.0, gravity: float = 80.0, parts: bool = False):
     """A seeded synthetic problem with the trunk's sizes and mechanical structure (tests and
     benchmarks only; not the trunk model).
 
@@ -625,7 +625,11 @@ def synthetic_problem(seed: int = 0, n: int = 90, dof: int = 18, q: float = 10.0
     density 1059.7 kg/m³ × fmax/46 N/cm² × x0. Aeq = M⁻¹·G·diag(fmax) (rad/s² per unit
     activation), beq = Aeq·α_true with α_true ~ U(0.05, 0.3), so the equilibrium is feasible.
 
-    Returns (problem, α_true).
+    Returns (problem, α_true), or with ``parts=True`` (problem, α_true, dict) where the dict holds
+    M, K_disc, K_grav, D_disc (dof, dof), G (dof, n), k, d (n,) — the symmetric mechanical pieces,
+    for an independent stability test: with M, D SPD the system M θ̈ + D θ̇ + K_s θ = 0 is
+    asymptotically stable iff K_s(α) = K_disc − K_grav + Σ α_m k_m g_m g_mᵀ is positive definite
+    (Thomson–Tait / Lyapunov).
     """
     rng = np.random.default_rng(seed)
     B = rng.normal(size=(dof, dof))
@@ -655,4 +659,7 @@ def synthetic_problem(seed: int = 0, n: int = 90, dof: int = 18, q: float = 10.0
     beq = Aeq @ alpha_true
     prob = StabilityProblem(masses=masses, Aeq=Aeq, beq=beq, J0=J0, Ja=Ja, fmax=fmax,
                             names=tuple(f"m{i:02d}" for i in range(n)))
+    if parts:
+        return prob, alpha_true, {"M": M, "K_disc": Kd, "K_grav": Kg, "D_disc": Dd, "G": G,
+                                  "k": q * fmax / x0, "d": b * fmax / x0}
     return prob, alpha_true

@@ -292,3 +292,41 @@ def test_dependent_equality_rows(method):
     assert "rank 4 < 7" in res.precheck["equality_rank"]
     # both at 1e−6-level optimality → powers agree to confirm()'s 1e−5 relative
     assert abs(res.power - ref.power) <= 1e-5 * ref.power
+
+
+@pytest.mark.parametrize("seed,n,dof", [(1, 20, 6), (7, 16, 4)])
+def test_mechanical_optimum_vs_stiffness_formulation(seed, n, dof):
+    """Independent formulation of stability for J = [[0, I], [−M⁻¹K_s, −M⁻¹D]] with M, D SPD:
+    asymptotically stable ⟺ K_s(α) ≻ 0 (Thomson–Tait). Re-solve with the constraint
+    'all generalised eigenvalues of (K_s(α), M) ≥ 0' (scipy.linalg.eigh, derivative vᵀ K_m v)
+    instead of eigenvalues of J, and compare the powers.
+    """
+    import scipy.linalg as sl
+    p, _, d = synthetic_problem(seed=seed, n=n, dof=dof, parts=True)
+    K0 = d["K_disc"] - d["K_grav"]
+    Km = np.einsum("m,im,jm->mij", d["k"], d["G"], d["G"])
+
+    def stiff(a):
+        w, V = sl.eigh(K0 + np.tensordot(a, Km, 1), d["M"])
+        return w, np.einsum("ik,mij,jk->km", V, Km, V)
+
+    res = optimize(p)
+    assert res.status == STATUS_OPTIMAL, res.summary()
+    # our optimum is statically stable: K_s ≻ 0 up to round-off of an eigh of entries ~1e3
+    assert stiff(res.alpha)[0][0] > -1e-9
+    best = np.inf
+    for a0 in res.start_points:
+        r = so.minimize(lambda a: costfun(a, p.masses)[0], a0,
+                        jac=lambda a: costfun(a, p.masses)[1], method="SLSQP",
+                        bounds=[(0, 1)] * n,
+                        constraints=[{"type": "eq", "fun": lambda a: p.Aeq @ a - p.beq,
+                                      "jac": lambda a: p.Aeq},
+                                     {"type": "ineq", "fun": lambda a: stiff(a)[0],
+                                      "jac": lambda a: stiff(a)[1]}],
+                        options=dict(ftol=1e-9, maxiter=1000))
+        if (stiff(r.x)[0][0] > -1e-6 and np.max(np.abs(p.Aeq @ r.x - p.beq)) < 1e-6
+                and np.all((r.x >= 0) & (r.x <= 1))):
+            best = min(best, r.fun)
+    assert np.isfinite(best)
+    # both at 1e−6-level feasibility (margin 1e−6 1/s vs K_s ⪰ 0): powers agree to 1e−5 rel.
+    assert abs(res.power - best) <= 1e-5 * best
