@@ -73,11 +73,17 @@ class Crossing:
         return self.tau + self.period * np.arange(k_max + 1)
 
 
-def frequency_grid(omega_max: float, n_grid: int, decades: float = 8.0) -> np.ndarray:
+def frequency_grid(omega_max: float, n_grid: int, decades: float = 16.0) -> np.ndarray:
     """Sweep grid on (0, ω_max]: the sorted union of n_grid/2 geometric points from
     ω_max·10^(−decades) and n_grid/2 uniform points up to ω_max (rad/s). The geometric half
     resolves low-frequency crossings with constant relative resolution, the uniform half keeps
-    the absolute spacing bounded near ω_max."""
+    the absolute spacing bounded near ω_max.
+
+    16 decades: a posture the optimiser leaves exactly on its stability margin has a quasi-static
+    mode (real root λ0 ≈ −margin ≈ −1e−6 1/s) that crosses the imaginary axis at a *tiny* frequency
+    when the delayed reflex stiffness outweighs the damping (ω_c ≈ sqrt(|λ0|·c/m) ~ 1e−3 rad/s for
+    the trunk, found with the pseudospectral reference); with ω_max ~ 1e6 rad/s the sweep must reach
+    far below 1e−2 rad/s. A log grid costs nothing per extra decade."""
     if not (omega_max > 0 and math.isfinite(omega_max)):
         return np.zeros(0)
     n_log = max(n_grid // 2, 2)
@@ -211,7 +217,7 @@ def tdfind(Ji, Jd, omega_max: float, n_grid: int = 4000, *, method: str = "reduc
     omega_max : float
         Sweep limit in rad/s, e.g. :func:`spine_ref.tdfmax.tdfmax`.
     n_grid : int
-        Number of sweep frequencies (half geometric over 8 decades, half uniform; see
+        Number of sweep frequencies (half geometric over 16 decades, half uniform; see
         :func:`frequency_grid`). The grid only brackets crossings; each is refined by brentq.
     method : "reduced" (batched r×r standard eigenproblem) or "generalized" (scipy.linalg.eig
         on the pencil, homogeneous output, infinite λ dropped).
