@@ -39,6 +39,16 @@ def _tol(ref, k=128):
     return k * EPS * max(1.0, float(np.max(np.abs(ref))))
 
 
+def _detail(cand, ref, who):
+    """Largest absolute error and the reference magnitude, for the report."""
+    c, r = np.asarray(cand, float), np.asarray(ref, float)
+    if c.shape != r.shape:
+        return ""
+    i = np.unravel_index(int(np.argmax(np.abs(c - r))), c.shape)
+    return (f"largest |Δ| vs {who} = {float(np.max(np.abs(c - r))):.3g} at {tuple(int(k) for k in i)}"
+            f" (max |ref| = {float(np.max(np.abs(r))):.3g}); stateo + {N_RANDOM} random states")
+
+
 def _pin(ctx, fn):
     X = _states(ctx)
     return ctx.memo(("group09", "pin", fn), lambda: np.stack([
@@ -61,7 +71,8 @@ def outputs_9_1(ctx):
 def checks_9_1(ctx, out):
     ref = _pin(ctx, "C")
     return [compare("Cm vs Pinocchio (stateo + 5 random states)", out["Cm"], ref, _tol(ref),
-                    "128·eps·max|Cm|: ≈ 50 rounded products per entry, 2–3× margin")]
+                    "128·eps·max|Cm|: ≈ 50 rounded products per entry, 2–3× margin",
+                    detail=_detail(out["Cm"], ref, "Pinocchio"))]
 
 
 @task("9.2", reference="Pinocchio CRBA (Mm = TᵀMT) and generalized gravity (TᵀG)",
@@ -75,9 +86,11 @@ def outputs_9_2(ctx):
 def checks_9_2(ctx, out):
     M, G = _pin(ctx, "M"), _pin(ctx, "G")
     return [compare("Gm vs Pinocchio", out["Gm"], G, _tol(G),
-                    "128·eps·max|Gm| (|Gm| ≲ 25 N·m): ≈ 50 rounded products per entry"),
+                    "128·eps·max|Gm| (|Gm| ≲ 25 N·m): ≈ 50 rounded products per entry",
+                    detail=_detail(out["Gm"], G, "Pinocchio")),
             compare("Mm vs Pinocchio", out["Mm"], M, _tol(M),
-                    "128·eps·max(1, max|Mm|): ≈ 50 rounded products per entry")]
+                    "128·eps·max(1, max|Mm|): ≈ 50 rounded products per entry",
+                    detail=_detail(out["Mm"], M, "Pinocchio"))]
 
 
 @task("9.3a", reference="sympy Lagrange derivation (C = Σ ∂p/∂θ θ̇ − ∂KE/∂θ), generated numpy code",
@@ -91,7 +104,8 @@ def checks_9_3a(ctx, out):
     X = _states(ctx)
     ref = sl.C(X[:, :18], X[:, 18:], ctx.params)
     return [compare("Cm vs sympy Lagrange (stateo + 5 random states)", out["Cm"], ref, _tol(ref),
-                    "128·eps·max(1, max|Cm|): ≈ 50 rounded products per entry")]
+                    "128·eps·max(1, max|Cm|): ≈ 50 rounded products per entry",
+                    detail=_detail(out["Cm"], ref, "sympy"))]
 
 
 @task("9.3b", reference="sympy Lagrange derivation (M = ∂²KE/∂θ̇², G = ∂PE/∂θ)",
@@ -106,9 +120,11 @@ def checks_9_3b(ctx, out):
     X = _states(ctx)
     M, G = sl.M(X[:, :18], ctx.params), sl.G(X[:, :18], ctx.params)
     return [compare("Mm vs sympy Lagrange", out["Mm"], M, _tol(M),
-                    "128·eps·max(1, max|Mm|): ≈ 50 rounded products per entry"),
+                    "128·eps·max(1, max|Mm|): ≈ 50 rounded products per entry",
+                    detail=_detail(out["Mm"], M, "sympy")),
             compare("Gm vs sympy Lagrange", out["Gm"], G, _tol(G),
-                    "128·eps·max|Gm|: ≈ 50 rounded products per entry")]
+                    "128·eps·max|Gm|: ≈ 50 rounded products per entry",
+                    detail=_detail(out["Gm"], G, "sympy"))]
 
 
 def _cs_partials(ctx, x):
