@@ -257,15 +257,18 @@ def tdfind(Ji, Jd, omega_max: float, n_grid: int = 4000, *, method: str = "reduc
 
     brackets: set[tuple[int, float, float]] = set()
 
+    # |μ| − 1 within round-off of 0 carries no sign: at ω → 0 on a tangency (e.g. ẋ = −x − x(t−τ),
+    # |μ| = 1/sqrt(1 + ω²)) the computed value flips sign at random below ~n·eps. A sign change
+    # counts only between values beyond this noise level (64·n·eps ≈ 5e-13 for n = 36).
+    noise = 64 * n * np.finfo(float).eps
+
     def collect(w: np.ndarray, gg: np.ndarray):
-        s = np.sign(gg)
-        idx_cell, idx_k = np.nonzero(s[:-1] * s[1:] < 0)
-        for i, k in zip(idx_cell, idx_k):
-            brackets.add((int(k), float(w[i]), float(w[i + 1])))
-        # exact zeros on the grid: bracket with the neighbours
-        for i, k in zip(*np.nonzero(gg == 0)):
-            lo, hi = w[max(i - 1, 0)], w[min(i + 1, len(w) - 1)]
-            brackets.add((int(k), float(lo), float(hi)))
+        s = np.where(np.abs(gg) > noise, np.sign(gg), 0.0)
+        for k in range(gg.shape[1]):
+            nz = np.flatnonzero(s[:, k])            # points whose sign is meaningful
+            flips = np.flatnonzero(s[nz[:-1], k] * s[nz[1:], k] < 0)
+            for j in flips:                        # bracket spans any round-off-level points between
+                brackets.add((int(k), float(w[nz[j]]), float(w[nz[j + 1]])))
 
     collect(grid, g)
     # near misses: re-sweep the cell finer (once)
