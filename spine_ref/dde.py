@@ -39,6 +39,7 @@ __all__ = ["DDESolution", "solve_dde", "StitchedSolution"]
 METHODS = {"RK45": RK45, "RK23": RK23, "DOP853": DOP853, "Radau": Radau, "BDF": BDF,
            "LSODA": LSODA}
 _ORDER = {"RK45": 5, "RK23": 3, "DOP853": 8, "Radau": 5, "BDF": 5, "LSODA": 5}
+_IMPLICIT = (Radau, BDF, LSODA)
 
 
 class StitchedSolution:
@@ -130,7 +131,8 @@ def _as_history(history, n_hint=None):
 def solve_dde(fun: Callable, t_span, history, tau: float, rtol: float = 1e-3,
               atol: float | np.ndarray = 1e-6, method="RK45", max_step: float | None = None,
               blowup_norm: float = 1e6, *, y0=None, t_eval=None,
-              n_breakpoints: int | None = None, first_step: float | None = None) -> DDESolution:
+              n_breakpoints: int | None = None, first_step: float | None = None,
+              jac=None) -> DDESolution:
     """Integrate ẋ = fun(t, x(t), x(t − τ)) over ``t_span`` by the method of steps.
 
     Replaces ``dde23`` in ``spinedyn.mlx`` (SPEC §10).
@@ -151,6 +153,9 @@ def solve_dde(fun: Callable, t_span, history, tau: float, rtol: float = 1e-3,
     n_breakpoints : number of breakpoints t0 + kτ (k ≥ 1) at which to restart; default method
         order + 1.
     first_step : optional initial step for every restart.
+    jac : optional Jacobian ∂fun/∂x(t) for the implicit methods ("Radau", "BDF", "LSODA"): an
+        (n, n) array (e.g. the linearisation Ji at the equilibrium) or a callable jac(t, x).
+        A stiff system (the trunk: eigenvalues to ~1e6 1/s) needs an implicit method.
 
     Returns
     -------
@@ -206,6 +211,8 @@ def solve_dde(fun: Callable, t_span, history, tau: float, rtol: float = 1e-3,
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         for stop in stops:
             kwargs = dict(rtol=rtol, atol=atol, max_step=hmax)
+            if jac is not None and solver_cls in _IMPLICIT:
+                kwargs["jac"] = jac
             if first_step is not None:
                 kwargs["first_step"] = min(first_step, stop - t)
             solver = solver_cls(rhs, t, x, stop, vectorized=False, **kwargs)

@@ -225,7 +225,7 @@ def run_scenario(sc: Scenario, progress=lambda msg: None) -> ScenarioResult:
             res.messages.append("delay-independent stability: simulated with τ = 0.1 s")
         progress(f"{sc.label}: nonlinear delay simulation, τ = {tau:.4g} s, {sc.t_end:g} s")
         t3 = time.perf_counter()
-        res.simulation = spinedyn(model, opt.alpha, sc, tau)
+        res.simulation = spinedyn(model, opt.alpha, sc, tau, Ji=Ji)
         timings["simulation"] = time.perf_counter() - t3
         if res.simulation.status != "ok":
             res.messages.append(f"simulation: {res.simulation.message}")

@@ -76,11 +76,21 @@ def delayed_equilibrium(model, alpha0, sc, x_start=None, tol: float = EQUILIBRIU
     return xbar, res, sol.message
 
 
+#: Integrator of the delay simulation. dde23 is explicit (Bogacki–Shampine); the trunk is stiff
+#: (eigenvalues of Ji down to ~−1e6 1/s from the stiff, light lumbar bodies), where an explicit
+#: method needs ~1e5 steps per simulated second. Radau (implicit, order 5) with the constant
+#: Jacobian Ji of the linearisation takes the same tolerances in a few hundred steps
+#: (ASSUMPTIONS.md A-16.2); ``method="RK23"`` reproduces dde23's scheme on request.
+DEFAULT_METHOD = "Radau"
+
+
 def spinedyn(model, alpha0, sc, tau: float, *, history: str = "equilibrium",
-             t_eval=None, dt_out: float = 0.005) -> SimulationResult:
+             t_eval=None, dt_out: float = 0.005, method: str = DEFAULT_METHOD,
+             Ji=None) -> SimulationResult:
     """Simulate scenario ``sc`` (a :class:`~spine_ref.spine_main.Scenario`) with optimal
-    activations ``alpha0`` (90,) and delay ``tau`` (s) for ``sc.t_end`` s. Never raises for a
-    diverging or failing integration: the status says so."""
+    activations ``alpha0`` (90,) and delay ``tau`` (s) for ``sc.t_end`` s. ``Ji`` (36, 36): the
+    instantaneous Jacobian at the optimum, given to the implicit integrator (else it estimates
+    one by differences). Never raises for a diverging or failing integration: the status says so."""
     from .dde import solve_dde
     from .stability_metrics import distance_from_equilibrium, stability_trend
 
@@ -104,7 +114,7 @@ def spinedyn(model, alpha0, sc, tau: float, *, history: str = "equilibrium",
     if t_eval is None:
         t_eval = np.linspace(0.0, sc.t_end, int(round(sc.t_end / dt_out)) + 1)
     sol = solve_dde(reflex_rhs(model, alpha0, sc), (0.0, sc.t_end), hist, tau, rtol=sc.rtol,
-                    atol=sc.atol, y0=y0, t_eval=t_eval)
+                    atol=sc.atol, y0=y0, t_eval=t_eval, method=method, jac=Ji)
     t, X = sol.t, sol.y
     status = "ok" if sol.status == "ok" else sol.status
     if X.shape[1] > 3:
