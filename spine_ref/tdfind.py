@@ -124,20 +124,7 @@ class _Sweep:
             return np.zeros((omegas.size, 0), complex)
         if self.method == "generalized":
             return np.array([self._mu_generalized(w) for w in omegas])
-        A = 1j * omegas[:, None, None] * self.I - self.Ji          # (m, n, n)
-        try:
-            Y = np.linalg.solve(A, np.broadcast_to(self.L, A.shape[:1] + self.L.shape))
-        except np.linalg.LinAlgError:
-            # jω hit an eigenvalue of Ji exactly at some grid point: do points one by one and
-            # nudge the singular ones by a relative 1e-9 (|μ| is continuous there, ±∞ pole).
-            Y = np.empty(A.shape[:1] + self.L.shape, complex)
-            for i, w in enumerate(omegas):
-                try:
-                    Y[i] = np.linalg.solve(A[i], self.L)
-                except np.linalg.LinAlgError:
-                    w2 = w * (1 + 1e-9) + 1e-300
-                    Y[i] = np.linalg.solve(1j * w2 * self.I - self.Ji, self.L)
-        K = self.R @ Y                                             # (m, r, r)
+        K = self._K(omegas)                                        # (m, r, r)
         return np.linalg.eigvals(K)
 
     def _mu_generalized(self, w: float) -> np.ndarray:
@@ -155,18 +142,50 @@ class _Sweep:
         """Sorted (descending) |μ| at each frequency, shape (m, r) (exact solve-based K)."""
         return -np.sort(-np.abs(self.mu(omegas)), axis=1)
 
-    def moduli_sweep(self, omegas) -> np.ndarray:
-        """As :meth:`moduli`, through the modal form when available (grid bracketing only)."""
-        if self.modal is None:
-            return self.moduli(omegas)
-        ev, W, Z = self.modal
+    def moduli_sweep(self, omegas, skip_below: float | None = None):
+        """As :meth:`moduli`, through the modal form when available (grid bracketing only).
+
+        ``skip_below``: where a cheap upper bound on the spectral radius of K(ω),
+        b(ω) = min(‖K‖_F, ‖K‖_1, ‖K‖_∞) ≥ max|μ|, is below it, the eigenvalues are not computed
+        and every modulus is returned as b(ω) (an upper bound, so the sign of |μ| − 1 is right
+        whenever skip_below ≤ 1). Returns (moduli, skipped mask) when given."""
         omegas = np.asarray(omegas, dtype=float)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            d = 1.0 / (1j * omegas[:, None] - ev[None, :])          # (m, n)
-        if not np.all(np.isfinite(d)):
-            return self.moduli(omegas)
-        K = np.einsum("kn,mn,nl->mkl", W, d, Z, optimize=True)
-        return -np.sort(-np.abs(np.linalg.eigvals(K)), axis=1)
+        K = None
+        if self.modal is not None:
+            ev, W, Z = self.modal
+            with np.errstate(divide="ignore", invalid="ignore"):
+                d = 1.0 / (1j * omegas[:, None] - ev[None, :])          # (m, n)
+            if np.all(np.isfinite(d)):
+                K = np.einsum("kn,mn,nl->mkl", W, d, Z, optimize=True)
+        if skip_below is None:
+            if K is None:
+                return self.moduli(omegas)
+            return -np.sort(-np.abs(np.linalg.eigvals(K)), axis=1)
+        if K is None:
+            K = self._K(omegas)
+        A = np.abs(K)
+        bound = np.minimum(np.sqrt(np.einsum("mkl,mkl->m", A, A)),
+                           np.minimum(A.sum(axis=1).max(axis=1), A.sum(axis=2).max(axis=1)))
+        skip = bound < skip_below
+        out = np.repeat(bound[:, None], self.r, axis=1)
+        if np.any(~skip):
+            out[~skip] = -np.sort(-np.abs(np.linalg.eigvals(K[~skip])), axis=1)
+        return out, skip
+
+    def _K(self, omegas) -> np.ndarray:
+        """K(ω) = R (jωI − Ji)⁻¹ L by batched solves, shape (m, r, r)."""
+        A = 1j * omegas[:, None, None] * self.I - self.Ji
+        try:
+            Y = np.linalg.solve(A, np.broadcast_to(self.L, A.shape[:1] + self.L.shape))
+        except np.linalg.LinAlgError:
+            Y = np.empty(A.shape[:1] + self.L.shape, complex)
+            for i, w in enumerate(omegas):
+                try:
+                    Y[i] = np.linalg.solve(A[i], self.L)
+                except np.linalg.LinAlgError:
+                    w2 = w * (1 + 1e-9) + 1e-300
+                    Y[i] = np.linalg.solve(1j * w2 * self.I - self.Ji, self.L)
+        return self.R @ Y
 
 
 def unit_circle_moduli(Ji, Jd, omegas, method: str = "reduced",
@@ -205,7 +224,8 @@ def _crossing_direction(Ji, Jd, omega, tau) -> complex:
 
 def tdfind(Ji, Jd, omega_max: float, n_grid: int = 4000, *, method: str = "reduced",
            rank_rtol: float | None = None, near_tol: float = 0.05, n_sub: int = 16,
-           zero_tol: float | None = None) -> list[Crossing]:
+           zero_tol: float | None = None, near_slope_factor: float | None = 4.0
+           ) -> list[Crossing]:
     """All imaginary-axis crossings with 0 < ω ≤ ω_max, sorted by τ.
 
     Port of ``tdfind.m`` (SPEC §9, Chen's method).
@@ -223,7 +243,15 @@ def tdfind(Ji, Jd, omega_max: float, n_grid: int = 4000, *, method: str = "reduc
         on the pencil, homogeneous output, infinite λ dropped).
     rank_rtol : relative singular-value threshold for rank Jd (default n·eps).
     near_tol : cells where some |μ|_(k) − 1 is within ``near_tol`` at an end point without a
-        sign change are re-swept with ``n_sub`` sub-points (two crossings in one cell, grazing).
+        sign change are re-swept with ``n_sub`` sub-points (two crossings in one cell, grazing),
+        if also the slope test below says two crossings could hide there.
+    near_slope_factor : S. A cell [a, b] of width h with g_a, g_b of one sign can hold two
+        crossings only if g turns round inside it, which needs |g_a| + |g_b| ≤ max|g′|·h
+        (g ≥ g_a − max|g′|(ω − a) and g ≥ g_b − max|g′|(b − ω)). max|g′| is estimated by S times
+        the largest secant slope |Δg|/h of the cell and its two neighbours; cells failing the
+        test are not re-swept (a flat |μ| − 1 of −0.03 over 10 decades, as the trunk has, would
+        otherwise re-sweep every cell). ``None`` re-sweeps every near cell (the plain rule).
+        Cells next to a point whose eigenvalues were skipped (norm bound, below) always count.
     zero_tol : Ji + Jd counts as singular (a root at s = 0 for every τ, the ω → 0 limit λ = 1)
         if σ_min(Ji + Jd) ≤ zero_tol·max(1, ‖Ji + Jd‖₂); default 100·n·eps. Such a case is
         returned as a Crossing with omega = 0, tau = 0.
@@ -253,7 +281,10 @@ def tdfind(Ji, Jd, omega_max: float, n_grid: int = 4000, *, method: str = "reduc
     grid = frequency_grid(float(omega_max), int(n_grid))
     if sweep.r == 0 or grid.size < 2:
         return sorted(crossings, key=lambda c: c.tau)
-    g = sweep.moduli_sweep(grid) - 1.0                                   # (m, r)
+    # points where the norm bound b(ω) ≥ max|μ| is below 1 − near_tol cannot be near a crossing:
+    # their eigenvalues are skipped and |μ|_(k) is replaced by b(ω) (sign of g exact, |g| ≥ near_tol)
+    g, skipped = sweep.moduli_sweep(grid, skip_below=1.0 - near_tol)
+    g = g - 1.0                                                          # (m, r)
 
     brackets: set[tuple[int, float, float]] = set()
 
@@ -264,7 +295,7 @@ def tdfind(Ji, Jd, omega_max: float, n_grid: int = 4000, *, method: str = "reduc
 
     def collect(w: np.ndarray, gg: np.ndarray):
         s = np.where(np.abs(gg) > noise, np.sign(gg), 0.0)
-        for k in range(gg.shape[1]):
+        for k in np.flatnonzero(np.any(s > 0, axis=0) & np.any(s < 0, axis=0)):
             nz = np.flatnonzero(s[:, k])            # points whose sign is meaningful
             flips = np.flatnonzero(s[nz[:-1], k] * s[nz[1:], k] < 0)
             for j in flips:                        # bracket spans any round-off-level points between
@@ -272,8 +303,18 @@ def tdfind(Ji, Jd, omega_max: float, n_grid: int = 4000, *, method: str = "reduc
 
     collect(grid, g)
     # near misses: re-sweep the cell finer (once)
-    near = np.nonzero(np.any((np.minimum(np.abs(g[:-1]), np.abs(g[1:])) < near_tol)
-                             & (np.sign(g[:-1]) == np.sign(g[1:])), axis=1))[0]
+    near_cell = ((np.minimum(np.abs(g[:-1]), np.abs(g[1:])) < near_tol)
+                 & (np.sign(g[:-1]) == np.sign(g[1:])))                  # (m−1, r)
+    if near_slope_factor is not None and np.any(near_cell):
+        h = np.diff(grid)[:, None]
+        slope = np.abs(np.diff(g, axis=0)) / h                           # secant slopes
+        pad = np.vstack([slope[:1], slope, slope[-1:]])
+        smax = np.maximum(np.maximum(pad[:-2], pad[1:-1]), pad[2:])      # cell and neighbours
+        turn = np.abs(g[:-1]) + np.abs(g[1:]) <= near_slope_factor * smax * h
+        sk = np.concatenate([[False], skipped, [False]])
+        touch = sk[:-3] | sk[1:-2] | sk[2:-1] | sk[3:]                   # i−1 … i+2 skipped
+        near_cell &= turn | touch[:, None]
+    near = np.nonzero(np.any(near_cell, axis=1))[0]
     if near.size:
         sub = np.concatenate([np.linspace(grid[i], grid[i + 1], n_sub + 1)[1:-1] for i in near])
         gs = sweep.moduli_sweep(sub) - 1.0

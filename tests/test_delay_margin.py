@@ -189,6 +189,56 @@ def test_second_order_stability_switch_directions():
         assert (s_hi.real - s_lo.real) / (2e-4 * x.tau) == pytest.approx(x.dsdtau.real, rel=1e-3)
 
 
+def test_two_crossings_in_one_cell_found_by_refinement():
+    # (c, k) = (0.2, 1), g² = 0.0396 + 9e-8: the two crossing frequencies ω² = 0.98 ∓ 3e-4 differ
+    # by 3.0e-4 rad/s, less than the uniform grid spacing ω_max/2000 ≈ 8e-4, so both sit in one
+    # coarse cell with no sign change of |μ| − 1 (verified: near_tol = 0 finds none). The
+    # slope-gated near-miss rule (default) must still re-sweep that cell and find both.
+    g = math.sqrt(0.0396 + 9e-8)
+    Ji, Jd = second_order(0.2, 1.0, g)
+    wmax = 1.01 * tdfmax(Ji, Jd)
+    assert [c for c in tdfind(Ji, Jd, wmax, near_tol=0.0) if c.omega > 0] == []
+    expected = second_order_crossings(0.2, 1.0, g)
+    got = sorted((x.omega, x.tau) for x in tdfind(Ji, Jd, wmax) if x.omega > 0)
+    assert len(got) == 2
+    np.testing.assert_allclose(np.array(got), np.array(expected), rtol=REL_TOL)
+
+
+@pytest.mark.parametrize("case", ["36", "switch", "two-in-one-cell"])
+def test_slope_gated_refinement_equals_plain_rule(case):
+    # the slope gate (near_slope_factor = 4) and the norm-bound skip only save work: the crossings
+    # must be those of the plain rule (every near cell re-swept, near_slope_factor=None)
+    if case == "36":
+        Ji, Jd = rank_deficient_36()
+    elif case == "switch":
+        Ji, Jd = second_order(0.2, 1.0, 0.5)
+    else:
+        Ji, Jd = second_order(0.2, 1.0, math.sqrt(0.0396 + 9e-8))
+    wmax = 1.01 * tdfmax(Ji, Jd)
+    a = [(c.omega, c.tau) for c in tdfind(Ji, Jd, wmax)]
+    b = [(c.omega, c.tau) for c in tdfind(Ji, Jd, wmax, near_slope_factor=None)]
+    assert len(a) == len(b) > 0
+    # same brackets refined by the same brentq: equal to the brentq tolerance (REL_TOL)
+    np.testing.assert_allclose(np.array(a), np.array(b), rtol=REL_TOL)
+
+
+def test_norm_bound_skip_is_an_upper_bound():
+    # b(ω) = min(‖K‖_F, ‖K‖_1, ‖K‖_∞) ≥ spectral radius of K: where the sweep skips the
+    # eigenvalues, the exact largest |μ| must not exceed the returned value (1e-12: round-off of
+    # the modal K, cond(P)·eps·|μ| with cond(P) ≤ 1e2 here)
+    from spine_ref.tdfind import _Sweep, frequency_grid
+
+    Ji, Jd = rank_deficient_36()
+    sw = _Sweep(Ji, Jd, "reduced", 36 * EPS)
+    w = frequency_grid(1.01 * tdfmax(Ji, Jd), 400)
+    m, skipped = sw.moduli_sweep(w, skip_below=0.95)
+    assert skipped.any() and (~skipped).any()
+    exact = sw.moduli(w)
+    assert np.all(exact[skipped, 0] <= m[skipped, 0] * (1 + 1e-12))
+    assert np.all(m[skipped] < 0.95)
+    np.testing.assert_allclose(m[~skipped], exact[~skipped], rtol=1e-9, atol=1e-12)
+
+
 # --------------------------------------------------------------------------------------------
 # block diagonal
 def test_block_diagonal_margin_is_min_of_blocks():
