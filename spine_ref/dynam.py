@@ -129,57 +129,15 @@ def frames_from_kinematics(params, kin) -> BodyFrames:
 
 
 def body_frames(params, theta, thetad) -> BodyFrames:
-    """BodyFrames of θ (..., 18) rad, θ̇ (..., 18) rad/s directly (SPEC §1, §2; rotationmatrices.mlx,
-    origin_body.mlx), dtype-generic so that a complex-step perturbation passes through.
+    """BodyFrames of θ (..., 18) rad, θ̇ (..., 18) rad/s (SPEC §1, §2): the one kinematics
+    evaluation (:func:`spine_ref.kinematics.kinematics`, fast path without angle partials,
+    complex-step safe) plus the link vectors and rotation axes the dynamics uses. No gimbal
+    check here (callers validate states)."""
+    from .kinematics import kinematics
 
-    R_b = R1(λ_b + q1)·R2(q2)·R3(q3) written out entry by entry; O_5 = Lp·R_6 e3,
-    O_{b−1} = O_b + c_b; Ȯ_{b−1} = Ȯ_b + ω_b × c_b. No gimbal check (callers validate states).
-    Same numbers as :func:`spine_ref.kinematics.kinematics` (tests/test_dynam.py), without the
-    angle partials (∂R/∂θ, ∂O/∂θ) the dynamics does not need, at a fraction of the cost.
-    """
     params = getattr(params, "params", params)
-    theta = np.asarray(theta)
-    thetad = np.asarray(thetad)
-    lam = params.lordosis_rad
-    batch = theta.shape[:-1]
-    q = theta.reshape(batch + (6, 3))
-    ang = q + np.stack([lam[:6], np.zeros(6), np.zeros(6)], axis=-1)
-    cs, sn = np.cos(ang), np.sin(ang)
-    c1, c2, c3 = cs[..., 0], cs[..., 1], cs[..., 2]
-    s1, s2, s3 = sn[..., 0], sn[..., 1], sn[..., 2]
-    dt = np.result_type(theta.dtype, thetad.dtype, float)
-    R = np.empty(batch + (7, 3, 3), dtype=dt)
-    s1s2, c1s2 = s1 * s2, c1 * s2
-    R[..., :6, 0, 0] = c2 * c3
-    R[..., :6, 0, 1] = -c2 * s3
-    R[..., :6, 0, 2] = s2
-    R[..., :6, 1, 0] = s1s2 * c3 + c1 * s3
-    R[..., :6, 1, 1] = c1 * c3 - s1s2 * s3
-    R[..., :6, 1, 2] = -s1 * c2
-    R[..., :6, 2, 0] = s1 * s3 - c1s2 * c3
-    R[..., :6, 2, 1] = c1s2 * s3 + s1 * c3
-    R[..., :6, 2, 2] = c1 * c2
-    cp, sp = np.cos(lam[6]), np.sin(lam[6])
-    R[..., 6, :, :] = np.array([[1.0, 0.0, 0.0], [0.0, cp, -sp], [0.0, sp, cp]])
-    W = np.zeros(batch + (6, 3, 3), dtype=dt)
-    W[..., 0, 0] = 1.0
-    W[..., 1, 1] = c1
-    W[..., 2, 1] = s1
-    W[..., :, 2] = R[..., :6, :, 2]
-    qd = thetad.reshape(batch + (6, 3))
-    omega = (W @ qd[..., None])[..., 0]
-    c = np.asarray(params.spacings)[:, None] * R[..., :6, :, 2]
-    # O_b = O_5 + Σ_{j=b+1..5} c_j (reverse cumulative sum), Ȯ_b = Σ_{j>b} ω_j × c_j
-    O = np.zeros(batch + (7, 3), dtype=dt)
-    dO = np.zeros(batch + (7, 3), dtype=dt)
-    O5 = params.Lp * R[..., 6, :, 2]
-    O[..., 5, :] = O5
-    O[..., :5, :] = O5[..., None, :] + np.cumsum(c[..., :0:-1, :], axis=-2)[..., ::-1, :]
-    wc = cross(omega[..., 1:, :], c[..., 1:, :])
-    dO[..., :5, :] = np.cumsum(wc[..., ::-1, :], axis=-2)[..., ::-1, :]
-    E = np.swapaxes(W, -1, -2).reshape(batch + (18, 3))
-    Xc = cross(E, c[..., AXIS_BODY, :])
-    return BodyFrames(R, O, dO, W, omega, c, thetad, E, Xc)
+    x = np.concatenate([np.asarray(theta), np.asarray(thetad)], axis=-1)
+    return frames_from_kinematics(params, kinematics(params, x, check_gimbal=False, partials=False))
 
 
 # ---------------------------------------------------------------------------------------------

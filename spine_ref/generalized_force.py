@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .dynam import BodyFrames, cross, frames_from_kinematics, wrench_to_Q
+from .rotate_anatomy import MuscleGeometry, muscle_geometry
 from .errors import SpineRefInputError
 
 
@@ -31,11 +32,9 @@ from .errors import SpineRefInputError
 # fixed, per-model index arrays (built once per Model; the Model is immutable)
 @dataclass(frozen=True, eq=False)
 class _Prep:
-    C: np.ndarray                # (28, 2S): [H_0 … H_6]·C = [segment vectors | start points]
     seg_a: np.ndarray
     seg_b: np.ndarray
     seg_muscle: np.ndarray
-    starts: np.ndarray           # (90,) first segment of each muscle (segments are contiguous)
     DT: np.ndarray               # (S, 6) one-hot(body of start) − one-hot(body of end)
     Z: np.ndarray                # (S, 90·6) segment → (muscle, body), same signs as DT
     load_pts: np.ndarray         # (nf, 2, 3)
@@ -53,32 +52,18 @@ def prepare(model) -> _Prep:
     if p is not None:
         return p
     bodies = np.asarray(model.path_bodies, int)
-    pts = np.asarray(model.path_points, float)
-    P = len(bodies)
     seg_m = np.asarray(model.seg_muscle, int)
     n = model.n_muscles
-    if np.any(np.diff(seg_m) < 0) or set(seg_m.tolist()) != set(range(n)):
-        raise SpineRefInputError("muscle segments must be stored muscle by muscle, every muscle "
-                                 "with at least one segment", parameter="model.seg_muscle")
-    starts = np.searchsorted(seg_m, np.arange(n))
+    model.segment_starts  # validates the segment order (muscle by muscle)
     a, b = np.asarray(model.seg_a, int), np.asarray(model.seg_b, int)
     eye7 = np.eye(7)[:, :6]                      # pelvis row → all zero
     oh_a, oh_b = eye7[bodies[a]], eye7[bodies[b]]
     S = len(a)
-    # H_b = [R_b | O_b] (and [Ṙ_b | Ȯ_b]) acting on homogeneous body points [p; 1]:
-    # segment vector d_s = H_{βb}[p_b; 1] − H_{βa}[p_a; 1], start point = H_{βa}[p_a; 1]
-    ph = np.hstack([pts, np.ones((P, 1))])
-    C = np.zeros((7, 4, 2 * S))
-    C[bodies[b], :, np.arange(S)] += ph[b]
-    C[bodies[a], :, np.arange(S)] -= ph[a]
-    C[bodies[a], :, S + np.arange(S)] = ph[a]
-    C = C.reshape(28, 2 * S)
-    S = len(a)
     mus = np.eye(n)[seg_m]                                       # (S, 90)
     Z = ((oh_a - oh_b)[:, None, :] * mus[:, :, None]).reshape(S, 6 * n)
     lb = np.asarray(model.load_bodies, int).reshape(-1, 2)
-    prep = _Prep(C, a, b, seg_m, starts,
-                 oh_a - oh_b, Z, np.asarray(model.load_points, float).reshape(-1, 2, 3), lb,
+    prep = _Prep(a, b, seg_m, oh_a - oh_b, Z,
+                 np.asarray(model.load_points, float).reshape(-1, 2, 3), lb,
                  eye7[lb[:, 0]].T if len(lb) else np.zeros((6, 0)), n)
     _PREP[model] = prep
     return prep
@@ -105,47 +90,6 @@ def _matmul2d(A, B):
 
 # ---------------------------------------------------------------------------------------------
 # muscles
-@dataclass(frozen=True)
-class MuscleGeometry:
-    """Muscle path geometry of a state (leading dims ``...``), SPEC §3 (rotate_anatomy_sym.mlx).
-
-    ML, MV (..., 90) m, m/s; u (..., 3, S) unit segment vectors (start → end); pa (..., 3, S)
-    segment start points in N, m; O (..., 6, 3) body origins (for moments about them).
-    (Component-major layout: the last axis runs over segments, which keeps batched gathers and
-    products contiguous.)
-    """
-
-    ML: np.ndarray
-    MV: np.ndarray
-    u: np.ndarray
-    pa: np.ndarray
-    O: np.ndarray
-
-
-def muscle_geometry(model, kin) -> MuscleGeometry:
-    """ML, MV and the segment directions from the body frames (same numbers as
-    :func:`spine_ref.rotate_anatomy.muscle_lengths`, computed without the (…, 90, 18) point
-    Jacobians): x_p = [R_b | O_b]·[p; 1], ẋ_p = [Ṙ_b | Ȯ_b]·[p; 1] with Ṙ_b = [ω_b]×R_b, all
-    points and both in one 2-D matrix product."""
-    fr = _frames(model, kin)
-    P = prepare(model)
-    R = fr.R
-    omega7 = np.concatenate([fr.omega, np.zeros_like(fr.omega[..., :1, :])], axis=-2)
-    Rd = np.swapaxes(cross(omega7[..., :, None, :], np.swapaxes(R, -1, -2)), -1, -2)
-    H = np.concatenate([np.concatenate([R, fr.O[..., None]], axis=-1),
-                        np.concatenate([Rd, fr.dO[..., None]], axis=-1)], axis=-2)  # (..,7,6,4)
-    Hf = np.swapaxes(H, -3, -2).reshape(H.shape[:-3] + (6, 28))
-    out = Hf @ P.C                                               # (..., 6, 2S), no gathers
-    S = P.C.shape[1] // 2
-    d, dv, pa = out[..., :3, :S], out[..., 3:, :S], out[..., :3, S:]
-    ell = np.sqrt(np.sum(d * d, axis=-2))
-    u = d / ell[..., None, :]
-    sdot = np.sum(dv * u, axis=-2)
-    ML = np.add.reduceat(ell, P.starts, axis=-1)
-    MV = np.add.reduceat(sdot, P.starts, axis=-1)
-    return MuscleGeometry(ML, MV, u, pa, fr.O[..., :6, :])
-
-
 def muscle_wrenches(model, geo: MuscleGeometry, tension):
     """Net muscle force and moment (about the body origin) on each body 0..5, (..., 6, 3) each,
     for muscle tensions (..., 90) N (positive pulls): +T·u on each segment's start point a, −T·u

@@ -62,6 +62,31 @@ class Model:
         return body_groups(self.path_bodies)
 
     @cached_property
+    def path_homogeneous(self) -> np.ndarray:
+        """(28, 2S) matrix C with [H_0 … H_6]·C = [segment vectors | segment start points], where
+        H_b = [R_b | O_b] acts on homogeneous body points [p; 1] (the pelvis block included):
+        every path point of a state in one matrix product (rotate_anatomy.muscle_geometry)."""
+        a, b, bodies = self.seg_a, self.seg_b, self.path_bodies
+        S = len(a)
+        ph = np.hstack([self.path_points, np.ones((len(bodies), 1))])
+        C = np.zeros((7, 4, 2 * S))
+        C[bodies[b], :, np.arange(S)] += ph[b]
+        C[bodies[a], :, np.arange(S)] -= ph[a]
+        C[bodies[a], :, S + np.arange(S)] = ph[a]
+        C = C.reshape(28, 2 * S)
+        C.setflags(write=False)
+        return C
+
+    @cached_property
+    def segment_starts(self) -> np.ndarray:
+        """(90,) index of each muscle's first segment (segments are stored muscle by muscle)."""
+        seg_m = self.seg_muscle
+        if np.any(np.diff(seg_m) < 0) or set(seg_m.tolist()) != set(range(self.n_muscles)):
+            raise SpineRefInputError("muscle segments must be stored muscle by muscle, every "
+                                     "muscle with at least one segment", parameter="model.seg_muscle")
+        return np.searchsorted(seg_m, np.arange(self.n_muscles))
+
+    @cached_property
     def segment_sum(self) -> np.ndarray:
         """(S, 90) 0/1 matrix summing path segments into muscles."""
         S = np.zeros((len(self.seg_muscle), self.n_muscles))

@@ -7,9 +7,11 @@ segments (u the segment's unit vector).
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from .kinematics import Kinematics, point_jacobian, point_kinematics, points_component_major
+from .kinematics import Kinematics, point_jacobian, point_kinematics
 
 
 def rotate_anatomy(model, kin: Kinematics) -> np.ndarray:
@@ -28,29 +30,62 @@ def rotate_anatomy(model, kin: Kinematics) -> np.ndarray:
     return Ma
 
 
+@dataclass(frozen=True)
+class MuscleGeometry:
+    """Muscle path geometry of a state (leading dims ``...``), SPEC §3.
+
+    ML, MV (..., 90) m, m/s; u (..., 3, S) unit segment vectors (start → end); pa (..., 3, S)
+    segment start points in N, m; O (..., 6, 3) body origins (for moments about them); ell
+    (..., S) segment lengths. Component-major layout: the last axis runs over segments.
+    """
+
+    ML: np.ndarray
+    MV: np.ndarray
+    u: np.ndarray
+    pa: np.ndarray
+    O: np.ndarray
+    ell: np.ndarray
+
+
+def muscle_geometry(model, kin) -> MuscleGeometry:
+    """ML, MV and the segment directions of a state. ``kin``: a Kinematics (or anything with R,
+    O, dO, omega). x_p = [R_b | O_b]·[p; 1], ẋ_p = [Ṙ_b | Ȯ_b]·[p; 1] with Ṙ_b = [ω_b]×R_b:
+    all points, positions and velocities in one matrix product with ``model.path_homogeneous``.
+    A zero-length segment (a path through the same point twice) gives NaN, not a wrong number."""
+    R = kin.R
+    omega = kin.omega
+    omega7 = np.concatenate([omega, np.zeros_like(omega[..., :1, :])], axis=-2)
+    # [ω]×R column by column: ω × R[:, j]
+    Rc = np.swapaxes(R, -1, -2)                                   # (..., 7, j, i)
+    w = omega7[..., :, None, :]
+    Rd = np.swapaxes(np.stack([w[..., 1] * Rc[..., 2] - w[..., 2] * Rc[..., 1],
+                               w[..., 2] * Rc[..., 0] - w[..., 0] * Rc[..., 2],
+                               w[..., 0] * Rc[..., 1] - w[..., 1] * Rc[..., 0]], axis=-1), -1, -2)
+    H = np.concatenate([np.concatenate([R, kin.O[..., None]], axis=-1),
+                        np.concatenate([Rd, kin.dO[..., None]], axis=-1)], axis=-2)  # (..,7,6,4)
+    Hf = np.swapaxes(H, -3, -2).reshape(H.shape[:-3] + (6, 28))
+    C = model.path_homogeneous
+    out = Hf @ C                                                  # (..., 6, 2S)
+    S = C.shape[1] // 2
+    d, dv, pa = out[..., :3, :S], out[..., 3:, :S], out[..., :3, S:]
+    ell = np.sqrt(np.sum(d * d, axis=-2))
+    u = d / ell[..., None, :]
+    sdot = np.sum(dv * u, axis=-2)
+    starts = model.segment_starts
+    ML = np.add.reduceat(ell, starts, axis=-1)
+    MV = np.add.reduceat(sdot, starts, axis=-1)
+    return MuscleGeometry(ML, MV, u, pa, kin.O[..., :6, :], ell)
+
+
 def muscle_lengths(model, kin: Kinematics, *, jacobian: bool = False):
     """ML (..., 90) m and MV (..., 90) m/s; with ``jacobian`` also ∂ML/∂θ (..., 90, 18)
-    (= the muscle's moment arms with sign: a muscle of tension F contributes Q = −F·∂ML/∂θ).
-
-    A segment of zero length (a path through the same point twice) gives NaN in MV and ∂ML/∂θ
-    rather than a silently wrong number.
-    """
-    posT, velT = points_component_major(kin, model.path_points, model.path_groups)
-    a, b = model.seg_a, model.seg_b
-    d = np.take(posT, b, axis=-1) - np.take(posT, a, axis=-1)       # (..., 3, S)
-    dv = np.take(velT, b, axis=-1) - np.take(velT, a, axis=-1)
-    ell = np.sqrt(d[..., 0, :] ** 2 + d[..., 1, :] ** 2 + d[..., 2, :] ** 2)
-    sdot = (dv[..., 0, :] * d[..., 0, :] + dv[..., 1, :] * d[..., 1, :]
-            + dv[..., 2, :] * d[..., 2, :]) / ell
-    S = model.segment_sum
-    ML = ell @ S
-    MV = sdot @ S
+    (= the muscle's moment arms with sign: a muscle of tension F contributes Q = −F·∂ML/∂θ;
+    needs the angle partials, i.e. kinematics(..., partials=True))."""
+    geo = muscle_geometry(model, kin)
     if not jacobian:
-        return ML, MV
+        return geo.ML, geo.MV
     J = point_jacobian(kin, model.path_points, model.path_bodies, model.path_groups)
-    u = np.swapaxes(d, -1, -2) / ell[..., None]                     # (..., S, 3)
-    dJ = np.take(J, b, axis=-3) - np.take(J, a, axis=-3)
-    dl = np.einsum("...si,...sij->...sj", u, dJ)  # (..., S, 18)
-    dMLdq = S.T @ dl  # (..., 90, 18)
-    return ML, MV, dMLdq
-
+    u = np.swapaxes(geo.u, -1, -2)                                # (..., S, 3)
+    dJ = np.take(J, model.seg_b, axis=-3) - np.take(J, model.seg_a, axis=-3)
+    dl = np.einsum("...si,...sij->...sj", u, dJ)                  # (..., S, 18)
+    return geo.ML, geo.MV, model.segment_sum.T @ dl

@@ -28,8 +28,9 @@ import numpy as np
 
 from .dynam import (COND_LIMIT, BodyFrames, bias_and_gravity, body_frames, mass_matrix)
 from .errors import SpineRefInputError, SpineRefNumericalError
-from .generalized_force import (disc_body_moments, load_wrenches, muscle_geometry,
-                                muscle_Q_per_unit_tension, muscle_wrenches)
+from .generalized_force import (disc_body_moments, load_wrenches, muscle_Q_per_unit_tension,
+                                muscle_wrenches)
+from .rotate_anatomy import muscle_geometry
 from .dynam import wrench_to_Q
 from .kinematics import GIMBAL_MARGIN_RAD
 

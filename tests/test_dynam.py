@@ -95,9 +95,8 @@ def test_non_finite_rejected_and_conditioning():
     d = dynam(P, kin)
     assert not d.ill_conditioned and d.cond < COND_LIMIT
     d.check_conditioning()
-    bad = body_frames(P, np.full(18, np.nan), np.zeros(18))
-    with pytest.raises(SpineRefInputError):
-        dynam(P, bad)
+    with pytest.raises(SpineRefInputError):  # rejected when the frames are built
+        dynam(P, body_frames(P, np.full(18, np.nan), np.zeros(18)))
     big = type(d)(d.Mm * np.diag(np.r_[1e-12, np.ones(17)]), d.Cm, d.Gm, d.frames)
     assert big.ill_conditioned
     with pytest.raises(SpineRefNumericalError):
