@@ -198,3 +198,315 @@ def checks_12_4(ctx, out):
                 "Richardson O(h⁴) ≈ 1e−12 relative plus cond(Mm)·eps ≈ 1e−11 relative; 1e−9 "
                 "relative leaves margin"),
     ]
+
+
+# =============================================================================================
+# Tasks 12.2, 12.5, 12.6 — the optimum itself (SPEC §8, §11). Candidate = the port's optimum of
+# the thesis scenario (spine_main.build_problem + optimize, 5 seeded starts, SLSQP); the
+# reference side recomputes what it needs without the optimiser.
+CTOL = 1e-6          # fmincon ConstraintTolerance default = optimize's acceptance tolerance
+MARGIN = 1e-6        # Scenario().margin = nlcon.DEFAULT_MARGIN, 1/s
+CASES_12_2 = (("normal_58.1", 200.0), ("normal_58.1", 0.0), ("hypolordosis_32.1", 200.0),
+              ("hyperlordosis_84.1", 200.0))
+MUSCLE_DENSITY_REF = 1059.7  # kg/m³, Bhargava et al. 2004 (OpenSim metabolics), ASSUMPTIONS A-13.2
+
+
+def thesis_optimum(ctx, case: str = "normal_58.1", load_N: float = 200.0) -> dict:
+    """The port's optimum of the SPEC §11 scenario (q = 20, b = 2, Gp = 10, Gd = 0, 5 starts,
+    seed 0) for a lordosis case and load, shared across tasks through
+    ``ctx.memo(("thesis_optimum", case, load_N))``. Returns a dict: model, scenario, problem,
+    pieces (forward-difference JacobianPieces the optimiser saw), result (OptimizationResult)."""
+    from spine_ref.optimize import optimize
+    from spine_ref.spine_main import Scenario, build_problem
+
+    def build():
+        model = ctx.thesis_model(case, load_N)
+        sc = Scenario(case=case, load_N=load_N)
+        problem, pieces = build_problem(model, sc)
+        res = optimize(problem, n_starts=sc.n_starts, seed=sc.seed, margin=sc.margin)
+        return {"model": model, "scenario": sc, "problem": problem, "pieces": pieces,
+                "result": res}
+    return ctx.memo(("thesis_optimum", case, load_N), build)
+
+
+def _key(case, load):
+    return f"{case}_{load:g}N"
+
+
+def _sorted_eigs(J):
+    lam = np.linalg.eigvals(J)
+    return lam[np.lexsort((-lam.imag, -lam.real))]
+
+
+def _eig_condition(J):
+    """Eigenvalues of J sorted by descending real part (ties: descending imag) and their
+    condition numbers κ_i = 1/|w_iᴴ v_i| (unit left/right vectors, scipy.linalg.eig)."""
+    import scipy.linalg
+    lam, vl, vr = scipy.linalg.eig(J, left=True, right=True)
+    order = np.lexsort((-lam.imag, -lam.real))
+    lam, vl, vr = lam[order], vl[:, order], vr[:, order]
+    kappa = 1.0 / np.abs(np.einsum("ai,ai->i", vl.conj(), vr))
+    return lam, kappa, vl, vr
+
+
+# =============================================================================================
+# 12.2 — all optimal activations in [0, 1]
+@task("12.2", reference="direct inspection of α* against the bounds (exact), at four scenarios "
+      "(thesis 200 N, unloaded 0 N, hypo 32.1°, hyper 84.1° with 200 N); equilibrium re-checked",
+      kind="identity/property")
+def outputs_12_2(ctx):
+    out = {}
+    for case, load in CASES_12_2:
+        r = thesis_optimum(ctx, case, load)["result"]
+        out["alpha_" + _key(case, load)] = (np.full(90, np.nan) if r.alpha is None
+                                            else np.asarray(r.alpha))
+    return out
+
+
+@outputs_12_2.checks
+def checks_12_2(ctx, out):
+    from spine_ref.spineacc import constraints
+    res = []
+    for case, load in CASES_12_2:
+        k = _key(case, load)
+        a = np.asarray(out["alpha_" + k], dtype=float)
+        if a.shape != (90,) or not np.all(np.isfinite(a)):
+            res.append(check_bool(f"{k}: an optimum exists (90 finite activations)", False,
+                                  detail=f"shape {a.shape}, {int(np.sum(~np.isfinite(a)))} "
+                                         "non-finite"))
+            continue
+        viol = float(max(0.0, -a.min(), a.max() - 1.0))
+        res.append(check(
+            f"{k}: bound violation max(−min α, max α − 1, 0)", viol, 2 * EPS,
+            "scipy's SLSQP projects its iterates onto the bounds (np.clip): the violation is "
+            "exactly 0 (observed); 2 eps = 2 ulp of the upper bound 1 allows the 1–2 ulp "
+            "overshoot of scipy issue gh-11403 — far below the acceptance tolerance 1e-6",
+            detail=f"min α = {a.min():.17g}, max α = {a.max():.17g}; "
+                   f"{int(np.sum(a == 0))} at exactly 0, {int(np.sum(a == 1))} at exactly 1"))
+        # premise: α* really is an equilibrium (α = 0.5 everywhere would pass the bound check)
+        m = ctx.thesis_model(case, load)
+        c = constraints(m, Q_GAIN, B_GAIN)
+        s = np.max(np.abs(c.Aeq), axis=1)
+        r_s = float(np.max(np.abs(c.Aeq @ a - c.beq) / s))
+        res.append(check(f"{k}: α* satisfies the equilibrium (row-scaled residual)", r_s, CTOL,
+                         "optimiser's constraint tolerance 1e-6 on max_i |Aeq_i·α − beq_i| / "
+                         "max_j |Aeq_ij| (fmincon ConstraintTolerance)",
+                         detail=f"Σα = {a.sum():.6g}"))
+    return res
+
+
+# =============================================================================================
+# 12.5 — stability at the optimum
+@task("12.5", reference="eigenvalues recomputed with np.linalg.eigvals from the forward-difference "
+      "pieces (Ji + Jd) and from the accurate central4 pieces; θ̈ at x̄ from the nonlinear model and "
+      "from the Pinocchio/complex-step reference", kind="identity/property")
+def outputs_12_5(ctx):
+    r = thesis_optimum(ctx)["result"]
+    ev = np.asarray(r.eigenvalues)
+    return {"alpha": np.asarray(r.alpha), "eigenvalues": np.c_[ev.real, ev.imag]}
+
+
+@outputs_12_5.checks
+def checks_12_5(ctx, out):
+    m = _thesis(ctx)
+    pieces = thesis_optimum(ctx)["pieces"]
+    a = np.asarray(out["alpha"], dtype=float)
+    cand = np.asarray(out["eigenvalues"], dtype=float)
+    res = []
+    # (1) independent eigenvalues of the matrix the optimiser used: Ji + Jd from the pieces
+    J = pieces.Ji(a) + pieces.Jd(a)
+    lam, kappa, vl, vr = _eig_condition(J)
+    lam2 = _sorted_eigs(J)
+    nJ = float(np.linalg.norm(J, 2))
+    # LAPACK's eigenvalue error bound is eps·‖J‖/rcond = κ_i·eps·‖J‖ (LAPACK Users' Guide §4.8);
+    # the candidate's J (Jc + α@Ja_flat) and Ji + Jd differ by assembly rounding ≲ 90 eps
+    # relative of |J0| + Σα|Ja| (90 products summed).
+    absJ = (np.abs(pieces.J0) + np.abs(pieces.Jd0)
+            + np.tensordot(np.abs(a), np.abs(pieces.Ja) + np.abs(pieces.Jda), axes=1))
+    tol_i = kappa * EPS * (2 * nJ + 90 * float(np.linalg.norm(absJ, 2)))
+    cz = cand[:, 0] + 1j * cand[:, 1] if cand.shape == (36, 2) else np.full(36, np.nan)
+    ratio = float(np.max(np.abs(cz - lam2) / tol_i)) if np.all(np.isfinite(cz)) else np.inf
+    res.append(check("reported eigenvalues vs np.linalg.eigvals(Ji + Jd), |Δλ_i| / tol_i", ratio,
+                     1.0, "tol_i = κ_i·eps·(2‖J‖₂ + 90‖|J0|+Σα|Ja|‖₂): LAPACK bound for each "
+                     "eig call plus the assembly rounding; κ_i from left/right eigenvectors",
+                     detail=f"‖J‖₂ = {nJ:.3g}, κ(critical) = {kappa[0]:.3g}, tol(critical) = "
+                            f"{tol_i[0]:.2g} 1/s"))
+    mre = float(lam2.real.max())
+    res.append(check("max Re λ(Ji + Jd) + margin (the optimiser's constraint)", mre + MARGIN, CTOL,
+                     "constraint Re λ ≤ −margin (1e-6 1/s) met to the constraint tolerance 1e-6",
+                     detail=f"max Re λ = {mre:.6g} 1/s"))
+    eig_err = float(kappa[0] * EPS * nJ)
+    res.append(check("max Re λ(Ji + Jd) < 0 beyond round-off: max Re λ + κ·eps·‖J‖₂",
+                     mre + eig_err, 0.0, "negative real parts (SPEC §8), with LAPACK's error "
+                     "bound κ·eps·‖J‖₂ of the critical eigenvalue added (upper bound ≤ 0)",
+                     detail=f"max Re λ = {mre:.6g}, bound {eig_err:.2g}"))
+    # (2) accurate Jacobian (Richardson central differences): not the matrix the optimiser saw
+    c4 = ctx.memo(("group12", "central4_reflex"),
+                  lambda: (jacobian_pieces(m, Q_GAIN, B_GAIN, 10.0, 0.0, method="central4"),
+                           jacobian_pieces(m, Q_GAIN, B_GAIN, 10.0, 0.0, method="central4",
+                                           step=0.5 * 1e-3)))
+    Jc4, Jc4h = c4[0].J(a), c4[1].J(a)
+    lam_c4, kap_c4 = _eig_condition(Jc4h)[:2]
+    mre_c4 = float(lam_c4.real[0])
+    mre_c4_h = float(_sorted_eigs(Jc4).real.max())
+    unc = abs(mre_c4 - mre_c4_h) + float(kap_c4[0] * EPS * np.linalg.norm(Jc4h, 2))
+    w, v = vl[:, 0], vr[:, 0]
+    shift = complex((w.conj() @ (Jc4h - J) @ v) / (w.conj() @ v))
+    res.append(check("max Re λ(central4 J) < 0 beyond its own error: max Re λ + |Δ(h, h/2)| + "
+                     "κ·eps·‖J‖₂", mre_c4 + unc, 0.0,
+                     "negative real parts of the accurate Jacobian (O(h⁴) Richardson, h = 5e-4); "
+                     "its error estimated by the change from h = 1e-3 (upper bound ≤ 0)",
+                     detail=f"max Re λ(central4) = {mre_c4:.6g} 1/s (h = 1e-3: {mre_c4_h:.6g}); "
+                            f"forward-difference error moves the critical eigenvalue by "
+                            f"{shift.real:.3g} 1/s (first order wᴴΔJv/wᴴv) — below the margin "
+                            f"{MARGIN:g}, so stability is not a finite-difference artefact"))
+    # (3) equilibrium: the nonlinear model's acceleration at x̄ is ~0
+    c = constraints(m, Q_GAIN, B_GAIN)
+    s = np.max(np.abs(c.Aeq), axis=1)                     # rad/s² per unit activation, per DOF
+    qdd = state_derivative(m, np.zeros(36), a, Q_GAIN, B_GAIN)[18:]
+    rnd = 1e3 * EPS * (90 * float(np.max(np.abs(c.Aeq))) + float(np.max(np.abs(c.beq))))
+    res.append(check("θ̈(x̄, α*) of the nonlinear model (state_derivative), max_i |θ̈_i| / s_i",
+                     float(np.max(np.abs(qdd) / s)), CTOL + rnd / float(s.min()),
+                     "the optimiser's tolerance 1e-6 on the row-scaled residual means "
+                     "|θ̈_i| ≤ 1e-6·s_i rad/s², s_i = max_j |Aeq_ij|; plus the 12.3 round-off "
+                     "1e3·eps·(90·max|Aeq| + max|beq|) / min s_i",
+                     detail=f"s_i = {s.min():.3g}…{s.max():.3g} rad/s² per unit activation, so "
+                            f"|θ̈_i| ≤ {CTOL * s.min():.2g}…{CTOL * s.max():.2g} rad/s²; "
+                            f"max |θ̈| = {float(np.max(np.abs(qdd))):.3g} rad/s²"))
+    Aeq_ref, beq_ref, cond = _reference_12(ctx)
+    qdd_ref = Aeq_ref @ a - beq_ref
+    rnd_ref = 16 * cond * EPS * (float(np.max(np.abs(Aeq_ref))) * float(np.sum(a))
+                                 + float(np.max(np.abs(beq_ref))))
+    s_ref = np.max(np.abs(Aeq_ref), axis=1)
+    res.append(check("θ̈(x̄, α*) from Pinocchio Mm, Gm and complex-step moment arms, "
+                     "max_i |θ̈_i| / s_i", float(np.max(np.abs(qdd_ref) / s_ref)),
+                     CTOL + rnd_ref / float(s_ref.min()),
+                     "1e-6 row-scaled equilibrium tolerance plus the 12.1 reference error "
+                     "16·cond(Mm)·eps·(max|Aeq|·Σα + max|beq|) / min s_i",
+                     detail=f"max |θ̈| = {float(np.max(np.abs(qdd_ref))):.3g} rad/s², "
+                            f"cond(Mm) = {cond:.3g}"))
+    return res
+
+
+# =============================================================================================
+# 12.6 — metabolic power at the optimum; a second formulation reaches the same optimum
+def _ref_masses(model):
+    """ρ·PCSA·x0 per muscle, in the model's muscle order: PCSA read from the text transcription
+    (spine_ref/data/muscle_paths.csv, csv module), x0 the length at θ = 0 from the independent
+    legacy kinematics along the text paths (references.text_anatomy)."""
+    import csv
+    from importlib import resources
+
+    from legacy_fixtures import legacy_kinematics as lk
+
+    from .references import text_anatomy
+
+    with resources.files("spine_ref").joinpath("data", "muscle_paths.csv").open(
+            newline="", encoding="utf-8") as fh:
+        pcsa = {r["muscle"]: float(r["pcsa_cm2"]) for r in csv.DictReader(fh)}
+    paths = text_anatomy.paths()
+    p = model.params
+    lam, L, Lp = p.lordosis_rad, p.spacings, p.Lp
+    th = np.zeros(18)
+    return np.array([MUSCLE_DENSITY_REF * pcsa[n] * 1e-4
+                     * float(lk.muscle_length(th, lam, L, Lp, paths[n])) for n in model.names])
+
+
+def _hand_power(alpha, masses) -> float:
+    """P = Σ m·(74·0.5·sin(απ/2) + 111·0.5·(1 − cos(απ/2))) written out with math (SPEC §8)."""
+    import math
+    terms = [float(mk) * (74.0 * 0.5 * math.sin(float(ak) * math.pi / 2)
+                          + 111.0 * 0.5 * (1.0 - math.cos(float(ak) * math.pi / 2)))
+             for ak, mk in zip(alpha, masses)]
+    return math.fsum(terms)
+
+
+@task("12.6", reference="written-out sum with math.sin/math.cos over the 90 muscles, masses "
+      "ρ·PCSA·x0 from the text PCSA and legacy kinematics; hand case of hand_costfun; the same "
+      "optimum from a second stability formulation (spectral abscissa)", kind="hand calculation")
+def outputs_12_6(ctx):
+    from spine_ref.costfun import costfun
+
+    from .references.hand_costfun import HAND_ALPHA, HAND_MASSES
+    opt = thesis_optimum(ctx)
+    r, prob = opt["result"], opt["problem"]
+    return {"P_hand_case": np.array(costfun(HAND_ALPHA, HAND_MASSES)[0]),
+            "masses": np.asarray(prob.masses), "alpha_opt": np.asarray(r.alpha),
+            "P_opt": np.array(costfun(r.alpha, prob.masses)[0]),
+            "P_reported": np.array(r.power)}
+
+
+def _kkt_multipliers(problem, alpha):
+    """Least-squares Lagrange multipliers at α of: row-scaled equilibrium (ν) and the critical
+    eigenvalue (μ), from stationarity on the free activations (0 < α < 1):
+    ∇P + Asᵀν + μ∇Re λ₁ = 0. Returns ν, μ, the stationarity residual, As, scale s."""
+    from spine_ref.costfun import costfun
+    J = problem.jacobian(alpha)
+    _, _, vl, vr = _eig_condition(J)
+    w, v = vl[:, 0], vr[:, 0]
+    g_lam = np.real(np.einsum("a,mab,b->m", w.conj(), problem.Ja_total, v) / (w.conj() @ v))
+    _, gP = costfun(alpha, problem.masses)
+    s = np.max(np.abs(problem.Aeq), axis=1)
+    As = problem.Aeq / s[:, None]
+    free = (alpha > 0) & (alpha < 1)
+    M = np.c_[As[:, free].T, g_lam[free]]
+    x = np.linalg.lstsq(M, -gP[free], rcond=None)[0]
+    return x[:-1], float(x[-1]), float(np.max(np.abs(M @ x + gP[free]))), As, s, free
+
+
+@outputs_12_6.checks
+def checks_12_6(ctx, out):
+    from spine_ref.optimize import optimize
+
+    from .references.hand_costfun import HAND_POWER
+    opt = thesis_optimum(ctx)
+    model, problem = opt["model"], opt["problem"]
+    res = [compare("P of the 3-muscle hand case (hand_costfun.py)", out["P_hand_case"],
+                   HAND_POWER, 8 * EPS * HAND_POWER,
+                   "8 ulp of P: three terms of ≤ 4 roundings each (1/3 not exact: "
+                   "≈ 5e-15 W, see hand_costfun.py)")]
+    m_ref = _ref_masses(model)
+    # x0: ≤ 7 segments, each a rotation (3 products, 2 sums per coordinate), an origin chain
+    # of ≤ 6 sums, a norm: ≲ 32 eps relative; ρ·PCSA·1e-4·x0: 3 more roundings
+    res.append(compare("muscle masses vs ρ·PCSA·x0 (text PCSA, legacy kinematics)",
+                       out["masses"], m_ref, 40 * EPS, "relative: ≲ 32 eps for x0 from two "
+                       "kinematics codes plus 3 product roundings", rel=True,
+                       detail=f"Σ masses = {float(np.sum(m_ref)):.6g} kg"))
+    a = np.asarray(out["alpha_opt"], dtype=float)
+    P_ref = _hand_power(a, m_ref)
+    P1 = 92.5 * float(np.sum(m_ref))            # P(α = 1), bound of Σ|terms|
+    tolP = 8 * EPS * P1 + (90 + 40) * EPS * P_ref
+    res.append(compare("P(α*) of costfun vs the written-out sum (math.sin/cos, fsum)",
+                       out["P_opt"], P_ref, tolP,
+                       "8·eps·P(1) (≤ 4 roundings per term, two ways of writing 1 − cos) + "
+                       "(90 + 40)·eps·P (90-term summation, mass relative error)",
+                       detail=f"P = {P_ref:.15g} W"))
+    res.append(compare("reported power of the optimum = costfun(α*)", out["P_reported"],
+                       out["P_opt"], 0.0, "the same expression at the same α: exact"))
+    # second formulation: spectral abscissa (one constraint, max Re λ + margin ≤ 0), same starts
+    rb = ctx.memo(("group12", "abscissa_optimum"),
+                  lambda: optimize(problem, formulation="abscissa",
+                                   start_points=opt["result"].start_points))
+    if not rb.success:
+        res.append(check_bool("abscissa formulation finds an optimum", False, detail=rb.reason))
+        return res
+    nu, mu, kkt_res, As, s, free = _kkt_multipliers(problem, a)
+    ra = As @ a - problem.beq / s
+    rbv = As @ rb.alpha - problem.beq / s
+    da = rb.alpha - a
+    lam_a = float(_sorted_eigs(problem.jacobian(a)).real[0])
+    lam_b = float(_sorted_eigs(problem.jacobian(rb.alpha)).real[0])
+    curv = float(np.max(problem.masses)) * (np.pi / 2) ** 2 * 55.5
+    # first order at a KKT point: P_b − P_a ≈ ∇P·Δα = −νᵀAsΔα − μ∇λ·Δα + (stationarity residual)
+    tol2 = 2 * (float(np.abs(nu) @ (np.abs(ra) + np.abs(rbv))) + abs(mu) * abs(lam_b - lam_a)
+                + kkt_res * float(np.sum(np.abs(da[free]))) + 0.5 * curv * float(da @ da))
+    res.append(check("P(α*) vs the optimum of the spectral-abscissa formulation (same starts)",
+                     abs(float(out["P_opt"]) - rb.power), tol2,
+                     "2× the first-order KKT estimate |ν|·(|r_a| + |r_b|) + |μ|·|Δλ₁| + "
+                     "‖stationarity residual‖·‖Δα‖₁ + ½·max ∂²P·‖Δα‖² (multipliers by least "
+                     "squares on the free activations; r = row-scaled equilibrium residuals)",
+                     detail=f"P_abscissa = {rb.power:.12g} W; μ = {mu:.3g} W·s, Σ|ν| = "
+                            f"{float(np.sum(np.abs(nu))):.3g} W; ‖Δα‖∞ = "
+                            f"{float(np.max(np.abs(da))):.2g}; trust-constr is not used: it stops "
+                            f"≈ 1 W above this optimum on the trunk problem (docs/optimisation.md)"))
+    return res
