@@ -29,7 +29,8 @@ class Scenario:
     Gp, Gd : reflex gains; n_starts, seed : optimiser starts; t_end : simulated time, s;
     tau_factor : simulated delay / delay margin; disturbance_deg : initial flexion of body 0;
     rtol, atol : DDE tolerances (dde23 defaults); reflex_scaling, clip_activation : the OPEN reflex
-    choices (ASSUMPTIONS.md); margin : stability margin of the optimisation, 1/s.
+    choices (ASSUMPTIONS.md); margin : stability margin of the optimisation, 1/s; discs : the
+    intervertebral discs on (IVD = 1) or off.
     """
 
     case: str = "normal_58.1"
@@ -49,6 +50,7 @@ class Scenario:
     reflex_scaling: str = "alpha_t"
     clip_activation: bool = True
     margin: float = 1e-6
+    discs: bool = True
 
     def __post_init__(self):
         from .model_parameters import lordosis_case
@@ -163,6 +165,14 @@ def _f(x):
     return x if math.isfinite(x) else str(x)
 
 
+def scenario_model(sc: Scenario):
+    """The Model of a scenario: lordosis case, discs on/off, load magnitude."""
+    from .model import build_model
+    from .model_parameters import lordosis_case
+
+    return build_model(lordosis_case(sc.case).replace(IVD=int(bool(sc.discs))), load_N=sc.load_N)
+
+
 def build_problem(model, sc: Scenario):
     """The optimisation problem of a scenario: equilibrium constraints and the Jacobian pieces at
     the reference state (SPEC §8), muscle masses (ASSUMPTIONS.md) and fmax."""
@@ -179,14 +189,12 @@ def build_problem(model, sc: Scenario):
 
 def run_scenario(sc: Scenario, progress=lambda msg: None) -> ScenarioResult:
     """Run one scenario (see module docstring). Never raises for solver trouble."""
-    from .model import build_model
-    from .model_parameters import lordosis_case
     from .optimize import optimize
     from .tdinvest import tdinvest
 
     timings = {}
     t0 = time.perf_counter()
-    model = build_model(lordosis_case(sc.case), load_N=sc.load_N)
+    model = scenario_model(sc)
     res = ScenarioResult(sc, status="ok", muscle_names=model.names)
     progress(f"{sc.label}: building Jacobian pieces")
     problem, pieces = build_problem(model, sc)

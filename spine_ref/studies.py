@@ -8,7 +8,10 @@ the pure function :func:`spine_ref.spine_main.run_scenario`.
   84.1° with 200 N; optionally the nonlinear verification (D(t)) for 32.1°, 58.1°, 84.1°.
 * ``qcritical``: q_critical of the normal case with 200 N.
 
-q_critical is the smallest q (on a 0.1 grid) for which a stable optimum exists. Searched by
+q_critical is the smallest q (on a 0.1 grid from 0) for which a stable optimum exists. With the
+disc stiffness of SPEC §6 (50 N·m/rad on every axis) the optimum is stable already at q = 0 —
+the discs alone stabilise; with the discs off (``Scenario(discs=False)``) a critical gain between
+5 and 20 appears (ASSUMPTIONS.md A-11.2; the thesis's q_critical values are not in SPEC). Searched by
 bisection over the grid, which assumes stability is monotone in q (more short-range stiffness
 never destabilises; ASSUMPTIONS.md A-11.1) — the bracketing runs are reported so it can be checked.
 """
@@ -66,11 +69,16 @@ def asymmetry(names, alpha) -> float:
 
 
 def stable_optimum_exists(sc: Scenario) -> tuple[bool, object]:
-    res = run_scenario(replace(sc, simulate=False))
-    return bool(res.optimization is not None and res.optimization.success), res
+    """Whether the optimisation of ``sc`` finds a stable optimum (no delay margin, no simulation)."""
+    from .optimize import optimize
+    from .spine_main import build_problem, scenario_model
+
+    problem, _ = build_problem(scenario_model(sc), sc)
+    opt = optimize(problem, n_starts=sc.n_starts, seed=sc.seed, margin=sc.margin)
+    return bool(opt.success), opt
 
 
-def q_critical(base: Scenario, q_lo: float = 0.1, q_hi: float = 40.0, step: float = 0.1,
+def q_critical(base: Scenario, q_lo: float = 0.0, q_hi: float = 40.0, step: float = 0.1,
                progress=lambda m: None) -> dict:
     """Smallest q on the grid q_lo, q_lo+step, … ≤ q_hi with a stable optimum (bisection)."""
     grid = np.round(np.arange(q_lo, q_hi + step / 2, step), 10)
@@ -86,7 +94,9 @@ def q_critical(base: Scenario, q_lo: float = 0.1, q_hi: float = 40.0, step: floa
     if not ok(len(grid) - 1):
         return {"q_critical": None, "message": f"no stable optimum up to q = {q_hi:g}", "runs": runs}
     if ok(0):
-        return {"q_critical": float(grid[0]), "message": f"stable already at q = {grid[0]:g}",
+        why = (" (no active short-range stiffness needed: the discs alone stabilise)"
+               if grid[0] == 0 and base.discs else "")
+        return {"q_critical": float(grid[0]), "message": f"stable already at q = {grid[0]:g}{why}",
                 "runs": runs}
     lo, hi = 0, len(grid) - 1  # ok(lo) False, ok(hi) True
     while hi - lo > 1:
@@ -122,7 +132,11 @@ def _write_rows(path: Path, rows: list[dict]):
 
 
 def run_study(name: str, out_dir, *, n_starts: int = 5, simulate: bool = False,
-              progress=print) -> Path:
+              progress=print, gains=STIFFNESS_GAINS, cases=LORDOSIS_CASES,
+              qcrit_cases=QCRIT_CASES, loads=(0.0, 200.0), q_step: float = 0.1) -> Path:
+    """Run study ``name`` ("stiffness", "lordosis", "qcritical") and write CSV, JSON and plots to
+    ``out_dir/study_<name>/``. The keyword lists default to the thesis's (SPEC §11); smaller ones
+    make quick runs."""
     from .plots import _plt, save
     from .report import atomic_write
 
@@ -132,12 +146,12 @@ def run_study(name: str, out_dir, *, n_starts: int = 5, simulate: bool = False,
     summary = {"study": name, "base": base.to_dict()}
     if name == "stiffness":
         rows = []
-        for i, q in enumerate(STIFFNESS_GAINS, 1):
-            progress(f"[{i}/{len(STIFFNESS_GAINS)}] stiffness study: q = {q:g}")
+        for i, q in enumerate(gains, 1):
+            progress(f"[{i}/{len(gains)}] stiffness study: q = {q:g}")
             rows.append(_row(run_scenario(replace(base, q=float(q)))))
         _write_rows(folder / "stiffness.csv", rows)
         summary["rows"] = rows
-        summary["q_critical"] = q_critical(base, progress=progress)
+        summary["q_critical"] = q_critical(base, step=q_step, progress=progress)
         plt = _plt()
         fig, ax = plt.subplots(1, 2, figsize=(10, 4))
         qs = [r["q"] for r in rows if r["power_W"] is not None and math.isfinite(r["power_W"])]
@@ -151,10 +165,10 @@ def run_study(name: str, out_dir, *, n_starts: int = 5, simulate: bool = False,
         save(fig, folder / "stiffness.png")
     elif name == "lordosis":
         rows, shares, activ = [], {}, {}
-        scen = [replace(base, case=c, load_N=L) for L in (0.0, 200.0) for c in LORDOSIS_CASES]
+        scen = [replace(base, case=c, load_N=L) for L in loads for c in cases]
         for i, sc in enumerate(scen, 1):
             progress(f"[{i}/{len(scen)}] lordosis study: {sc.case}, {sc.load_N:g} N")
-            res = run_scenario(replace(sc, simulate=simulate and sc.case in QCRIT_CASES))
+            res = run_scenario(replace(sc, simulate=simulate and sc.case in qcrit_cases))
             row = _row(res)
             o = res.optimization
             if o is not None and o.success:
@@ -171,8 +185,8 @@ def run_study(name: str, out_dir, *, n_starts: int = 5, simulate: bool = False,
         keys = sorted({k for r in rows for k in r})
         _write_rows(folder / "lordosis.csv", [{k: r.get(k) for k in keys} for r in rows])
         summary.update({"rows": rows, "power_shares": shares, "right_activations": activ})
-        summary["q_critical"] = {c: q_critical(replace(base, case=c), progress=progress)
-                                 for c in QCRIT_CASES}
+        summary["q_critical"] = {c: q_critical(replace(base, case=c), step=q_step,
+                                            progress=progress) for c in qcrit_cases}
         if shares:
             plt = _plt()
             fig, ax = plt.subplots(figsize=(10, 5))
@@ -187,7 +201,7 @@ def run_study(name: str, out_dir, *, n_starts: int = 5, simulate: bool = False,
             ax.legend(fontsize=7, ncol=2)
             save(fig, folder / "power_shares.png")
     elif name == "qcritical":
-        summary["q_critical"] = q_critical(base, progress=progress)
+        summary["q_critical"] = q_critical(base, step=q_step, progress=progress)
     else:
         raise ValueError(f"unknown study {name!r}")
 
