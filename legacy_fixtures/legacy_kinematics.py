@@ -64,6 +64,14 @@ def origins(theta, lordosis_rad, spacings, Lp):
     return np.array(O)
 
 
+def placement(theta, params):
+    """A function (p, body) → R_body·p + O_body for the state θ and a parameter object
+    (lordosis_rad, spacings, Lp), with the frames computed once."""
+    R = body_to_n(theta, params.lordosis_rad)
+    O = origins(theta, params.lordosis_rad, params.spacings, params.Lp)
+    return lambda p, body: R[int(body)] @ np.asarray(p, dtype=float) + O[int(body)]
+
+
 def point_position(theta, lordosis_rad, spacings, Lp, p, body):
     R = body_to_n(theta, lordosis_rad)
     O = origins(theta, lordosis_rad, spacings, Lp)

@@ -25,15 +25,12 @@ def outputs_6_1(ctx):
 
 @outputs_6_1.checks
 def checks_6_1(ctx, out):
-    p, M = ctx.params, ctx.model.M
-    th = ctx.stateo[:18]
-    R = lk.body_to_n(th, p.lordosis_rad)
-    O = lk.origins(th, p.lordosis_rad, p.spacings, p.Lp)
+    M = ctx.model.M
+    place = lk.placement(ctx.stateo[:18], ctx.params)
     ref = M.copy()
     for m in range(M.shape[0]):
         for s in range(int(M[m, 0])):
-            body = int(M[m, 4 + 4 * s])
-            ref[m, 1 + 4 * s:4 + 4 * s] = R[body] @ M[m, 1 + 4 * s:4 + 4 * s] + O[body]
+            ref[m, 1 + 4 * s:4 + 4 * s] = place(M[m, 1 + 4 * s:4 + 4 * s], M[m, 4 + 4 * s])
     Ma = np.asarray(out["Ma"], float)
     point_cols = np.zeros(M.shape[1], bool)
     for s in range(8):

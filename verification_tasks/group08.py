@@ -26,15 +26,12 @@ def outputs_8_1(ctx):
 
 @outputs_8_1.checks
 def checks_8_1(ctx, out):
-    p, E = ctx.params, ctx.model.E
-    th = ctx.stateo[:18]
-    R = lk.body_to_n(th, p.lordosis_rad)
-    O = lk.origins(th, p.lordosis_rad, p.spacings, p.Lp)
+    E = ctx.model.E
+    place = lk.placement(ctx.stateo[:18], ctx.params)
     ref = E.copy()
     for i in range(E.shape[0]):
         for c, bc in ((1, 4), (5, 8)):
-            b = int(E[i, bc])
-            ref[i, c:c + 3] = R[b] @ E[i, c:c + 3] + O[b]
+            ref[i, c:c + 3] = place(E[i, c:c + 3], E[i, bc])
     return [compare("Ea vs independent rotation", out["Ea"], ref, 40 * EPS,
                     "R·p + O, |p| ≤ 0.3 m, |O| ≤ 0.8 m: ≲ 40 ulp")]
 
