@@ -9,10 +9,11 @@ Generic, model-independent part (this file, done):
     trunk-like system by Chebyshev pseudospectral discretisation of the DDE's infinitesimal
     generator (Breda–Maset–Vermiglio), which must be < 0 at 0.99·τm and > 0 at 1.01·τm.
 
-Model part (NOT done yet — see ``model_outputs_15_1`` / ``model_checks_15_1``): the margin of the
-trunk model at the optimum (Ji, Jd from spineacc at the optimal activations) and the nonlinear
-simulation at 0.5/0.75/0.99/1.25·τm. Until it is wired, the task carries a failing
-"[pending] …" check, so it is never reported as passed on the generic part alone.
+Model part (``model_outputs_15_1`` / ``model_checks_15_1``): for normal (58.1°), hypo (32.1°) and
+hyper (84.1°) lordosis at 200 N, the optimum's stability margin, the delay margin τm from Chen's
+sweep, checked against the pseudospectral rightmost root (sign at 0.99/1.01·τm, root on the axis
+at τm), and the nonlinear simulation at 0.99·τm approaching equilibrium. The other delay factors
+are task 16.1. Shared work (optimum, margin, simulations) is memoised in ``ctx``.
 """
 from __future__ import annotations
 
@@ -51,20 +52,150 @@ def _block_system():
     return Ji, Jd
 
 
-# ---- hook for the trunk model (to be added by whoever wires the model) -------------------------
+# ---- the trunk model (shared with group16 through ctx.memo) -----------------------------------
+THESIS_CASE, THESIS_LOAD = "normal_58.1", 200.0
+CASES_15 = ("normal_58.1", "hypolordosis_32.1", "hyperlordosis_84.1")   # all at 200 N
+PS_N = 12   # pseudospectral degree: rightmost roots of the trunk at N = 12 and N = 24 agree to
+            # ≤ 1e-8 1/s after Newton polishing (measured, docs/delay_analysis.md); N = 12 is 8× cheaper
+
+
+def thesis_problem(ctx, case=THESIS_CASE, load_N=THESIS_LOAD):
+    """(problem, pieces) of the SPEC §11 scenario for ``case``/``load_N`` (memoised)."""
+    from spine_ref.spine_main import Scenario, build_problem
+
+    return ctx.memo(("thesis_problem", case, load_N),
+                    lambda: build_problem(ctx.thesis_model(case, load_N), Scenario(case=case,
+                                                                                   load_N=load_N)))
+
+
+def thesis_optimum(ctx, case=THESIS_CASE, load_N=THESIS_LOAD):
+    """The optimum (optimize(problem, n_starts=5, seed=0)), shared across tasks under the key
+    ("thesis_optimum", case, load_N). Another task may have stored it first; anything carrying
+    ``.alpha`` (or a tuple/dict holding such an object) is accepted."""
+    from spine_ref.optimize import optimize
+
+    v = ctx.memo(("thesis_optimum", case, load_N),
+                 lambda: optimize(thesis_problem(ctx, case, load_N)[0], n_starts=5, seed=0))
+    if hasattr(v, "alpha"):
+        return v
+    items = v.values() if isinstance(v, dict) else (v if isinstance(v, (tuple, list)) else ())
+    for it in items:
+        if hasattr(it, "alpha"):
+            return it
+    raise TypeError(f"ctx.memo(('thesis_optimum', {case!r}, {load_N})) holds {type(v).__name__} "
+                    "without an .alpha")
+
+
+def thesis_delay(ctx, case=THESIS_CASE, load_N=THESIS_LOAD):
+    """(Ji, Jd, DelayMarginResult) at the optimum (memoised)."""
+    def run():
+        problem = thesis_problem(ctx, case, load_N)[0]
+        Ji, Jd = problem.jacobian_parts(thesis_optimum(ctx, case, load_N).alpha)
+        return Ji, Jd, tdinvest(Ji, Jd)
+    return ctx.memo(("thesis_delay_margin", case, load_N), run)
+
+
+def thesis_sim(ctx, factor, case=THESIS_CASE, load_N=THESIS_LOAD, **scenario):
+    """spinedyn at factor·τm (Scenario defaults: 5 s, dde23 tolerances, clipping on) (memoised)."""
+    from spine_ref.spine_main import Scenario
+    from spine_ref.spinedyn import spinedyn
+
+    def run():
+        Ji, _, dm = thesis_delay(ctx, case, load_N)
+        sc = Scenario(case=case, load_N=load_N, **scenario)
+        return spinedyn(ctx.thesis_model(case, load_N), thesis_optimum(ctx, case, load_N).alpha,
+                        sc, factor * dm.tau_m, Ji=Ji)
+    return ctx.memo(("thesis_sim", case, load_N, float(factor), tuple(sorted(scenario.items()))),
+                    run)
+
+
 def model_outputs_15_1(ctx) -> dict[str, np.ndarray] | None:
-    """TODO(model): candidate arrays of the trunk-model part of 15.1 — e.g. ``tau_m`` and
-    ``omega_c`` from ``tdinvest(Ji, Jd)`` with Ji, Jd at the optimum (ctx.memo the optimum), and
-    the D(t) verdict slopes of the nonlinear simulations at 0.5/0.75/0.99/1.25·τm (SPEC §10).
-    Return None while not wired."""
-    return None
+    """Candidate side: τm, ω_c (tdinvest at the optimum), the optimum's max Re eig, and the D(t)
+    verdict at 0.99·τm (1 = "approaching equilibrium") for each case of CASES_15 (200 N)."""
+    tau, om, mre, verdict, slope = [], [], [], [], []
+    for case in CASES_15:
+        ctx.progress(f"15.1: {case}: optimum, delay margin, simulation at 0.99·τm")
+        opt = thesis_optimum(ctx, case)
+        _, _, dm = thesis_delay(ctx, case)
+        tau.append(dm.tau_m)
+        om.append(dm.omega_c)
+        mre.append(opt.max_real_eigenvalue)
+        r = thesis_sim(ctx, 0.99, case) if math.isfinite(dm.tau_m) and dm.tau_m > 0 else None
+        verdict.append(float(r is not None and r.trend is not None
+                             and r.trend.verdict == "approaching equilibrium"))
+        slope.append(r.trend.slope if r is not None and r.trend is not None else math.nan)
+    return {"tau_m": np.array(tau), "omega_c": np.array(om), "max_re_eig": np.array(mre),
+            "approaching_099": np.array(verdict), "slope_099": np.array(slope)}
 
 
 def model_checks_15_1(ctx, out: dict) -> list | None:
-    """TODO(model): reference side of the trunk-model part — e.g. pseudospectral spectral
-    abscissa of the model's (Ji, Jd) at 0.99/1.01·τm, and "simulation at 0.99·τm approaches
-    equilibrium, at 1.25·τm diverges". Return None while not wired."""
-    return None
+    """Reference side: the Chebyshev pseudospectral rightmost root of each case's (Ji, Jd)
+    (no Chen sweep involved), its sign at 0.99/1.01·τm, the Newton-polished root at τm on the
+    axis at ω_c; and the simulation verdict at 0.99·τm."""
+    from verification_tasks.references.pseudospectral import rightmost_roots
+
+    res = []
+    for i, case in enumerate(CASES_15):
+        opt = thesis_optimum(ctx, case)
+        Ji, Jd, _ = thesis_delay(ctx, case)
+        tm, wc = float(out["tau_m"][i]), float(out["omega_c"][i])
+        mre = float(out["max_re_eig"][i])
+        res.append(check(f"{case}: optimum meets the stability margin (max Re eig ≤ −1e−6 1/s)",
+                         max(mre + 1e-6, 0.0), 1e-8,
+                         "optimiser's eigenvalue constraint Re λ ≤ −margin (1e−6 1/s); 1 % of the "
+                         "margin for its constraint tolerance",
+                         detail=f"max Re eig {mre:.6g} 1/s "
+                                f"({'active' if abs(mre + 1e-6) < 1e-8 else 'not active'}), "
+                                f"power {opt.power:.5g} W"))
+        if not (math.isfinite(tm) and tm > 0):
+            res.append(check_bool(f"{case}: delay margin found", False,
+                                  detail=f"tdinvest τm = {tm}"))
+            continue
+        a_lo = rightmost_roots(Ji, Jd, 0.99 * tm, N=PS_N, k=3, refine=True)[0].real
+        a_hi = rightmost_roots(Ji, Jd, 1.01 * tm, N=PS_N, k=3, refine=True)[0].real
+        res.append(check_bool(
+            f"{case}: pseudospectral rightmost root < 0 at 0.99·τm and > 0 at 1.01·τm",
+            bool(a_lo < 0 < a_hi),
+            detail=f"τm = {tm:.6g} s, ω_c = {wc:.4g} rad/s; α(0.99τm) = {a_lo:.3e}, "
+                   f"α(1.01τm) = {a_hi:.3e} 1/s (N = {PS_N}, Newton-polished)"))
+        s = rightmost_roots(Ji, Jd, tm, N=PS_N, k=4, refine=True)
+        top = s[np.argmin(np.abs(s - 1j * wc))]
+        res.append(check(f"{case}: |Re s| of the pseudospectral root nearest jω_c at τm",
+                         abs(top.real), 1e-9,
+                         "Newton-polished root (step 1e−13); Re s ≈ (dRe s/dτ ≈ 4 1/s²)·δτ with "
+                         "δτ ≲ 1e−12·τm from brentq, plus Newton's eps·‖Ji‖/|Δ′| ≈ 1e−10 floor",
+                         detail=f"s = {top.real:.3e} + {top.imag:.6g}j"))
+        res.append(compare(f"{case}: ω_c vs Im s of the pseudospectral root at τm",
+                           np.array([wc]), np.array([abs(top.imag)]), 1e-3,
+                           "ω_c ≪ 1 (quasi-static crossings): the roots ±jω_c are only 2ω_c apart, a "
+                           "near-double root, where Newton's floor ~ eps·‖Ji‖/(|Δ′|·2ω_c) is ≲ 1e−3 "
+                           "relative (measured 9e−5 normal, 5e−4 hyper, 3e−14 hypo with ω_c = 3.6)",
+                           rel=True))
+        D = 1j * wc * np.eye(Ji.shape[0]) - Ji - Jd * np.exp(-1j * wc * tm)
+        sv = np.linalg.svd(D, compute_uv=False)
+        res.append(check(f"{case}: Δ(jω_c) = jω_cI − Ji − Jd·e^(−jω_c τm) is singular",
+                         sv[-1] / sv[0], 1e-12,
+                         "σ_min/σ_max of an exactly singular matrix evaluated in floating point: "
+                         "≲ n·eps = 8e−15, plus the brentq error of ω (4·eps relative)"))
+        sim = thesis_sim(ctx, 0.99, case)
+        ok = bool(out["approaching_099"][i] == 1.0)
+        below = tm < 0.06
+        if case == THESIS_CASE:
+            name = (f"{case}: nonlinear simulation at 0.99·τm (5 s, 0.01° of body 0): D(t) "
+                    f"approaching equilibrium (thesis: stable)")
+        else:
+            # extra cases: the 20 %-change/r² ≥ 0.5 rule may call a slowly falling D
+            # 'inconclusive'; then a negative envelope slope is what is asserted, said so here
+            ok = ok or (sim.trend is not None and sim.trend.verdict == "inconclusive"
+                        and float(out["slope_099"][i]) < 0)
+            name = (f"{case}: nonlinear simulation at 0.99·τm: D(t) approaching equilibrium, or "
+                    f"'inconclusive' with a falling envelope (verdict: "
+                    f"{sim.trend.verdict if sim.trend else sim.status})")
+        res.append(check_bool(name, ok, detail=f"status {sim.status}; "
+                              f"{sim.trend.message if sim.trend else sim.message}"
+                              + ("; τm < 0.06 s: the posture counts as unstable (SPEC §9)"
+                                 if below else "")))
+    return res
 
 
 # ---- the task ---------------------------------------------------------------------------------
