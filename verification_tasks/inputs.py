@@ -31,7 +31,9 @@ def load_verification_inputs(path: Path = MAT_FILE) -> dict[str, np.ndarray]:
 
     if not path.exists():
         raise FileNotFoundError(
-            f"{path} is missing; it is made once by `spine-ref golden --regenerate`")
+            f"{path} is missing: the verification inputs live in the repository's golden/ folder "
+            "(install from a source checkout with `pip install -e .`); they were drawn once by "
+            "verification_tasks.inputs.write_verification_inputs() and are never redrawn")
     m = loadmat(path)
     out = {k: np.asarray(m[k], dtype=float).ravel() for k in ("Stateo", "Pango")}
     if out["Stateo"].shape != (36,) or out["Pango"].shape != (18,):
