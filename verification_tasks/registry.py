@@ -260,12 +260,18 @@ def all_tasks() -> list[Task]:
         try:
             importlib.import_module(mod)
         except ModuleNotFoundError as exc:
-            if exc.name != mod:
-                raise
+            if exc.name == mod:
+                continue  # group not written yet: its tasks are "not implemented"
+            _IMPORT_ERRORS[int(mod[-2:])] = f"{mod} cannot be imported: {exc}"
+        except Exception as exc:  # a broken group must not hide the other 32 tasks
+            _IMPORT_ERRORS[int(mod[-2:])] = f"{mod} cannot be imported: {type(exc).__name__}: {exc}"
     out = []
     for tid, row in thesis_rows().items():
         out.append(_REGISTRY.get(tid) or Task(tid, reference="", kind="identity/property"))
     return out
+
+
+_IMPORT_ERRORS: dict[int, str] = {}
 
 
 def get_task(task_id: str) -> Task:
@@ -279,6 +285,8 @@ def evaluate(t: Task, ctx: Context, outputs: dict | None = None) -> TaskResult:
     """Run one task. ``outputs`` = the candidate arrays (default: spine_ref's own, from
     ``t.outputs_fn``). Exceptions become an ``error`` result carrying the traceback text."""
     if not t.implemented:
+        if t.group in _IMPORT_ERRORS:
+            return TaskResult(t.id, ERROR, message=_IMPORT_ERRORS[t.group])
         return TaskResult(t.id, NOT_IMPLEMENTED, message="no code for this task yet")
     t0 = time.perf_counter()
     try:
