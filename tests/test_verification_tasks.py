@@ -21,9 +21,9 @@ def _params():
 
 @pytest.mark.parametrize("task", list(_params()))
 def test_task(task):
-    if not task.implemented:
-        pytest.skip(f"task {task.id} not implemented yet")
     res = evaluate(task, _CTX)
+    if res.status == "not implemented":
+        pytest.skip(f"task {task.id} not implemented yet")
     if res.status == "partial":
         pending = [c.name for c in res.checks if not c.passed]
         pytest.skip(f"task {task.id} partly implemented; pending: {pending}")
