@@ -219,6 +219,12 @@ def solve_dde(fun: Callable, t_span, history, tau: float, rtol: float = 1e-3,
             while solver.status == "running":
                 msg = solver.step()
                 if solver.status == "failed":
+                    if stop - solver.t <= 64 * np.finfo(float).eps * max(abs(stop), 1.0):
+                        # scipy's implicit steppers can refuse the last few-ulp step to t_bound
+                        # ("step size less than spacing between numbers"): the piece is done;
+                        # the last interpolant covers the remaining ulps
+                        sol.t_end = stop
+                        break
                     status, message = "failed", f"solver failed at t = {solver.t:.6g}: {msg}"
                     break
                 xn = solver.y

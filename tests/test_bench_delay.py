@@ -45,3 +45,39 @@ def test_bench_simulation_36_5s(benchmark, system, factor):
 
     r = benchmark(run)
     assert r.status == "ok" and r.t[-1] == 5.0
+
+
+@pytest.fixture(scope="module")
+def trunk():
+    """The thesis trunk at its optimum (normal lordosis, 200 N, 5 starts, seed 0)."""
+    from spine_ref.model import build_model
+    from spine_ref.model_parameters import lordosis_case
+    from spine_ref.optimize import optimize
+    from spine_ref.spine_main import Scenario, build_problem
+
+    model = build_model(lordosis_case("normal_58.1"), load_N=200.0)
+    problem, _ = build_problem(model, Scenario())
+    opt = optimize(problem, n_starts=5, seed=0)
+    Ji, Jd = problem.jacobian_parts(opt.alpha)
+    return model, opt, Ji, Jd
+
+
+def test_bench_tdinvest_trunk(benchmark, trunk):
+    """Delay margin of the trunk's (Ji, Jd) (‖Ji‖ ≈ 2e6, quasi-static crossing at 1.5e-3 rad/s)."""
+    _, _, Ji, Jd = trunk
+    res = benchmark(tdinvest, Ji, Jd)
+    # τm of this optimum: 0.2652283 s (docs/delay_analysis.md); 1e-6 relative covers BLAS-order
+    # differences in the optimum (margin-active eigenvalue) between machines
+    assert res.status == STATUS_MARGIN and res.tau_m == pytest.approx(0.2652283, rel=1e-6)
+
+
+@pytest.mark.task_16
+def test_bench_spinedyn_trunk_5s(benchmark, trunk):
+    """5 s nonlinear trunk simulation at 0.99·τm (Radau, jac = Ji, dde23 tolerances)."""
+    from spine_ref.spine_main import Scenario
+    from spine_ref.spinedyn import spinedyn
+
+    model, opt, Ji, Jd = trunk
+    tau = 0.99 * 0.2652283
+    r = benchmark(spinedyn, model, opt.alpha, Scenario(t_end=5.0), tau, Ji=Ji)
+    assert r.status == "ok" and r.trend.verdict == "approaching equilibrium"

@@ -8,9 +8,12 @@ Generic, model-independent part (this file, done):
   * D(t) of SPEC §10 against the formula written out here, and the trend on a linear 36-state
     trunk-like system simulated at 0.5·τm (D must fall) and 1.25·τm (D must grow).
 
-Model part (NOT done yet — ``model_outputs_16_1`` / ``model_checks_16_1``): the nonlinear trunk
-model simulated for 5 s after a 0.01° disturbance of body 0 at 0.99·τm (and 0.5/0.75/1.0/1.25),
-D(t) approaching equilibrium. Until it is wired the task carries a failing "[pending] …" check.
+Model part (``model_outputs_16_1`` / ``model_checks_16_1``): the nonlinear trunk model (normal
+lordosis, 200 N) for 5 s after a 0.01° disturbance of body 0 at 0.5/0.75/0.99/1.0·τm (D falls) and
+1.25·τm, where the model does NOT reproduce "D grows" over 5 s — the check says so and shows it is
+what the linear delay system does (the unstable root's mode starts tiny); 30 s runs measure the
+growth rate against the pseudospectral root. And the small-perturbation nonlinear response against
+the linear DDE with accurate (central4) Jacobians.
 """
 from __future__ import annotations
 
@@ -25,7 +28,8 @@ from verification_tasks.references.linear_dde_exact import (linear_exact, scalar
                                                             trunk_like_delay_system,
                                                             unit_delay_decay)
 
-from .registry import check_bool, compare, task
+from .group15 import PS_N, THESIS_CASE, THESIS_LOAD, thesis_delay, thesis_optimum, thesis_sim
+from .registry import check, check_bool, compare, task
 
 # Global error allowance for the solver: 10 × (atol + rtol·max|x|). Each RK step keeps its local
 # error below atol + rtol·|x|; on these stable problems the accumulated error measured ≤ 4× that
@@ -55,19 +59,167 @@ def _pipeline(ctx, factor):
     return ctx.memo(("16.1", "pipeline", factor), run)
 
 
-# ---- hook for the trunk model ------------------------------------------------------------------
+# ---- the trunk model --------------------------------------------------------------------------
+FACTORS = (0.5, 0.75, 0.99, 1.0, 1.25)
+T_LONG = 30.0     # s: at 1.25·τm the unstable root's mode starts at ~1e−5 of the disturbance and
+                  # dominates only after ~25 s (measured), so the growth is fitted on [25, 30] s
+LIN_T = 1.0       # s of the linear-vs-nonlinear comparison
+LIN_RTOL, LIN_ATOL = 1e-6, 1e-10
+
+
+def _mode_growth(t, X, xbar, t0):
+    """Least-squares slope of log‖x − x̄‖₂ for t ≥ t0 (1/s)."""
+    k = t >= t0
+    nrm = np.sqrt(np.sum((X[:, k] - xbar[:, None]) ** 2, axis=0))
+    return float(np.polyfit(t[k], np.log(nrm), 1)[0])
+
+
+def _linear_dde(Ji, Jd, xbar, tau, deg, t_end, te, rtol=LIN_RTOL, atol=LIN_ATOL):
+    """ẋ = Ji(x − x̄) + Jd(x(t − τ) − x̄), history x̄, x(0) = x̄ + deg° on body 0 (as spinedyn)."""
+    x0 = xbar.copy()
+    x0[0] += math.radians(deg)
+    return solve_dde(lambda t, x, xd: Ji @ (x - xbar) + Jd @ (xd - xbar), (0.0, t_end), xbar, tau,
+                     y0=x0, method="Radau", jac=Ji, rtol=rtol, atol=atol, t_eval=te)
+
+
+def _accurate_parts(ctx, xbar):
+    from spine_ref.jacobians import jacobian_pieces
+    from spine_ref.spine_main import Scenario
+
+    def run():
+        sc = Scenario()
+        p = jacobian_pieces(ctx.thesis_model(THESIS_CASE, THESIS_LOAD), q=sc.q, b=sc.b,
+                            Gp=sc.Gp, Gd=sc.Gd, method="central4", x_ref=xbar)
+        a = thesis_optimum(ctx).alpha
+        return (p.J0 + np.tensordot(a, p.Ja, axes=([-1], [0])),
+                p.Jd0 + np.tensordot(a, p.Jda, axes=([-1], [0])))
+    return ctx.memo(("16.1", "central4 parts"), run)
+
+
 def model_outputs_16_1(ctx) -> dict[str, np.ndarray] | None:
-    """TODO(model): simulate the nonlinear trunk model (spinedyn) with solve_dde at
-    0.5/0.75/0.99/1.0/1.25·τm for 5 s after a 0.01° disturbance of body 0; return t, X, D(t)
-    (thesis and robust variants) and the trend slopes. Return None while not wired."""
-    return None
+    """Candidate side (spinedyn, nonlinear): D(t) verdicts and slopes at FACTORS·τm (5 s, Scenario
+    defaults: dde23 tolerances, activation clipping on); 30 s runs at 1.25·τm with and without
+    clipping (late growth rate of ‖x − x̄‖); 1 s runs without clipping at ±0.01° and 0° for the
+    linear comparison (RelTol 1e−6, AbsTol 1e−10)."""
+    out = {}
+    for f in FACTORS:
+        ctx.progress(f"16.1: nonlinear simulation at {f}·τm")
+        r = thesis_sim(ctx, f)
+        out[f"verdict_{f}"] = np.array([{"approaching equilibrium": -1.0, "diverging": 1.0}
+                                        .get(r.trend.verdict, 0.0)])
+        out[f"slope_{f}"] = np.array([r.trend.slope])
+        out[f"slope_robust_{f}"] = np.array([r.trend_robust.slope])
+    for clip in (False, True):
+        r = thesis_sim(ctx, 1.25, t_end=T_LONG, clip_activation=clip)
+        out[f"growth_125_clip{int(clip)}"] = np.array(
+            [_mode_growth(r.t, r.X, r.x_bar, T_LONG - 5.0) if r.status == "ok" else math.nan])
+    te = np.linspace(0.0, LIN_T, 201)
+    for deg in (0.0, 0.01, -0.01):
+        r = ctx.memo(("16.1", "lin-vs-nl", deg), lambda deg=deg: _nl_small(ctx, deg, te))
+        out[f"nl_{deg}"] = r.X
+    return out
+
+
+def _nl_small(ctx, deg, te):
+    from spine_ref.spine_main import Scenario
+    from spine_ref.spinedyn import spinedyn
+
+    Ji, _, dm = thesis_delay(ctx)
+    sc = Scenario(t_end=LIN_T, clip_activation=False, rtol=LIN_RTOL, atol=LIN_ATOL,
+                  disturbance_deg=deg)
+    return spinedyn(ctx.thesis_model(THESIS_CASE, THESIS_LOAD), thesis_optimum(ctx).alpha, sc,
+                    0.99 * dm.tau_m, Ji=Ji, t_eval=te)
 
 
 def model_checks_16_1(ctx, out: dict) -> list | None:
-    """TODO(model): D(t) approaching equilibrium at 0.99·τm (and below), growing at 1.25·τm;
-    the linearised simulation agrees with the nonlinear one for the 0.01° disturbance.
-    Return None while not wired."""
-    return None
+    """Reference side: the thesis's verdicts (D falls below τm, grows above); growth rates against
+    the pseudospectral rightmost root (no simulation involved); the nonlinear response against
+    the linear delay system simulated from the same initial condition."""
+    from verification_tasks.references.pseudospectral import rightmost_roots
+
+    res = []
+    Ji, Jd, dm = thesis_delay(ctx)
+    tm = dm.tau_m
+    for f in (0.5, 0.75, 0.99, 1.0):
+        r = thesis_sim(ctx, f)
+        res.append(check_bool(f"trunk at {f}·τm (5 s): D(t) approaching equilibrium (thesis)",
+                              bool(out[f"verdict_{f}"][0] == -1.0),
+                              detail=f"{r.trend.message}; robust-D slope "
+                                     f"{float(out[f'slope_robust_{f}'][0]):.3g} 1/s"))
+    # 1.25·τm: the thesis says D grows. Say what the model does.
+    s125 = rightmost_roots(Ji, Jd, 1.25 * tm, N=PS_N, k=3, refine=True)[0]
+    r = thesis_sim(ctx, 1.25)
+    xbar = r.x_bar
+    te5 = r.t
+    lin5 = _linear_dde(Ji, Jd, xbar, 1.25 * tm, 0.01, 5.0, te5, rtol=1e-3, atol=1e-6)
+    Dl = distance_from_equilibrium(lin5.t, lin5.y, xbar)
+    vl = stability_trend(lin5.t, Dl).verdict
+    vn = r.trend.verdict
+    res.append(check_bool(
+        "trunk at 1.25·τm, thesis's 5 s: D does NOT grow (thesis: grows) — checked to be what the "
+        "linear delay system itself does over 5 s", vn == vl,
+        detail=f"nonlinear 5 s verdict '{vn}' ({r.trend.message}); linear DDE 5 s verdict '{vl}'. "
+               f"Rightmost root s = {s125.real:.4g} 1/s (pseudospectral, real): unstable, but its mode "
+               f"starts at ~1e−5 of the 0.01° disturbance, so over 5 s it grows ×{math.exp(5 * s125.real):.3g} "
+               f"while the excited modes decay; it dominates only after ~25 s"))
+    g0 = float(out["growth_125_clip0"][0])
+    lin30 = _linear_dde(Ji, Jd, xbar, 1.25 * tm, 0.01, T_LONG, np.linspace(0, T_LONG, 601),
+                        rtol=1e-3, atol=1e-6)
+    gl = _mode_growth(lin30.t, lin30.y, xbar, T_LONG - 5.0)
+    res.append(compare("trunk at 1.25·τm, 30 s without clipping: growth rate of ‖x − x̄‖ on [25, 30] s "
+                       "vs pseudospectral rightmost root", np.array([g0]), np.array([s125.real]),
+                       0.03, "contamination by the non-growing modes at t = 25 s ≲ 4 % of the "
+                       "amplitude (‖x‖ floor 1.6e−5 vs 4.6e−4), decaying as e^(−s t): mean slope "
+                       "error ≲ s·1.3 % ≈ 0.006 1/s, ×2 safety → 3 % relative", rel=True,
+                       detail=f"nonlinear {g0:.5g} 1/s, root {s125.real:.5g} 1/s; the linear DDE from the "
+                              f"disturbance alone, same fit: {gl:.4g} 1/s (its unstable mode has "
+                              f"not yet taken over at 30 s; presumably the nonlinear run's is also "
+                              f"fed by the undisturbed drift below — not investigated further)"))
+    g1 = float(out["growth_125_clip1"][0])
+    res.append(check_bool(
+        "trunk at 1.25·τm, 30 s with activation clipping (scenario default): ‖x − x̄‖ grows late "
+        "(thesis: unstable above τm) — at a rate that is NOT the linear one", bool(g1 > 0),
+        detail=f"late growth {g1:.4g} 1/s vs linear root {s125.real:.4g} 1/s: 6 muscles sit at α0 = 1, "
+               f"so clipping makes their stretch reflex one-sided and the linear (Ji, Jd) does not "
+               f"describe the clipped model (ASSUMPTIONS A-14.1)"))
+    # small-perturbation agreement (no clipping, see above)
+    Ji4, Jd4 = _accurate_parts(ctx, xbar)
+    te = np.linspace(0.0, LIN_T, 201)
+    n0 = out["nl_0.0"]
+    lin = _linear_dde(Ji4, Jd4, xbar, 0.99 * tm, 0.01, LIN_T, te).y
+    linm = _linear_dde(Ji4, Jd4, xbar, 0.99 * tm, -0.01, LIN_T, te).y
+    resp, respm = out["nl_0.01"] - n0, out["nl_-0.01"] - n0
+    scale = float(np.abs(lin - xbar[:, None]).max())
+    drift = float(np.abs(n0 - xbar[:, None]).max())
+    res.append(compare("trunk at 0.99·τm, 1 s, 0.01° (no clipping): nonlinear response x(δ) − x(0) vs "
+                       "linear DDE with central4 (Ji, Jd)", resp, lin - xbar[:, None],
+                       1e-3, "quadratic remainder ≈ δ·|f''|·|x|/|f'| relative with δ = 0.01° = "
+                       "1.7e−4 rad and a ratio ≤ 6 (measured ≈ 1.5 from the even part below); "
+                       "integration 10·RelTol = 1e−5 and the central4 Jacobian error (step-halving "
+                       "difference 5e−3 on entries 1.7e6, 3e−9 relative) are far smaller",
+                       rel=True,
+                       detail=f"max |x(0) − x̄| of the UNdisturbed nonlinear run = {drift:.3g} "
+                              f"rad after 1 s ({drift / scale:.2g} of the response): the equilibrium "
+                              f"residual (Newton tol 1e−10 rad/s²) amplified by the near-singular "
+                              f"Ji + Jd (eigenvalue −1e−6) — subtracted here"))
+    even = 0.5 * (resp + respm)                      # quadratic part (odd terms cancel)
+    odd_err = float(np.abs(0.5 * (resp - respm) - (lin - xbar[:, None])).max()) / scale
+    res.append(check("trunk at 0.99·τm: odd part ½(x(+δ) − x(−δ)) of the nonlinear response vs the "
+                     "linear DDE (quadratic remainder removed)", odd_err, 1e-4,
+                     "cubic remainder ~δ² = 3e−8, integration 10·RelTol 1e−6 = 1e−5 for each of "
+                     "three runs, central4 Jacobian 3e−9: 1e−4 covers 3·1e−5 with margin"))
+    res.append(check("trunk at 0.99·τm: nonlinear response is odd in δ to O(δ²) (±0.01°)",
+                     float(np.abs(even).max()) / scale, 1e-3,
+                     "even part = quadratic remainder ≈ |f''|/|f'|·δ relative; δ = 1.7e−4 rad and "
+                     "an O(1) ratio give ~2e−4, ×5 safety",
+                     detail=f"linear −δ run symmetric to {float(np.abs((lin - xbar[:, None]) + (linm - xbar[:, None])).max()) / scale:.2g}"))
+    linf = _linear_dde(Ji, Jd, xbar, 0.99 * tm, 0.01, LIN_T, te).y
+    res.append(check("trunk at 0.99·τm: forward-difference (Ji, Jd) of the optimiser vs central4 — "
+                     "size of the FD error in the linear prediction",
+                     float(np.abs(linf - lin).max()) / scale, 1e-3,
+                     "forward FD error of Ji ≈ 0.19 absolute (h·|f''|/2 on entries ~1.7e6), "
+                     "1e−7 relative, amplified along the near-singular direction; 1e−3 stated bound"))
+    return res
 
 
 @task("16.1", kind="closed form",
