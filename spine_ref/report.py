@@ -45,13 +45,13 @@ def rows(results, tasks) -> list[list]:
     for r in results:
         t = by_id[r.task_id]
         th = t.thesis
-        worst = r.worst
+        head = r.headline
         ref = t.reference or "—"
         if t.kind and t.implemented:
             ref = f"{t.kind}: {ref}"
         out.append([r.task_id, th.get("purpose", ""), ref,
-                    r.max_error if r.checks else None,
-                    worst.tol if worst is not None else None,
+                    head.error if head is not None else None,
+                    head.tol if head is not None else None,
                     r.status, th.get("thesis_verdict", ""),
                     th.get("thesis_reported_max_abs_error", "") or "—"])
     return out
@@ -74,8 +74,9 @@ def markdown(results, tasks, *, title="Verification report", candidate="spine_re
              f"{len(results)} tasks: {_summary(results)}.", "",
              "Each task computes its reference independently of the code under test (the "
              "*reference used* column names it) and compares the candidate's outputs with it. "
-             "\"largest abs error\" is the largest absolute error over the task's numeric checks; "
-             "\"tolerance\" is that of the check closest to its limit. Franklin's compiled files "
+             "\"largest abs error\" is the largest absolute error over the task's absolute numeric "
+             "checks, shown with that check's own tolerance (every check, relative and logical "
+             "ones included, is listed under the table). Franklin's compiled files "
              "and scripts are not available: tasks whose thesis verdict was *fail* either "
              "reproduce the discrepancy from his published data (2.2, 2.4) or say so and check "
              "against an independent reference instead (9.1, 10.1).", ""]

@@ -201,6 +201,13 @@ class TaskResult:
         return max(errs) if errs else None
 
     @property
+    def headline(self) -> CheckResult | None:
+        """The check the report's one-line summary shows: the largest absolute error among the
+        absolute numeric checks (its own tolerance beside it); else the check nearest its limit."""
+        absolute = [c for c in self.checks if not c.logical and not c.relative]
+        return max(absolute, key=lambda c: c.error) if absolute else self.worst
+
+    @property
     def worst(self) -> CheckResult | None:
         """The check with the largest error relative to its tolerance (for the report)."""
         def ratio(c):
