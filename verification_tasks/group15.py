@@ -60,30 +60,22 @@ PS_N = 12   # pseudospectral degree: rightmost roots of the trunk at N = 12 and 
 
 
 def thesis_problem(ctx, case=THESIS_CASE, load_N=THESIS_LOAD):
-    """(problem, pieces) of the SPEC §11 scenario for ``case``/``load_N`` (memoised)."""
-    from spine_ref.spine_main import Scenario, build_problem
+    """(problem, pieces) of the SPEC §11 scenario, from the shared optimum record."""
+    d = _shared_optimum(ctx, case, load_N)
+    return d["problem"], d["pieces"]
 
-    return ctx.memo(("thesis_problem", case, load_N),
-                    lambda: build_problem(ctx.thesis_model(case, load_N), Scenario(case=case,
-                                                                                   load_N=load_N)))
+
+def _shared_optimum(ctx, case, load_N) -> dict:
+    # one record for all tasks: group12.thesis_optimum memoises ("thesis_optimum", case, load_N)
+    # as a dict {model, scenario, problem, pieces, result}
+    from .group12 import thesis_optimum as _g12
+
+    return _g12(ctx, case, load_N)
 
 
 def thesis_optimum(ctx, case=THESIS_CASE, load_N=THESIS_LOAD):
-    """The optimum (optimize(problem, n_starts=5, seed=0)), shared across tasks under the key
-    ("thesis_optimum", case, load_N). Another task may have stored it first; anything carrying
-    ``.alpha`` (or a tuple/dict holding such an object) is accepted."""
-    from spine_ref.optimize import optimize
-
-    v = ctx.memo(("thesis_optimum", case, load_N),
-                 lambda: optimize(thesis_problem(ctx, case, load_N)[0], n_starts=5, seed=0))
-    if hasattr(v, "alpha"):
-        return v
-    items = v.values() if isinstance(v, dict) else (v if isinstance(v, (tuple, list)) else ())
-    for it in items:
-        if hasattr(it, "alpha"):
-            return it
-    raise TypeError(f"ctx.memo(('thesis_optimum', {case!r}, {load_N})) holds {type(v).__name__} "
-                    "without an .alpha")
+    """The OptimizationResult of optimize(problem, n_starts=5, seed=0) (shared record)."""
+    return _shared_optimum(ctx, case, load_N)["result"]
 
 
 def thesis_delay(ctx, case=THESIS_CASE, load_N=THESIS_LOAD):
