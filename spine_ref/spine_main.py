@@ -48,7 +48,7 @@ class Scenario:
     rtol: float = 1e-3
     atol: float = 1e-6
     reflex_scaling: str = "alpha_t"
-    clip_activation: bool = True
+    clip_activation: bool = False
     margin: float = 1e-6
     discs: bool = True
 

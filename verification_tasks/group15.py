@@ -88,7 +88,7 @@ def thesis_delay(ctx, case=THESIS_CASE, load_N=THESIS_LOAD):
 
 
 def thesis_sim(ctx, factor, case=THESIS_CASE, load_N=THESIS_LOAD, **scenario):
-    """spinedyn at factor·τm (Scenario defaults: 5 s, dde23 tolerances, clipping on) (memoised)."""
+    """spinedyn at factor·τm (Scenario defaults: 5 s, dde23 tolerances, no clipping) (memoised)."""
     from spine_ref.spine_main import Scenario
     from spine_ref.spinedyn import spinedyn
 

@@ -98,7 +98,7 @@ def _accurate_parts(ctx, xbar):
 
 def model_outputs_16_1(ctx) -> dict[str, np.ndarray] | None:
     """Candidate side (spinedyn, nonlinear): D(t) verdicts and slopes at FACTORS·τm (5 s, Scenario
-    defaults: dde23 tolerances, activation clipping on); 30 s runs at 1.25·τm with and without
+    defaults: dde23 tolerances, no activation clipping); 30 s runs at 1.25·τm with and without
     clipping (late growth rate of ‖x − x̄‖); 1 s runs without clipping at ±0.01° and 0° for the
     linear comparison (RelTol 1e−6, AbsTol 1e−10)."""
     out = {}
@@ -177,7 +177,7 @@ def model_checks_16_1(ctx, out: dict) -> list | None:
                               f"fed by the undisturbed drift below — not investigated further)"))
     g1 = float(out["growth_125_clip1"][0])
     res.append(check_bool(
-        "trunk at 1.25·τm, 30 s with activation clipping (scenario default): ‖x − x̄‖ grows late "
+        "trunk at 1.25·τm, 30 s with activation clipping (clip_activation=True): ‖x − x̄‖ grows late "
         "(thesis: unstable above τm) — at a rate that is NOT the linear one", bool(g1 > 0),
         detail=f"late growth {g1:.4g} 1/s vs linear root {s125.real:.4g} 1/s: 6 muscles sit at α0 = 1, "
                f"so clipping makes their stretch reflex one-sided and the linear (Ji, Jd) does not "
