@@ -110,11 +110,17 @@ def test_a_raising_task_is_an_error_result_not_a_crash():
 _MANIFEST = golden.read_manifest()
 
 
+#: Groups whose outputs come out of iterative solvers (SLSQP, root finding, adaptive DDE steps):
+#: a round-off difference between machines can move their result anywhere within the solver's own
+#: tolerance (1e-6 on constraints and optimality, dde23's RelTol 1e-3 on trajectories).
+SOLVER_GROUPS = {12: 1e-5, 15: 1e-2, 16: 1e-2}
+
+
 @pytest.mark.parametrize("task_id", sorted(_MANIFEST.get("tasks", {})))
 def test_golden_regression(task_id):
     """Outputs equal the golden arrays. Same code and inputs: only BLAS/ordering differences
     across machines remain, ~1e-15 relative; 1e-11 relative to each array's max is generous for
-    that and far tighter than any modelling change."""
+    that and far tighter than any modelling change. Solver-made outputs: see SOLVER_GROUPS."""
     t = get_task(task_id)
     gold = oracle.load_arrays(golden.golden_path(task_id))
     new = t.outputs_fn(_CTX)
@@ -123,8 +129,11 @@ def test_golden_regression(task_id):
         v = np.asarray(new[k])
         assert v.shape == g.shape, k
         if g.dtype.kind in "fc":
-            scale = max(1.0, float(np.abs(g).max()) if g.size else 1.0)
-            assert np.abs(v - g).max(initial=0) <= 1e-11 * scale, k
+            scale = max(1.0, float(np.nanmax(np.abs(g))) if g.size and np.isfinite(g).any() else 1.0)
+            rtol = SOLVER_GROUPS.get(t.group, 1e-11)
+            assert np.array_equal(np.isfinite(v), np.isfinite(g)), k
+            fin = np.isfinite(g)
+            assert np.abs(v[fin] - g[fin]).max(initial=0) <= rtol * scale, k
         else:
             assert np.array_equal(v, g), k
 
