@@ -12,7 +12,6 @@ from spine_ref.errors import SpineRefInputError
 from spine_ref.load_forcefile import FORCE_COLUMNS, load_forcefile
 from spine_ref.load_musclefile import load_musclefile
 
-pytestmark = [pytest.mark.task_2, pytest.mark.task_3]
 
 PATHS_HEADER = ["muscle", "pcsa_cm2", "origin", "terminal"] + [f"node{i}" for i in range(1, 7)]
 COORD_HEADER = ["point", "side", "body", "x_m", "y_m", "z_m", "note"]
@@ -73,17 +72,20 @@ def expect(fn, path, sheet, row=None, column=None, what=""):
     return msg
 
 
+@pytest.mark.task_3
 def test_valid_minimal_workbook_loads(tmp_path):
     mf = load_musclefile(muscle_book(tmp_path))
     assert mf.M.shape == (2, 35) and mf.n_points.tolist() == [2, 4]
 
 
 # ---------------------------------------------------------------- muscle file, structure
+@pytest.mark.task_2
 def test_missing_file(tmp_path):
     with pytest.raises(SpineRefInputError, match="not found"):
         load_musclefile(tmp_path / "nope.xlsx")
 
 
+@pytest.mark.task_2
 def test_not_an_xlsx(tmp_path):
     p = tmp_path / "bad.xlsx"
     p.write_text("muscle,pcsa\n")
@@ -91,12 +93,14 @@ def test_not_an_xlsx(tmp_path):
         load_musclefile(p)
 
 
+@pytest.mark.task_2
 @pytest.mark.parametrize("missing", ["paths", "coordinates"])
 def test_missing_sheet(tmp_path, missing):
     p = muscle_book(tmp_path, **{"paths" if missing == "paths" else "coords": False})
     expect(load_musclefile, p, missing, what="missing sheet")
 
 
+@pytest.mark.task_2
 @pytest.mark.parametrize("col", ["z_m", "body", "point"])
 def test_missing_coordinate_column(tmp_path, col):
     rows = coord_rows()
@@ -106,12 +110,14 @@ def test_missing_coordinate_column(tmp_path, col):
            "missing column")
 
 
+@pytest.mark.task_2
 def test_empty_paths_sheet(tmp_path):
     expect(load_musclefile, muscle_book(tmp_path, paths=[PATHS_HEADER]), "paths",
            what="no muscles")
 
 
 # ---------------------------------------------------------------- muscle file, paths
+@pytest.mark.task_2
 def test_unknown_point_name(tmp_path):
     rows = paths_rows()
     rows[2][5] = "RL399"  # node2 of row 3
@@ -119,6 +125,7 @@ def test_unknown_point_name(tmp_path):
            "unknown point name 'RL399'")
 
 
+@pytest.mark.task_2
 @pytest.mark.parametrize("pcsa,what", [(0, "PCSA must be > 0"), (-2.5, "PCSA must be > 0"),
                                        ("ten", "non-numeric"), (None, "missing value"),
                                        ("nan", "non-numeric"), (True, "non-numeric")])
@@ -128,6 +135,7 @@ def test_bad_pcsa(tmp_path, pcsa, what):
     expect(load_musclefile, muscle_book(tmp_path, paths=rows), "paths", 2, "pcsa_cm2", what)
 
 
+@pytest.mark.task_2
 def test_duplicate_muscle(tmp_path):
     rows = paths_rows()
     rows[2][0] = "RParsL4"
@@ -135,6 +143,7 @@ def test_duplicate_muscle(tmp_path):
            "duplicate muscle name 'RParsL4' (first in row 2)")
 
 
+@pytest.mark.task_2
 def test_missing_muscle_name(tmp_path):
     rows = paths_rows()
     rows[2][0] = None
@@ -142,6 +151,7 @@ def test_missing_muscle_name(tmp_path):
            "missing name")
 
 
+@pytest.mark.task_2
 def test_missing_terminal(tmp_path):
     rows = paths_rows()
     rows[1][3] = None
@@ -149,6 +159,7 @@ def test_missing_terminal(tmp_path):
            "missing name")
 
 
+@pytest.mark.task_2
 def test_more_than_8_points(tmp_path):
     rows = paths_rows()
     rows[0] = rows[0] + ["node7"]
@@ -159,6 +170,7 @@ def test_more_than_8_points(tmp_path):
            "more than 8 points")
 
 
+@pytest.mark.task_2
 def test_nodes_not_contiguous(tmp_path):
     rows = paths_rows()
     rows[2][4:7] = ["RL411", None, "RL310"]
@@ -166,6 +178,7 @@ def test_nodes_not_contiguous(tmp_path):
            "node2 is empty")
 
 
+@pytest.mark.task_2
 def test_point_repeated_in_path(tmp_path):
     rows = paths_rows()
     rows[2][5] = "RL411"
@@ -173,6 +186,7 @@ def test_point_repeated_in_path(tmp_path):
            "more than once")
 
 
+@pytest.mark.task_2
 def test_value_without_header(tmp_path):
     rows = paths_rows()
     rows[1] = rows[1] + ["stray"]
@@ -181,6 +195,7 @@ def test_value_without_header(tmp_path):
 
 
 # ---------------------------------------------------------------- muscle file, coordinates
+@pytest.mark.task_2
 @pytest.mark.parametrize("value,what", [(None, "missing value"), ("abc", "non-numeric"),
                                         ("0.02", "non-numeric"), (False, "non-numeric")])
 def test_bad_coordinate(tmp_path, value, what):
@@ -206,6 +221,7 @@ def _patch_cell(path, ref, text):
             out.writestr(k, v)
 
 
+@pytest.mark.task_2
 @pytest.mark.parametrize("text", ["NaN", "1e999", "-1e999", "inf"])
 def test_non_finite_coordinate(tmp_path, text):
     p = muscle_book(tmp_path)
@@ -213,6 +229,7 @@ def test_non_finite_coordinate(tmp_path, text):
     expect(load_musclefile, p, "coordinates", 3, "", "finite")
 
 
+@pytest.mark.task_2
 @pytest.mark.parametrize("body", [7, -1, 1.5, "L4"])
 def test_wrong_body_index(tmp_path, body):
     rows = coord_rows()
@@ -221,6 +238,7 @@ def test_wrong_body_index(tmp_path, body):
            "body index must be an integer 0..6" if body != "L4" else "non-numeric")
 
 
+@pytest.mark.task_2
 def test_body_inconsistent_with_name_prefix(tmp_path):
     rows = coord_rows()
     rows[6][2] = 1  # RRIB8 on body 1
@@ -228,6 +246,7 @@ def test_body_inconsistent_with_name_prefix(tmp_path):
            "name prefix implies body 0")
 
 
+@pytest.mark.task_2
 def test_side_inconsistent_with_name(tmp_path):
     rows = coord_rows()
     rows[1][1] = "L"
@@ -235,6 +254,7 @@ def test_side_inconsistent_with_name(tmp_path):
            "implies 'R'")
 
 
+@pytest.mark.task_2
 def test_duplicate_point(tmp_path):
     rows = coord_rows()
     rows.append(["RL43", "R", 4, 0.0, 0.0, 0.0, None])
@@ -242,6 +262,7 @@ def test_duplicate_point(tmp_path):
            "duplicate point name 'RL43' (first in row 4)")
 
 
+@pytest.mark.task_2
 def test_unconventional_point_name_uses_its_body(tmp_path):
     """Decision: names outside [R|L](RIB|PEL|L1..L5)<n> are accepted with the body of the row."""
     coords = coord_rows() + [["Handle", "", 0, 0.0, 0.2, 0.23, None]]
@@ -255,6 +276,7 @@ def test_unconventional_point_name_uses_its_body(tmp_path):
 BAD_VALUES = st.sampled_from([None, "abc", "", " ", True, "1,5", "#N/A"])
 
 
+@pytest.mark.task_2
 @settings(max_examples=30, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(row=st.integers(2, 7), col=st.sampled_from(["body", "x_m", "y_m", "z_m"]), bad=BAD_VALUES)
@@ -265,6 +287,7 @@ def test_any_bad_coordinate_cell_is_located(tmp_path, row, col, bad):
     expect(load_musclefile, p, "coordinates", row, col)
 
 
+@pytest.mark.task_3
 @settings(max_examples=30, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(col=st.sampled_from(FORCE_COLUMNS), bad=st.sampled_from([None, "abc", True, -5, 9, 2.5]))
@@ -298,16 +321,19 @@ def load_book(tmp_path, rows=None, sheet="LoadLift"):
     return write(tmp_path / "load.xlsx", {sheet: rows or load_rows()})
 
 
+@pytest.mark.task_3
 def test_load_missing_sheet(tmp_path):
     expect(load_forcefile, load_book(tmp_path, sheet="Other"), "LoadLift", what="missing sheet")
 
 
+@pytest.mark.task_3
 def test_load_missing_column(tmp_path):
     rows = [r[:4] + r[5:] for r in load_rows()]  # drop origin_y_m
     expect(load_forcefile, load_book(tmp_path, rows), "LoadLift", 1, "origin_y_m",
            "missing column")
 
 
+@pytest.mark.task_3
 @pytest.mark.parametrize("j,value,what", [
     (1, -200, "magnitude must be >= 0"), (1, "200 N", "non-numeric"), (1, None, "missing value"),
     (2, "live", "kind must be one of"), (2, None, "kind must be one of"),
@@ -319,6 +345,7 @@ def test_load_bad_cells(tmp_path, j, value, what):
     expect(load_forcefile, load_book(tmp_path, rows), "LoadLift", 2, FORCE_COLUMNS[j], what)
 
 
+@pytest.mark.task_3
 def test_load_zero_length_direction(tmp_path):
     rows = load_rows()
     rows[1][9] = rows[1][5]
@@ -326,6 +353,7 @@ def test_load_zero_length_direction(tmp_path):
            "no direction")
 
 
+@pytest.mark.task_3
 def test_load_duplicate_name(tmp_path):
     rows = load_rows()
     rows.append(list(rows[1]))
@@ -333,11 +361,13 @@ def test_load_duplicate_name(tmp_path):
            "duplicate force name")
 
 
+@pytest.mark.task_3
 def test_load_empty_sheet_means_no_load(tmp_path):
     ff = load_forcefile(load_book(tmp_path, [load_rows()[0]]))
     assert ff.E.shape == (0, 9) and ff.n_forces == 0
 
 
+@pytest.mark.task_3
 def test_load_kind_case_insensitive(tmp_path):
     rows = load_rows()
     rows[1][2] = " Follower "

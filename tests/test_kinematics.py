@@ -16,7 +16,6 @@ from spine_ref.model import build_model
 from spine_ref.model_parameters import lordosis_case, thesis_2022, verification
 from spine_ref.rotate_anatomy import muscle_lengths
 
-pytestmark = [pytest.mark.task_4, pytest.mark.task_5, pytest.mark.task_7]
 
 EPS = np.finfo(float).eps
 states = arrays(float, 36, elements=st.floats(-1.2, 1.2, allow_nan=False))
@@ -24,6 +23,7 @@ PARAMS = verification()
 MODEL = build_model(PARAMS)
 
 
+@pytest.mark.task_4
 @settings(max_examples=60, deadline=None)
 @given(states)
 def test_rotation_identities(x):
@@ -35,6 +35,7 @@ def test_rotation_identities(x):
     assert np.abs(S + np.swapaxes(S, -1, -2)).max() < 100 * EPS  # |q̇| ≤ 1.2, 3 terms
 
 
+@pytest.mark.task_4
 @settings(max_examples=40, deadline=None)
 @given(states)
 def test_rotation_matches_transposed_legacy(x):
@@ -43,6 +44,7 @@ def test_rotation_matches_transposed_legacy(x):
     assert np.abs(k.R - np.swapaxes(legacy, -1, -2)).max() < 10 * EPS
 
 
+@pytest.mark.task_5
 @settings(max_examples=40, deadline=None)
 @given(states)
 def test_origin_spacing(x):
@@ -51,6 +53,7 @@ def test_origin_spacing(x):
     assert np.allclose(gaps, np.r_[PARAMS.spacings[1:], PARAMS.Lp], rtol=0, atol=4 * EPS)
 
 
+@pytest.mark.task_7
 @settings(max_examples=30, deadline=None)
 @given(states)
 def test_point_jacobian_is_velocity_map(x):
@@ -60,6 +63,7 @@ def test_point_jacobian_is_velocity_map(x):
     assert np.abs(J @ x[18:] - vel).max() < 200 * EPS
 
 
+@pytest.mark.task_7
 def test_mv_is_time_derivative_of_ml_along_trajectory():
     """MV = d/dt ML(θ + tθ̇) by a central difference of the port's own ML; the FD error
     h²/6·|ML'''| with h = 1e-4 s and |ML'''| ≲ 1 m/s³ is ≲ 2e-9, round-off eps·0.5 m/h ≈ 1e-12."""
@@ -75,6 +79,7 @@ def test_mv_is_time_derivative_of_ml_along_trajectory():
     assert np.abs((MLp - MLm) / (2 * h) - MV).max() < 1e-8
 
 
+@pytest.mark.task_7
 def test_dml_dq_against_central_differences():
     rng = np.random.default_rng(8)
     x = rng.uniform(-0.5, 0.5, 36)
@@ -89,6 +94,7 @@ def test_dml_dq_against_central_differences():
         assert np.abs(fd - D[:, i]).max() < 1e-9
 
 
+@pytest.mark.task_7
 def test_batch_equals_single():
     rng = np.random.default_rng(9)
     X = rng.uniform(-1, 1, (4, 3, 36))
@@ -103,6 +109,7 @@ def test_batch_equals_single():
             assert np.allclose(MVb[i, j], MV1, rtol=0, atol=4 * EPS)
 
 
+@pytest.mark.task_5
 @pytest.mark.parametrize("case", ["hypolordosis_10", "normal_58.1", "hyperlordosis_89"])
 def test_reference_posture_of_every_case_is_lordotic(case):
     """At θ = 0 each body is tilted by its lordosis angle about axis 1 (SPEC §1)."""
@@ -112,6 +119,7 @@ def test_reference_posture_of_every_case_is_lordotic(case):
     assert np.allclose(tilt, p.lordosis_rad, atol=4 * EPS)
 
 
+@pytest.mark.task_7
 def test_symmetric_posture_left_equals_right():
     x = np.zeros(36)
     x[0:18:3] = np.linspace(-0.3, 0.3, 6)
@@ -127,11 +135,13 @@ def test_symmetric_posture_left_equals_right():
     (np.r_[np.nan, np.zeros(35)], "non-finite"),
     (np.r_[0.0, np.pi / 2, np.zeros(34)], "gimbal"),
 ])
+@pytest.mark.task_4
 def test_bad_state_is_rejected_with_a_clear_error(bad, msg):
     with pytest.raises(SpineRefInputError, match=msg):
         kinematics(thesis_2022(), bad)
 
 
+@pytest.mark.task_5
 @pytest.mark.parametrize("field, value", [("m3", -1.0), ("L2", 0.0), ("la", -0.01),
                                           ("IKp", -5.0), ("g", float("nan"))])
 def test_bad_parameter_is_rejected_naming_it(field, value):

@@ -6,7 +6,6 @@ from hypothesis import given, settings, strategies as st
 from spine_ref.errors import SpineRefInputError
 from spine_ref.musclemodel import musclemodel, musclemodel_r
 
-pytestmark = [pytest.mark.task_13, pytest.mark.task_14]
 
 SETTINGS = settings(max_examples=80, deadline=None, derandomize=True)
 EPS = np.finfo(float).eps
@@ -18,6 +17,7 @@ small = st.floats(-0.2, 0.2)
 gains = st.floats(0.0, 40.0)
 
 
+@pytest.mark.task_13
 @SETTINGS
 @given(fmaxs, acts, acts, pos, small, small, gains, st.floats(0.0, 5.0))
 def test_plain_affine_in_alpha(fmax, a1, a2, x0, dx, v, q, b):
@@ -31,6 +31,7 @@ def test_plain_affine_in_alpha(fmax, a1, a2, x0, dx, v, q, b):
     assert r1.F_active == fmax * a1
 
 
+@pytest.mark.task_14
 @SETTINGS
 @given(fmaxs, acts, pos, small, small, gains, st.floats(0.0, 5.0), gains, st.floats(0.0, 2.0),
        st.sampled_from(["alpha_t", "alpha0"]))
@@ -43,6 +44,7 @@ def test_reflex_vanishes_at_rest(fmax, a0, x0, dx, v, q, b, Gp, Gd, variant):
     assert abs(r.MFR - plain.MF) <= 16 * EPS * (abs(float(plain.dA)) + fmax + 1.0)
 
 
+@pytest.mark.task_14
 @SETTINGS
 @given(fmaxs, acts, acts, pos, small, small, small, small, gains, st.floats(0.0, 5.0), gains,
        st.floats(0.0, 2.0), st.sampled_from(["alpha_t", "alpha0"]))
@@ -57,6 +59,7 @@ def test_reflex_homogeneous_in_alpha0_without_clip(fmax, a1, a2, x0, dx, v, dxd,
     assert abs((r1.MFR - r2.MFR) - (a1 - a2) * r1.dAr) <= 32 * EPS * scale
 
 
+@pytest.mark.task_14
 @SETTINGS
 @given(fmaxs, acts, pos, small, small, small, small, gains, st.floats(0.0, 5.0), gains,
        st.floats(0.0, 2.0), st.sampled_from(["alpha_t", "alpha0"]), st.booleans(), st.booleans())
@@ -81,6 +84,7 @@ def test_reflex_clipping_contract(fmax, a0, x0, dx, v, dxd, vd, q, b, Gp, Gd, va
         assert abs(fd - r.dAr) <= 1e-6 * (abs(float(r.dAr)) + fmax * 10 + 1.0)
 
 
+@pytest.mark.task_14
 def test_variants_first_order_equal():
     fmax, a0, x0, q, b, Gp, Gd = 300.0, 0.3, 0.2, 20.0, 2.0, 10.0, 1.0
     for e in (1e-3, 1e-5):
@@ -92,6 +96,7 @@ def test_variants_first_order_equal():
         assert abs((ft - f0) - fmax * a0 * Gp * q * e * e) <= 1e-9
 
 
+@pytest.mark.task_13
 def test_batch_shapes():
     rng = np.random.default_rng(0)
     fmax, x0 = rng.uniform(10, 500, 90), rng.uniform(0.05, 0.4, 90)
@@ -115,6 +120,7 @@ def test_batch_shapes():
     ("alpha", np.array([0.1, 0.2]), "shapes"),
     ("q", "twenty", "q"),
 ])
+@pytest.mark.task_13
 def test_plain_bad_input(arg, value, match):
     kw = dict(fmax_N=np.array([100.0, 200.0, 300.0]), alpha=np.array([0.1, 0.2, 0.3]),
               ML=np.array([0.1, 0.2, 0.3]), MV=np.zeros(3), x0=np.array([0.1, 0.2, 0.3]),
@@ -130,6 +136,7 @@ def test_plain_bad_input(arg, value, match):
     ("x0", np.zeros(3), "x0"),
     ("stiffness_scales_with", "alpha", "stiffness_scales_with"),
 ])
+@pytest.mark.task_14
 def test_reflex_bad_input(arg, value, match):
     kw = dict(fmax_N=np.array([100.0, 200.0, 300.0]), alpha0=np.array([0.1, 0.2, 0.3]),
               ML=np.array([0.1, 0.2, 0.3]), MV=np.zeros(3), x0=np.array([0.1, 0.2, 0.3]),
@@ -140,6 +147,7 @@ def test_reflex_bad_input(arg, value, match):
         musclemodel_r(**kw)
 
 
+@pytest.mark.task_13
 def test_rest_lengths_and_masses_model():
     """x0 = ML at θ = 0 of the model's own lordosis case; masses ρ·PCSA·x0."""
     from spine_ref.kinematics import kinematics
