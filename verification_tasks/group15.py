@@ -194,7 +194,9 @@ def model_checks_15_1(ctx, out: dict) -> list | None:
 @task("15.1", kind="independent implementation",
       reference="closed-form margins (scalar, second-order, block-diagonal) and the spectral "
                 "abscissa of a Chebyshev pseudospectral discretisation of the DDE generator "
-                "(Breda–Maset–Vermiglio) on a seeded rank-deficient 36×36 system")
+                "(Breda–Maset–Vermiglio) on a seeded rank-deficient 36×36 system; on the trunk "
+                "(normal, hypo 32.1°, hyper 84.1°, 200 N): the pseudospectral rightmost root at "
+                "0.99/1.01·τm and at τm, and the nonlinear delay simulation at 0.99·τm")
 def outputs_15_1(ctx) -> dict[str, np.ndarray]:
     out = {}
     out["scalar_tau_m"] = np.array([tdinvest([[a]], [[b]]).tau_m for a, b in SCALAR])

@@ -225,7 +225,9 @@ def model_checks_16_1(ctx, out: dict) -> list | None:
 @task("16.1", kind="closed form",
       reference="exact method-of-steps solutions of linear DDEs (piecewise polynomial, sympy "
                 "symbolic, block-expm for 36 states); D(t) formula written out; D trend of a "
-                "linear 36-state system below/above its delay margin")
+                "linear 36-state system below/above its delay margin; on the trunk: D(t) at "
+                "0.5–1.25·τm, late growth vs the pseudospectral rightmost root, and the nonlinear "
+                "response vs the linear delay system from the same disturbance")
 def outputs_16_1(ctx) -> dict[str, np.ndarray]:
     out = {}
     r = solve_dde(lambda t, x, xd: -xd, (0.0, 10.0), [1.0], 1.0)
