@@ -4,7 +4,16 @@ and ``--strict-markers`` catches a typo."""
 import csv
 from pathlib import Path
 
+import os
+
 import pytest
+from hypothesis import settings
+
+# CI runs the property tests derandomised (the same examples every run), so a green CI is
+# reproducible; locally hypothesis explores new examples each run.
+settings.register_profile("ci", derandomize=True, deadline=None)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 _TASKS = Path(__file__).resolve().parent.parent / "verification_tasks" / "thesis_tasks.csv"
 

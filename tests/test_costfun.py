@@ -68,7 +68,9 @@ def test_monotone_in_each_activation(args):
     # strictly increasing on [0, 1] where mass > 0: the gradient is ≥ m·(π/2)·37 > 0
     assert np.all(ga >= 0)
     assert Pb >= Pa - 8 * m.size * EPS * max(Pa, 1.0)
-    if m[i] > 0 and b[i] > a[i]:
+    # strictly larger only where the step changes P by more than its round-off (a step of
+    # 1e-300 leaves P unchanged in floating point)
+    if m[i] * 37 * (b[i] - a[i]) > 16 * m.size * EPS * max(Pa, 1.0):
         assert Pb > Pa
 
 
