@@ -82,7 +82,16 @@ def markdown(results, tasks, *, title="Verification report", candidate="spine_re
              "against an independent reference instead (9.1, 10.1).", ""]
     table = [[_fmt(v) for v in row] for row in rows(results, tasks)]
     lines.append(tabulate(table, headers=COLUMNS, tablefmt="github"))
-    lines += ["", "## Checks per task", ""]
+    lines += ["", "## Where the port departs from the thesis", "",
+              "* Franklin's data errors (2.2, 2.4) are reproduced from his published data; his "
+              "compiled dynamics and disc code are not available (9.1, 10.1): checked against "
+              "Pinocchio / the sympy derivation and an independent swing–twist decomposition.",
+              "* 16.1: over the thesis's 5 s, D(t) at 1.25·τm still falls — the unstable mode "
+              "(growth +0.47 1/s) starts at ~1e−5 of the disturbance; the task shows it dominating "
+              "over 30 s, at the rate of the pseudospectral root (ASSUMPTIONS.md A-9/10.10).",
+              "* Not a task, from the studies: with SPEC §6's discs the thesis scenario is stable "
+              "at q = 0, so q_critical = 0; with the discs off it is 9.9 (ASSUMPTIONS.md A-11.2).",
+              "", "## Checks per task", ""]
     for r in results:
         t = by_id[r.task_id]
         lines.append(f"### {r.task_id} — {t.thesis.get('purpose', '')}: {r.status}")
