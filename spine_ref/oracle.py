@@ -94,12 +94,15 @@ def load_arrays(path: Path) -> dict:
 
 
 def _reshape_like(candidate: dict, reference: dict) -> dict:
-    """MATLAB writes vectors as (1, n) or (n, 1): squeeze a candidate array to the reference's
-    shape when the sizes agree (anything else is left for the check to report)."""
+    """MATLAB writes vectors as (1, n) or (n, 1) and pads char arrays with blanks: reshape a
+    candidate array to the reference's shape when the sizes agree and strip the padding
+    (anything else is left for the check to report)."""
     out = {}
     for k, v in candidate.items():
         r = reference.get(k)
         v = np.asarray(v)
+        if v.dtype.kind == "U":
+            v = np.char.rstrip(v)  # MATLAB char arrays come back padded with blanks
         if r is not None and v.shape != np.shape(r) and v.size == np.size(r):
             v = v.reshape(np.shape(r))
         out[k] = v

@@ -139,3 +139,11 @@ def test_golden_regression(task_id):
 
 
 _CTX = Context()
+
+
+def test_mat_round_trip_with_strings_and_integers(tmp_path):
+    """Through .mat only (as a MATLAB/Octave candidate would write): char arrays come back
+    blank-padded, integer arrays as doubles, vectors as rows — all tasks still verify."""
+    oracle.export(tmp_path, only=["1.1", "2.1", "2.4"], formats=("mat",), progress=lambda m: None)
+    res = oracle.compare(tmp_path, only=["1.1", "2.1", "2.4"], progress=lambda m: None)
+    assert [r.status for r in res] == ["pass", "pass", "fail — legacy error reproduced"]
