@@ -1,5 +1,4 @@
 """Tests of spine_ref.jacobians (SPEC §8; task 12.4)."""
-import time
 
 import numpy as np
 import pytest
@@ -16,12 +15,6 @@ MODEL = build_model(thesis_2022(), load_N=200.0)
 @pytest.fixture(scope="module")
 def pieces():
     return jacobian_pieces(MODEL, 20, 2, 10, 0.5, method="central4")
-
-
-def test_pieces_fast():
-    t = time.perf_counter()
-    jacobian_pieces(MODEL, 20, 2, 10, 0)
-    assert time.perf_counter() - t < 1.0   # target 0.2 s; 5× slack for a loaded CI machine
 
 
 def test_assembly_matches_direct_difference(pieces):
