@@ -98,7 +98,6 @@ def spinedyn(model, alpha0, sc, tau: float, *, history: str = "equilibrium",
     xbar, eq_res, eq_msg = delayed_equilibrium(model, alpha0, sc)
     if not math.isfinite(eq_res) or eq_res > 1e-6:
         empty = np.zeros(0)
-        from .stability_metrics import TrendVerdict  # noqa: F401
         return SimulationResult(empty, np.zeros((36, 0)), xbar, tau, "no equilibrium",
                                 f"no equilibrium of the delayed system near the reference state "
                                 f"(residual {eq_res:.3g} rad/s²: {eq_msg})", empty, empty, None,

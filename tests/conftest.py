@@ -6,7 +6,6 @@ from pathlib import Path
 
 import os
 
-import pytest
 from hypothesis import settings
 
 # CI runs the property tests derandomised (the same examples every run), so a green CI is

@@ -4,7 +4,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
-from spine_ref.dynam import body_frames, cross
+from spine_ref.dynam import body_frames
 from spine_ref.rotate_anatomy import muscle_geometry
 from spine_ref.generalized_force import (generalized_force, load_Q, muscle_Q,
                                          muscle_Q_per_unit_tension, wrench_to_Q)

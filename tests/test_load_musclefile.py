@@ -1,6 +1,5 @@
 """load_musclefile (SPEC §3; load_musclefile.m) and the spreadsheet build (tools/build_spreadsheets.py)."""
 import csv
-import os
 import subprocess
 import sys
 from pathlib import Path

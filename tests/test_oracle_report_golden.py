@@ -11,7 +11,7 @@ import pytest
 from spine_ref import golden, oracle
 from spine_ref.report import COLUMNS, markdown, write_xlsx
 from verification_tasks.registry import (NOT_IMPLEMENTED, Context, TaskResult, all_tasks,
-                                         evaluate, get_task, run_all)
+                                         evaluate, get_task)
 
 FAST = ["4.1", "5.1", "7.1", "8.1"]
 

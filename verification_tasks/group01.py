@@ -11,7 +11,7 @@ import numpy as np
 
 from spine_ref import model_parameters as mp
 
-from .registry import check, check_bool, compare, task
+from .registry import check_bool, compare, task
 
 #: SPEC §2, §6 values, typed from the spec (not read from spine_ref).
 SPEC_VALUES = {

@@ -242,7 +242,6 @@ def checks_10_2(ctx, out):
                               "SpineRefNumericalError", bool(out[f"broken_{name}_raises"] == 1.0)))
     mis = np.asarray(out["sheared_misalignment"])
     tol = np.asarray(out["sheared_tolerance"])
-    others = np.delete(mis, 2)
     res.append(check_bool("sheared body-2 frame (1e-6): discs 2 (body 2 on L3) and 1 (L1 on the "
                           "plane of body 2) misaligned by ≈ 1e-6, the other discs aligned",
                           bool(mis[2] > 0.5e-6 and mis[2] < 2e-6 and mis[1] > tol[1]
