@@ -15,6 +15,7 @@ from legacy_fixtures import legacy_kinematics as lk
 from spine_ref.kinematics import kinematics
 from spine_ref.rotate_anatomy import muscle_lengths
 
+from .references.opensim_paths import opensim_checks_7_1
 from .references.text_anatomy import paths
 from .registry import compare, task
 
@@ -32,7 +33,8 @@ def _sagittal_state(ctx):
 
 
 @task("7.1", reference="text-transcription paths measured with the independent legacy kinematics; "
-      "MV = complex-step d/dt of that length; left = right at a sagittal posture",
+      "MV = complex-step d/dt of that length; the same paths in an OpenSim 4.6 model "
+      "(GeometryPath length and lengthening speed); left = right at a sagittal posture",
       kind="independent implementation")
 def outputs_7_1(ctx):
     ML, MV = muscle_lengths(ctx.model, kinematics(ctx.params, ctx.stateo))
@@ -61,6 +63,7 @@ def checks_7_1(ctx, out):
                 "mirror images: same operations on x-negated inputs"),
         compare("left MV = right MV at a sagittal posture", MVs[left], MVs[right], TOL_MV,
                 "mirror images"),
+        *opensim_checks_7_1(ctx, out),   # third-party engine: OpenSim's own path geometry
     ]
 
 
