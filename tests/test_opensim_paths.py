@@ -7,7 +7,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-pytest.importorskip("opensim")
+pytest.importorskip("opensim", reason="opensim is a dependency of spine_ref (pyproject.toml); skipped only where it cannot be installed")
 
 from spine_ref.kinematics import kinematics  # noqa: E402
 from spine_ref.model import build_model  # noqa: E402

@@ -101,7 +101,7 @@ def thesis_sim(ctx, factor, case=THESIS_CASE, load_N=THESIS_LOAD, **scenario):
                     run)
 
 
-def model_outputs_15_1(ctx) -> dict[str, np.ndarray] | None:
+def model_outputs_15_1(ctx) -> dict[str, np.ndarray]:
     """Candidate side: τm, ω_c (tdinvest at the optimum), the optimum's max Re eig, and the D(t)
     verdict at 0.99·τm (1 = "approaching equilibrium") for each case of CASES_15 (200 N)."""
     tau, om, mre, verdict, slope = [], [], [], [], []
@@ -120,7 +120,7 @@ def model_outputs_15_1(ctx) -> dict[str, np.ndarray] | None:
             "approaching_099": np.array(verdict), "slope_099": np.array(slope)}
 
 
-def model_checks_15_1(ctx, out: dict) -> list | None:
+def model_checks_15_1(ctx, out: dict) -> list:
     """Reference side: the Chebyshev pseudospectral rightmost root of each case's (Ji, Jd)
     (no Chen sweep involved), its sign at 0.99/1.01·τm, the Newton-polished root at τm on the
     axis at ω_c; and the simulation verdict at 0.99·τm."""
@@ -210,9 +210,7 @@ def outputs_15_1(ctx) -> dict[str, np.ndarray]:
     r36 = ctx.memo(("15.1", "tdinvest36"), lambda: tdinvest(*trunk_like_delay_system()))
     out["sys36_tau_m"] = np.array([r36.tau_m])
     out["sys36_omega_c"] = np.array([r36.omega_c])
-    m = model_outputs_15_1(ctx)
-    if m:
-        out.update({"model_" + k: v for k, v in m.items()})
+    out.update({"model_" + k: v for k, v in model_outputs_15_1(ctx).items()})
     return out
 
 
@@ -259,12 +257,5 @@ def checks_15_1(ctx, out) -> list:
                        "Newton-polished root (1e-13) vs brentq-refined ω (1e-12 relative)",
                        rel=True))
     # the trunk model part
-    mc = model_checks_15_1(ctx, {k[6:]: v for k, v in out.items() if k.startswith("model_")})
-    if mc is None:
-        res.append(check_bool("[pending] trunk-model part: margin at the optimum and simulations "
-                              "at 0.5/0.75/0.99/1.25·τm", False,
-                              detail="not wired yet (model_outputs_15_1/model_checks_15_1); the "
-                                     "generic checks above are independent of the model"))
-    else:
-        res.extend(mc)
+    res.extend(model_checks_15_1(ctx, {k[6:]: v for k, v in out.items() if k.startswith("model_")}))
     return res

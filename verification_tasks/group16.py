@@ -96,7 +96,7 @@ def _accurate_parts(ctx, xbar):
     return ctx.memo(("16.1", "central4 parts"), run)
 
 
-def model_outputs_16_1(ctx) -> dict[str, np.ndarray] | None:
+def model_outputs_16_1(ctx) -> dict[str, np.ndarray]:
     """Candidate side (spinedyn, nonlinear): D(t) verdicts and slopes at FACTORS·τm (5 s, Scenario
     defaults: dde23 tolerances, no activation clipping); 30 s runs at 1.25·τm with and without
     clipping (late growth rate of ‖x − x̄‖); 1 s runs without clipping at ±0.01° and 0° for the
@@ -131,7 +131,7 @@ def _nl_small(ctx, deg, te):
                     0.99 * dm.tau_m, Ji=Ji, t_eval=te)
 
 
-def model_checks_16_1(ctx, out: dict) -> list | None:
+def model_checks_16_1(ctx, out: dict) -> list:
     """Reference side: the thesis's verdicts (D falls below τm, grows above); growth rates against
     the pseudospectral rightmost root (no simulation involved); the nonlinear response against
     the linear delay system simulated from the same initial condition."""
@@ -244,9 +244,7 @@ def outputs_16_1(ctx) -> dict[str, np.ndarray]:
         out[f"pipeline_{f}_D"] = D
         out[f"pipeline_{f}_slope"] = np.array([stability_trend(r.t, D, n_windows=8,
                                                                skip_first=3).slope])
-    m = model_outputs_16_1(ctx)
-    if m:
-        out.update({"model_" + k: v for k, v in m.items()})
+    out.update({"model_" + k: v for k, v in model_outputs_16_1(ctx).items()})
     return out
 
 
@@ -286,12 +284,5 @@ def checks_16_1(ctx, out) -> list:
             bool(trend_ok and np.sign(slope) == sign),
             detail=f"max D last quarter {late:.4g} vs second quarter {mid:.4g}; "
                    f"envelope slope {slope:.4g} 1/s (20 s run, see docs/delay_analysis.md)"))
-    mc = model_checks_16_1(ctx, {k[6:]: v for k, v in out.items() if k.startswith("model_")})
-    if mc is None:
-        res.append(check_bool("[pending] trunk-model part: nonlinear simulation at 0.99·τm "
-                              "approaches equilibrium (and 0.5/0.75/1.0/1.25·τm)", False,
-                              detail="not wired yet (model_outputs_16_1/model_checks_16_1); "
-                                     "the generic checks above are independent of the model"))
-    else:
-        res.extend(mc)
+    res.extend(model_checks_16_1(ctx, {k[6:]: v for k, v in out.items() if k.startswith("model_")}))
     return res
