@@ -217,7 +217,15 @@ def solve_dde(fun: Callable, t_span, history, tau: float, rtol: float = 1e-3,
                 kwargs["first_step"] = min(first_step, stop - t)
             solver = solver_cls(rhs, t, x, stop, vectorized=False, **kwargs)
             while solver.status == "running":
-                msg = solver.step()
+                try:
+                    msg = solver.step()
+                except (ValueError, ArithmeticError, np.linalg.LinAlgError, RuntimeError) as exc:
+                    # the right-hand side refused the state (e.g. a posture driven to the
+                    # gimbal singularity, a singular mass matrix): an outcome, not a crash
+                    status = "diverged" if isinstance(exc, ValueError) else "failed"
+                    message = (f"right-hand side failed at t ≈ {solver.t:.6g}: "
+                               f"{type(exc).__name__}: {exc}")
+                    break
                 if solver.status == "failed":
                     if stop - solver.t <= 64 * np.finfo(float).eps * max(abs(stop), 1.0):
                         # scipy's implicit steppers can refuse the last few-ulp step to t_bound

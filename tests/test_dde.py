@@ -281,3 +281,16 @@ def test_linear_pipeline_verdicts(factor, verdict, variant):
         from verification_tasks.references.pseudospectral import spectral_abscissa
         alpha = spectral_abscissa(Ji, Jd, factor * res.tau_m, N=24)
         assert v.slope == pytest.approx(alpha, rel=0.5)
+
+
+def test_rhs_refusing_the_state_is_an_outcome_not_a_crash():
+    """A right-hand side that raises (as the trunk does when a posture reaches the gimbal
+    singularity) ends the run with a status and the solution so far."""
+    def fun(t, x, xd):
+        if x[0] > 2.0:
+            raise ValueError("posture outside the model")
+        return x.copy()  # x = e^t: reaches 2 at t = ln 2
+
+    r = solve_dde(fun, (0.0, 5.0), [1.0], 0.5)
+    assert r.status == "diverged" and "posture outside the model" in r.message
+    assert 0.5 < r.t_end < 1.0  # stopped near ln 2 ≈ 0.69, with the accepted steps kept
