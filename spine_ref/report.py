@@ -91,6 +91,10 @@ def markdown(results, tasks, *, title="Verification report", candidate="spine_re
               "over 30 s, at the rate of the pseudospectral root (ASSUMPTIONS.md A-9/10.10).",
               "* Not a task, from the studies: with SPEC §6's discs the thesis scenario is stable "
               "at q = 0, so q_critical = 0; with the discs off it is 9.9 (ASSUMPTIONS.md A-11.2).",
+              "* Not a task: the minimum-power optimum sits on the stability boundary (a mode at "
+              "≈ −1e−6 1/s); unloaded at 0.99·τm the linear system is stable but grows ×10 "
+              "transiently in 10 s and the nonlinear model leaves the linear regime after ~15 s "
+              "(ASSUMPTIONS.md A-9/10.11).",
               "", "## Checks per task", ""]
     for r in results:
         t = by_id[r.task_id]
