@@ -17,6 +17,8 @@ from spine_ref.tdfind import tdfind, unit_circle_moduli
 from spine_ref.tdfmax import tdfmax
 from spine_ref.tdinvest import (STATUS_DELAY_INDEPENDENT, STATUS_MARGIN, STATUS_UNSTABLE_0,
                                 tdinvest)
+from verification_tasks.references.closed_form_delay import (BLOCKS, block_diagonal, scalar_margin,
+                                                         second_order, second_order_crossings)
 from verification_tasks.references.linear_dde_exact import trunk_like_delay_system
 from verification_tasks.references.pseudospectral import rightmost_roots, spectral_abscissa
 
@@ -32,34 +34,6 @@ REL_TOL = 1e-12
 
 # --------------------------------------------------------------------------------------------
 # closed forms
-def scalar_margin(a: float, b: float) -> tuple[float, float]:
-    """ẋ = a x + b x(t − τ): ω = sqrt(b² − a²), τm = arccos(−a/b)/ω (|b| > |a|, a + b < 0)."""
-    w = math.sqrt(b * b - a * a)
-    return math.acos(-a / b) / w, w
-
-
-def second_order(c: float, k: float, g: float):
-    """ẍ + c ẋ + k x = −g x(t − τ) as 2×2 first order; Jd = [[0, 0], [−g, 0]] (rank 1)."""
-    Ji = np.array([[0.0, 1.0], [-k, -c]])
-    Jd = np.array([[0.0, 0.0], [-g, 0.0]])
-    return Ji, Jd
-
-
-def second_order_crossings(c: float, k: float, g: float) -> list[tuple[float, float]]:
-    """(ω, τ) with ω from (k − ω²)² + c²ω² = g² and τ = (π − atan2(cω, k − ω²))/ω."""
-    # quadratic in W = ω²: W² + (c² − 2k) W + (k² − g²) = 0
-    p, q = c * c - 2 * k, k * k - g * g
-    disc = p * p - 4 * q
-    out = []
-    if disc < 0:
-        return out
-    for W in ((-p + math.sqrt(disc)) / 2, (-p - math.sqrt(disc)) / 2):
-        if W > 0:
-            w = math.sqrt(W)
-            out.append((w, (math.pi - math.atan2(c * w, k - W)) / w))
-    return sorted(out)
-
-
 def rank_deficient_36(seed: int = 1, n2: int = 18, r: int = 8):
     return trunk_like_delay_system(seed, n2, r)
 
@@ -242,16 +216,8 @@ def test_norm_bound_skip_is_an_upper_bound():
 # --------------------------------------------------------------------------------------------
 # block diagonal
 def test_block_diagonal_margin_is_min_of_blocks():
-    Ji2, Jd2 = second_order(0.5, 1.0, 2.0)
-    blocks = [(np.array([[-1.0]]), np.array([[-2.0]])), (Ji2, Jd2),
-              (np.array([[-3.0]]), np.array([[-1.0]]))]  # last: delay-independent
-    n = sum(b[0].shape[0] for b in blocks)
-    Ji, Jd = np.zeros((n, n)), np.zeros((n, n))
-    i = 0
-    for A, B in blocks:
-        m = A.shape[0]
-        Ji[i:i + m, i:i + m], Jd[i:i + m, i:i + m] = A, B
-        i += m
+    blocks = BLOCKS  # last: delay-independent
+    Ji, Jd = block_diagonal(blocks)
     per_block = [tdinvest(A, B).tau_m for A, B in blocks]
     res = tdinvest(Ji, Jd)
     assert res.tau_m == pytest.approx(min(per_block), rel=REL_TOL)

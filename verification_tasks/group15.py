@@ -22,6 +22,8 @@ import math
 import numpy as np
 
 from spine_ref.tdinvest import tdinvest
+from verification_tasks.references.closed_form_delay import (BLOCKS, block_diagonal, scalar_margin,
+                                                         second_order, second_order_crossings)
 from verification_tasks.references.linear_dde_exact import trunk_like_delay_system
 from verification_tasks.references.pseudospectral import rightmost_roots, spectral_abscissa
 
@@ -33,23 +35,6 @@ SECOND = [(0.5, 1.0, 2.0), (1.0, 4.0, 10.0), (0.2, 1.0, 0.5)]
 REL_TOL = 1e-12
 REL_TOL_REASON = ("crossing refined by brentq to 4·eps in ω; |μ|−1 round-off of a few eps "
                   "amplified ≤ 1e2 by 1/(ω·d|μ|/dω) for these O(1) cases, ×50 for θ, τ = θ/ω")
-
-
-def _second_order(c, k, g):
-    return np.array([[0.0, 1.0], [-k, -c]]), np.array([[0.0, 0.0], [-g, 0.0]])
-
-
-def _block_system():
-    blocks = [(np.array([[-1.0]]), np.array([[-2.0]])), _second_order(0.5, 1.0, 2.0),
-              (np.array([[-3.0]]), np.array([[-1.0]]))]
-    n = 4
-    Ji, Jd = np.zeros((n, n)), np.zeros((n, n))
-    i = 0
-    for A, B in blocks:
-        m = A.shape[0]
-        Ji[i:i + m, i:i + m], Jd[i:i + m, i:i + m] = A, B
-        i += m
-    return Ji, Jd
 
 
 # ---- the trunk model (shared with group16 through ctx.memo) -----------------------------------
@@ -204,9 +189,9 @@ def outputs_15_1(ctx) -> dict[str, np.ndarray]:
     out["scalar_delay_independent"] = np.array(
         [math.isinf(tdinvest([[a]], [[b]]).tau_m) for a, b in ((-1.0, -1.0), (-2.0, 1.0))],
         dtype=float)
-    sec = [tdinvest(*_second_order(*p)) for p in SECOND]
+    sec = [tdinvest(*second_order(*p)) for p in SECOND]
     out["second_tau_m"] = np.array([r.tau_m for r in sec])
-    out["block_tau_m"] = np.array([tdinvest(*_block_system()).tau_m])
+    out["block_tau_m"] = np.array([tdinvest(*block_diagonal(BLOCKS)).tau_m])
     r36 = ctx.memo(("15.1", "tdinvest36"), lambda: tdinvest(*trunk_like_delay_system()))
     out["sys36_tau_m"] = np.array([r36.tau_m])
     out["sys36_omega_c"] = np.array([r36.omega_c])
@@ -218,8 +203,7 @@ def outputs_15_1(ctx) -> dict[str, np.ndarray]:
 def checks_15_1(ctx, out) -> list:
     res = []
     # scalar closed form
-    ref_w = np.array([math.sqrt(b * b - a * a) for a, b in SCALAR])
-    ref_t = np.array([math.acos(-a / b) for a, b in SCALAR]) / ref_w
+    ref_t, ref_w = (np.array(v) for v in zip(*(scalar_margin(a, b) for a, b in SCALAR)))
     res.append(compare("scalar τm vs arccos(−a/b)/√(b²−a²)", out["scalar_tau_m"], ref_t,
                        REL_TOL, REL_TOL_REASON, rel=True))
     res.append(compare("scalar ω vs √(b²−a²)", out["scalar_omega_c"], ref_w, REL_TOL,
@@ -227,17 +211,11 @@ def checks_15_1(ctx, out) -> list:
     res.append(check_bool("scalar |b| ≤ −a is delay-independent (τm = ∞)",
                           bool(np.all(out["scalar_delay_independent"] == 1.0))))
     # second-order closed form
-    ref2 = []
-    for c, k, g in SECOND:
-        p, q = c * c - 2 * k, k * k - g * g
-        Ws = [W for W in ((-p + math.sqrt(p * p - 4 * q)) / 2, (-p - math.sqrt(p * p - 4 * q)) / 2)
-              if W > 0]
-        ref2.append(min((math.pi - math.atan2(c * math.sqrt(W), k - W)) / math.sqrt(W)
-                        for W in Ws))
+    ref2 = [min(t for _, t in second_order_crossings(*p)) for p in SECOND]
     res.append(compare("second-order τm vs quartic modulus + phase", out["second_tau_m"],
                        np.array(ref2), REL_TOL, REL_TOL_REASON, rel=True))
     # block diagonal: min of the blocks' closed forms (scalar 1.2092 s, second order 0.2580 s)
-    ref_block = min(math.acos(-0.5) / math.sqrt(3.0), ref2[0])
+    ref_block = min(scalar_margin(-1.0, -2.0)[0], ref2[0])
     res.append(compare("block-diagonal τm = min of blocks", out["block_tau_m"],
                        np.array([ref_block]), REL_TOL, REL_TOL_REASON, rel=True))
     # pseudospectral, 36×36
