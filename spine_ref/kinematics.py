@@ -46,20 +46,34 @@ class Kinematics:
         return self.theta.shape[:-1]
 
 
-def split_state(x) -> tuple[np.ndarray, np.ndarray]:
-    """x (..., 36) → θ (..., 18), θ̇ (..., 18), with a clear error for a wrong shape or a
-    non-finite entry."""
+def split_state(x, name: str = "x") -> tuple[np.ndarray, np.ndarray]:
+    """x (..., 36) → θ (..., 18), θ̇ (..., 18), with a clear error (naming parameter ``name``)
+    for a wrong shape or a non-finite entry."""
     x = np.asarray(x)
     if not np.iscomplexobj(x):
         x = x.astype(float, copy=False)
     if x.shape[-1:] != (36,):
         raise SpineRefInputError(f"state must have 36 values in its last axis, got shape {x.shape}",
-                                 parameter="x")
+                                 parameter=name)
     if not np.isfinite(x).all():
         idx = np.argwhere(~np.isfinite(x))[0]
         raise SpineRefInputError(f"state has a non-finite value at index {tuple(int(i) for i in idx)}",
-                                 parameter="x")
+                                 parameter=name)
     return x[..., :18], x[..., 18:]
+
+
+def reject_gimbal(theta, cos_q2=None, name: str = "x") -> None:
+    """SpineRefInputError (naming the body, its q2 and parameter ``name``) if any body's |q2| is
+    within :data:`GIMBAL_MARGIN_RAD` of 90°; ``cos_q2`` (..., 6) may be passed if known."""
+    q2 = np.asarray(theta).reshape(np.shape(theta)[:-1] + (6, 3))[..., 1]
+    c = np.cos(q2.real) if cos_q2 is None else cos_q2.real
+    near = np.abs(c) < _SIN_GIMBAL
+    if near.any():
+        first = tuple(np.argwhere(near)[0])
+        raise SpineRefInputError(
+            f"body {int(first[-1])}: q2 = {np.rad2deg(q2.real[first]):.3f}° is within "
+            f"{np.rad2deg(GIMBAL_MARGIN_RAD):.0f}° of ±90°, the gimbal singularity of the "
+            "1-2-3 angle set; the angular-velocity map is singular there", parameter=name)
 
 
 def kinematics(params, x, *, check_gimbal: bool = True, partials: bool = True) -> Kinematics:
@@ -73,14 +87,7 @@ def kinematics(params, x, *, check_gimbal: bool = True, partials: bool = True) -
     lam = params.lordosis_rad
     R, dRdq, dR, W, omega, cos_q2 = rotation_kinematics(theta, lam, thetad, partials)
     if check_gimbal:
-        near = np.abs(cos_q2.real) < _SIN_GIMBAL
-        if near.any():
-            q2 = theta.reshape(theta.shape[:-1] + (6, 3))[..., 1]
-            b = int(np.argwhere(near)[0][-1])
-            raise SpineRefInputError(
-                f"body {b}: q2 = {np.rad2deg(q2.real[tuple(np.argwhere(near)[0])]):.3f}° is within "
-                f"{np.rad2deg(GIMBAL_MARGIN_RAD):.0f}° of ±90°, the gimbal singularity of the "
-                "1-2-3 angle set; the angular-velocity map is singular there", parameter="x")
+        reject_gimbal(theta, cos_q2)
     O, dOdq, dO = origin_body(R, dRdq, params.spacings, params.Lp, thetad, dR)
     return Kinematics(theta, thetad, R, dR, dRdq, O, dO, dOdq, W, omega)
 

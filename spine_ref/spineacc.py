@@ -32,7 +32,7 @@ from .generalized_force import (disc_body_moments, load_wrenches, muscle_Q_per_u
                                 muscle_wrenches)
 from .rotate_anatomy import muscle_geometry
 from .dynam import wrench_to_Q
-from .kinematics import GIMBAL_MARGIN_RAD
+from .kinematics import reject_gimbal, split_state
 
 #: States per chunk in batched evaluation: the per-state temporaries (~60 kB: 238 path points,
 #: 148 segments, 18×18 matrices) × 64 ≈ 4 MB stay within the L2/L3 cache; measured optimum
@@ -55,20 +55,11 @@ def rest_lengths(model) -> np.ndarray:
 
 def validate_state(x, name="x") -> tuple[np.ndarray, np.ndarray]:
     """x (..., 36) → θ, θ̇ with SpineRefInputError for a wrong shape, a non-finite entry or a
-    posture within GIMBAL_MARGIN_RAD of the gimbal singularity (q2 = ±90°)."""
-    x = np.asarray(x, dtype=float)
-    if x.shape[-1:] != (36,):
-        raise SpineRefInputError(f"state must have 36 values in its last axis, got shape {x.shape}",
-                                 parameter=name)
-    if not np.all(np.isfinite(x)):
-        idx = np.argwhere(~np.isfinite(x))[0]
-        raise SpineRefInputError(f"state has a non-finite value at index "
-                                 f"{tuple(int(i) for i in idx)}", parameter=name)
-    q2 = x[..., 1:18:3]
-    if np.any(np.abs(np.cos(q2)) < np.sin(GIMBAL_MARGIN_RAD)):
-        raise SpineRefInputError("a body's q2 is within 1° of ±90°, the gimbal singularity of the "
-                                 "1-2-3 angle set", parameter=name)
-    return x[..., :18], x[..., 18:]
+    posture within GIMBAL_MARGIN_RAD of the gimbal singularity (q2 = ±90°) — the kinematics'
+    own checks (:func:`spine_ref.kinematics.split_state`, :func:`~spine_ref.kinematics.reject_gimbal`)."""
+    theta, thetad = split_state(np.asarray(x, dtype=float), name)
+    reject_gimbal(theta, name=name)
+    return theta, thetad
 
 
 def solve_mass(Mm, rhs):
