@@ -20,6 +20,7 @@ All functions broadcast over leading batch dims: per-muscle arrays have the musc
 """
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -200,12 +201,20 @@ def musclemodel_r(fmax_N, alpha0, ML, MV, x0, ML_delayed, MV_delayed, q, b, Gp, 
 # rest lengths and masses
 def rest_lengths(model) -> np.ndarray:
     """x0 (90,), m: muscle lengths at the reference posture θ = 0, θ̇ = 0 of ``model.params``
-    (its lordosis case), SPEC §3 "rest length = length at the reference posture of the case"."""
-    from .kinematics import kinematics
-    from .rotate_anatomy import muscle_lengths
+    (its lordosis case), SPEC §3 "rest length = length at the reference posture of the case".
+    Computed once per Model (immutable) and returned read-only."""
+    x0 = _X0.get(model)
+    if x0 is None:
+        from .kinematics import kinematics
+        from .rotate_anatomy import muscle_lengths
 
-    ML, _ = muscle_lengths(model, kinematics(model.params, np.zeros(36)))
-    return ML
+        x0 = np.array(muscle_lengths(model, kinematics(model.params, np.zeros(36)))[0], float)
+        x0.setflags(write=False)
+        _X0[model] = x0
+    return x0
+
+
+_X0: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
 def muscle_masses(model, density: float = MUSCLE_DENSITY_KG_PER_M3, x0=None) -> np.ndarray:

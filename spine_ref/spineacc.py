@@ -21,7 +21,6 @@ delayed state as well (reflex α(t), :func:`spine_ref.musclemodel.musclemodel_r`
 """
 from __future__ import annotations
 
-import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,25 +32,12 @@ from .generalized_force import (disc_body_moments, load_wrenches, muscle_Q_per_u
 from .rotate_anatomy import muscle_geometry
 from .dynam import wrench_to_Q
 from .kinematics import reject_gimbal, split_state
+from .musclemodel import rest_lengths  # noqa: F401  (re-exported: the cached x0)
 
 #: States per chunk in batched evaluation: the per-state temporaries (~60 kB: 238 path points,
 #: 148 segments, 18×18 matrices) × 64 ≈ 4 MB stay within the L2/L3 cache; measured optimum
 #: between 50 and 100 (docs/performance.md).
 CHUNK = 64
-
-_X0: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
-
-
-def rest_lengths(model) -> np.ndarray:
-    """x0 (90,) m, cached per Model (:func:`spine_ref.musclemodel.rest_lengths`)."""
-    x0 = _X0.get(model)
-    if x0 is None:
-        from .musclemodel import rest_lengths as _rl
-        x0 = np.asarray(_rl(model), dtype=float)
-        x0.setflags(write=False)
-        _X0[model] = x0
-    return x0
-
 
 def validate_state(x, name="x") -> tuple[np.ndarray, np.ndarray]:
     """x (..., 36) → θ, θ̇ with SpineRefInputError for a wrong shape, a non-finite entry or a
