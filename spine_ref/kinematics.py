@@ -141,9 +141,6 @@ def points_component_major(kin: Kinematics, points: np.ndarray, groups: tuple):
     flattened to (batch·3, 3) and multiplied by the body's points (3, n_b)."""
     batch = kin.batch_shape
     P = points.shape[0]
-    nb = int(np.prod(batch)) if batch else 1
-    if nb <= _SMALL_BATCH and all(isinstance(idx, slice) for _, idx in groups):
-        return _points_all_bodies(kin, points, groups)
     posT = np.empty(batch + (3, P), dtype=kin.R.dtype)
     velT = np.empty(batch + (3, P), dtype=kin.R.dtype)
     R = kin.R.reshape((-1, 7, 3, 3))
@@ -160,32 +157,3 @@ def points_component_major(kin: Kinematics, points: np.ndarray, groups: tuple):
         velT[..., idx] = vel_b
     return posT, velT
 
-
-_SMALL_BATCH = 4  # up to this many states: one GEMM for all 7 bodies (7× the flops, fewer calls)
-
-
-def _points_all_bodies(kin, points, groups):
-    batch = kin.batch_shape
-    pT = points.T
-    X = kin.R.reshape(batch + (21, 3)) @ pT          # (..., 21, P): every body applied to every point
-    V = kin.dR.reshape(batch + (21, 3)) @ pT
-    body_of = _body_of_points(groups, points.shape[0])
-    cols = np.arange(points.shape[0])
-    rows = 3 * body_of
-    posT = np.stack([X[..., rows + i, cols] for i in range(3)], axis=-2) + np.swapaxes(kin.O[..., body_of, :], -1, -2)
-    velT = np.stack([V[..., rows + i, cols] for i in range(3)], axis=-2) + np.swapaxes(kin.dO[..., body_of, :], -1, -2)
-    return posT, velT
-
-
-def _body_of_points(groups, P):
-    key = tuple((b, idx.start, idx.stop) for b, idx in groups)
-    out = _BODY_OF_CACHE.get(key)
-    if out is None:
-        out = np.empty(P, dtype=int)
-        for b, idx in groups:
-            out[idx] = b
-        _BODY_OF_CACHE[key] = out
-    return out
-
-
-_BODY_OF_CACHE: dict = {}
