@@ -142,13 +142,16 @@ class _Sweep:
         """Sorted (descending) |μ| at each frequency, shape (m, r) (exact solve-based K)."""
         return -np.sort(-np.abs(self.mu(omegas)), axis=1)
 
-    def moduli_sweep(self, omegas, skip_below: float | None = None):
+    def moduli_sweep(self, omegas, skip_below: float | None = None, certify: bool = False):
         """As :meth:`moduli`, through the modal form when available (grid bracketing only).
 
         ``skip_below``: where a cheap upper bound on the spectral radius of K(ω),
         b(ω) = min(‖K‖_F, ‖K‖_1, ‖K‖_∞) ≥ max|μ|, is below it, the eigenvalues are not computed
         and every modulus is returned as b(ω) (an upper bound, so the sign of |μ| − 1 is right
-        whenever skip_below ≤ 1). Returns (moduli, skipped mask) when given."""
+        whenever skip_below ≤ 1). Returns (moduli, skipped mask) when given.
+
+        ``certify``: the eigenvalues are replaced, where a Gershgorin certificate allows, by
+        bounds with the exact sign of |μ|_(k) − 1 (:func:`certified_moduli`)."""
         omegas = np.asarray(omegas, dtype=float)
         K = None
         if self.modal is not None:
@@ -159,7 +162,11 @@ class _Sweep:
                 K = np.einsum("kn,mn,nl->mkl", W, d, Z, optimize=True)
         if skip_below is None:
             if K is None:
-                return self.moduli(omegas)
+                K = self._K(omegas) if certify else None
+                if K is None:
+                    return self.moduli(omegas)
+            if certify:
+                return certified_moduli(K)
             return -np.sort(-np.abs(np.linalg.eigvals(K)), axis=1)
         if K is None:
             K = self._K(omegas)
@@ -169,7 +176,8 @@ class _Sweep:
         skip = bound < skip_below
         out = np.repeat(bound[:, None], self.r, axis=1)
         if np.any(~skip):
-            out[~skip] = -np.sort(-np.abs(np.linalg.eigvals(K[~skip])), axis=1)
+            out[~skip] = (certified_moduli(K[~skip]) if certify
+                          else -np.sort(-np.abs(np.linalg.eigvals(K[~skip])), axis=1))
         return out, skip
 
     def _K(self, omegas) -> np.ndarray:
@@ -186,6 +194,132 @@ class _Sweep:
                     w2 = w * (1 + 1e-9) + 1e-300
                     Y[i] = np.linalg.solve(1j * w2 * self.I - self.Ji, self.L)
         return self.R @ Y
+
+
+#: matrices per anchor of :func:`certified_moduli` (one eigen-decomposition with vectors per
+#: ANCHOR_STRIDE frequencies). Measured on the thesis trunk's 1 487 swept frequencies: 8, 16, 32
+#: and 64 all certify every point; 32 was the fastest of 8–32 and leaves room for faster-moving K.
+ANCHOR_STRIDE = 32
+
+
+def certified_moduli(K: np.ndarray, stride: int = ANCHOR_STRIDE) -> np.ndarray:
+    """Sorted (descending) moduli of the eigenvalues of each K[i] (shape (m, r, r) → (m, r)),
+    exact in the sign of |μ|_(k) − 1 and otherwise bounds, at a fraction of ``eigvals``' cost.
+
+    Every ``stride``-th matrix (the anchors) gets a full eigen-decomposition K_a = V·diag(μ)·V⁻¹;
+    its moduli are returned exactly. Each other matrix K is transformed by its nearest anchor's
+    X = V⁻¹: T = X·K·V, nearly diagonal because K changes little between neighbouring
+    frequencies. Gershgorin's theorem applied to X·K·X⁻¹ (similar to K): every eigenvalue lies in
+    a disc |z − T_kk| ≤ ρ_k (row sums of the off-diagonal |T|, or column sums), and each connected
+    component of the discs holds as many eigenvalues as discs. If no disc meets the unit circle,
+    each component lies wholly inside or outside it, so the number of eigenvalues outside equals
+    the number of discs outside, and the sorted values returned — |T_kk| − ρ_k for a disc outside,
+    |T_kk| + ρ_k for a disc inside (the disc's point nearest the circle) — have exactly the signs
+    of the true sorted |μ| − 1, with |value − 1| never more than the disc allows. Matrices whose
+    discs meet the circle (near a crossing) get exact ``eigvals``.
+
+    Round-off: T is computed as X·K·V, not X·K·X⁻¹; with F = X·V − I (computed),
+    X·K·X⁻¹ = T·(I + F)⁻¹, so the entries of the exact similar matrix differ from T by at most
+    E = ‖T‖_F·‖F‖_F/(1 − ‖F‖_F) plus the products' own round-off 4·r·eps·‖X‖_F‖K‖_F‖V‖_F; each
+    disc is widened by r·E (centre shift E plus (r − 1)·E in the radius). An anchor whose
+    eigenvectors are numerically singular (‖F‖_F ≥ 1/2) certifies nothing."""
+    K = np.asarray(K)
+    m, r = K.shape[0], K.shape[-1]
+    out = np.empty((m, r))
+    if m <= 2 * stride or r == 0:
+        if m:
+            out[:] = -np.sort(-np.abs(np.linalg.eigvals(K)), axis=1)
+        return out
+    anchors = np.arange(0, m, stride)
+    mu_a, V = np.linalg.eig(K[anchors])
+    exact = np.zeros(m, bool)
+    exact[anchors] = True
+    out[anchors] = -np.sort(-np.abs(mu_a), axis=1)
+    try:
+        X = np.linalg.inv(V)
+    except np.linalg.LinAlgError:
+        X = None
+    rest = np.flatnonzero(~exact)
+    if X is not None and rest.size:
+        F = np.linalg.norm(X @ V - np.eye(r), axis=(1, 2))                  # (n_anchors,)
+        nx, nv = np.linalg.norm(X, axis=(1, 2)), np.linalg.norm(V, axis=(1, 2))
+        ia = np.minimum(np.rint(rest / stride).astype(int), anchors.size - 1)
+        Kr = K[rest]
+        T = X[ia] @ Kr @ V[ia]
+        Fa = F[ia]
+        eps = np.finfo(float).eps
+        with np.errstate(divide="ignore", invalid="ignore"):
+            E = (np.linalg.norm(T, axis=(1, 2)) * Fa / (1.0 - Fa)
+                 + 4 * r * eps * nx[ia] * np.linalg.norm(Kr, axis=(1, 2)) * nv[ia])
+        E = np.where(Fa < 0.5, E, np.inf)[:, None]                          # (k, 1)
+        c = np.abs(np.diagonal(T, axis1=1, axis2=2))                        # (k, r)
+        A = np.abs(T)
+        off_row = A.sum(axis=2) - c
+        off_col = A.sum(axis=1) - c
+        d = np.abs(c - 1.0)
+        ok = np.zeros(rest.size, bool)
+        for rho in (off_row, off_col):
+            rho = rho + r * E
+            good = np.all(d > rho, axis=1) & ~ok
+            if np.any(good):
+                cg, rg = c[good], rho[good]
+                out[rest[good]] = -np.sort(-np.where(cg > 1.0, cg - rg, cg + rg), axis=1)
+                ok |= good
+        exact[rest[ok]] = True
+        # one disc meets the circle but is isolated from every other disc, and all the others
+        # are clear of the circle: that disc holds exactly one (simple) eigenvalue; find it by
+        # Newton on the Schur complement and take its exact modulus (_isolated_eigenvalue)
+        lone = ~ok & (np.sum(d <= off_row + r * E, axis=1) == 1)
+        if np.any(lone):
+            idx = np.flatnonzero(lone)
+            kk = np.argmin(d[idx] - off_row[idx], axis=1)
+            mu_k, good = _isolated_eigenvalue(T[idx], kk, off_row[idx] + r * E[idx])
+            if np.any(good):
+                sel = idx[good]
+                vals = np.where(c[sel] > 1.0, c[sel] - off_row[sel] - r * E[sel],
+                                c[sel] + off_row[sel] + r * E[sel])
+                vals[np.arange(sel.size), kk[good]] = np.abs(mu_k[good])
+                out[rest[sel]] = -np.sort(-vals, axis=1)
+                exact[rest[sel]] = True
+    todo = np.flatnonzero(~exact)
+    if todo.size:
+        out[todo] = -np.sort(-np.abs(np.linalg.eigvals(K[todo])), axis=1)
+    return out
+
+
+def _isolated_eigenvalue(T, k, rho, n_iter: int = 3):
+    """The one eigenvalue of each nearly diagonal T[i] inside its isolated Gershgorin disc k[i]
+    (centre t = T_kk, radius rho[i, k]; isolated: it meets no other disc, so it holds exactly one
+    simple eigenvalue). Fixed-point iteration on the Schur complement,
+    μ ← t + uᵀ(μI − T₂₂)⁻¹v from μ₀ = t (T₂₂: T without row and column k; u, v: the rest of row
+    and column k) — a contraction with rate |uᵀ(μI − T₂₂)⁻²v| ≪ 1 when the disc is isolated.
+    Returns (μ, good): good where the observed rate (ratio of the last two steps) is below 1/2,
+    so the remaining error is at most the last step, and that step is below 1e-6 of the
+    eigenvalue's distance to the unit circle (the sign of |μ| − 1 is then exact), and μ lies in
+    the disc."""
+    n, r = T.shape[0], T.shape[-1]
+    rows = np.arange(n)
+    base = np.arange(r - 1)
+    others = base[None, :] + (base[None, :] >= k[:, None])
+    perm = np.concatenate([k[:, None], others], axis=1)
+    P = T[rows[:, None, None], perm[:, :, None], perm[:, None, :]]
+    t, u, v, T22 = P[:, 0, 0], P[:, 0, 1:], P[:, 1:, 0], P[:, 1:, 1:]
+    I = np.eye(r - 1)
+    mu = t.copy()
+    steps = []
+    with np.errstate(all="ignore"):
+        for _ in range(n_iter):
+            try:
+                Y = np.linalg.solve(mu[:, None, None] * I - T22, v[..., None])[..., 0]
+            except np.linalg.LinAlgError:
+                return mu, np.zeros(n, bool)
+            new = t + np.einsum("ij,ij->i", u, Y)
+            steps.append(np.abs(new - mu))
+            mu = new
+        rate = steps[-1] / steps[-2]
+    good = (np.isfinite(mu) & ((rate < 0.5) | (steps[-1] == 0))
+            & (steps[-1] <= 1e-6 * np.abs(np.abs(mu) - 1.0)) & (np.abs(mu - t) <= rho[rows, k]))
+    return mu, good
 
 
 def unit_circle_moduli(Ji, Jd, omegas, method: str = "reduced",
@@ -224,8 +358,8 @@ def _crossing_direction(Ji, Jd, omega, tau) -> complex:
 
 def tdfind(Ji, Jd, omega_max: float, n_grid: int = 4000, *, method: str = "reduced",
            rank_rtol: float | None = None, near_tol: float = 0.05, n_sub: int = 16,
-           zero_tol: float | None = None, near_slope_factor: float | None = 4.0
-           ) -> list[Crossing]:
+           zero_tol: float | None = None, near_slope_factor: float | None = 4.0,
+           certify: bool = True) -> list[Crossing]:
     """All imaginary-axis crossings with 0 < ω ≤ ω_max, sorted by τ.
 
     Port of ``tdfind.m`` (SPEC §9, Chen's method).
@@ -252,6 +386,11 @@ def tdfind(Ji, Jd, omega_max: float, n_grid: int = 4000, *, method: str = "reduc
         test are not re-swept (a flat |μ| − 1 of −0.03 over 10 decades, as the trunk has, would
         otherwise re-sweep every cell). ``None`` re-sweeps every near cell (the plain rule).
         Cells next to a point whose eigenvalues were skipped (norm bound, below) always count.
+    certify : the sweep's eigenvalues are replaced by Gershgorin-certified bounds where a
+        certificate holds (:func:`certified_moduli`: the sign of every |μ|_(k) − 1 is exact, so
+        the coarse brackets are the same; a bounded value stands for the modulus where the
+        eigenvalue is not computed, as with the norm-bound skip). False: ``eigvals`` at every
+        swept point (the port as verified before; tests compare the two).
     zero_tol : Ji + Jd counts as singular (a root at s = 0 for every τ, the ω → 0 limit λ = 1)
         if σ_min(Ji + Jd) ≤ zero_tol·max(1, ‖Ji + Jd‖₂); default 100·n·eps. Such a case is
         returned as a Crossing with omega = 0, tau = 0.
@@ -283,7 +422,7 @@ def tdfind(Ji, Jd, omega_max: float, n_grid: int = 4000, *, method: str = "reduc
         return sorted(crossings, key=lambda c: c.tau)
     # points where the norm bound b(ω) ≥ max|μ| is below 1 − near_tol cannot be near a crossing:
     # their eigenvalues are skipped and |μ|_(k) is replaced by b(ω) (sign of g exact, |g| ≥ near_tol)
-    g, skipped = sweep.moduli_sweep(grid, skip_below=1.0 - near_tol)
+    g, skipped = sweep.moduli_sweep(grid, skip_below=1.0 - near_tol, certify=certify)
     g = g - 1.0                                                          # (m, r)
 
     brackets: set[tuple[int, float, float]] = set()
@@ -317,7 +456,7 @@ def tdfind(Ji, Jd, omega_max: float, n_grid: int = 4000, *, method: str = "reduc
     near = np.nonzero(np.any(near_cell, axis=1))[0]
     if near.size:
         sub = np.concatenate([np.linspace(grid[i], grid[i + 1], n_sub + 1)[1:-1] for i in near])
-        gs = sweep.moduli_sweep(sub) - 1.0
+        gs = sweep.moduli_sweep(sub, certify=certify) - 1.0
         # sub-cells: each near cell with its end points
         for j, i in enumerate(near):
             w = np.concatenate([[grid[i]], sub[j * (n_sub - 1):(j + 1) * (n_sub - 1)],

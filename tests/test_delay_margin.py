@@ -320,3 +320,91 @@ def test_36_crossings_have_unit_modulus_eigenvalue(big):
 def test_bad_input_raises_naming_argument(Ji, Jd, name):
     with pytest.raises(SpineRefInputError, match=f"'{name}'"):
         tdinvest(Ji, Jd)
+
+
+# --------------------------------------------------------------------------------------------
+# Gershgorin-certified sweep (tdfind(certify=True), the default): signs exact, crossings equal
+def _family(seed, m=400, r=12, cross=True, lone=False):
+    """K(ω_i) = V(ω)·diag(μ(ω))·V(ω)⁻¹ on a smooth path: moduli drift slowly, the first one
+    passes through the unit circle (cross) or stays at 1 − 1e-7 (lone: the trunk's
+    quasi-static mode), V a smooth perturbation of a random well-conditioned matrix."""
+    rng = np.random.default_rng(seed)
+    s = np.linspace(0.0, 1.0, m)
+    base = rng.uniform(0.2, 0.8, r) * np.exp(2j * np.pi * rng.uniform(size=r))
+    drift = rng.uniform(-0.1, 0.1, r)
+    mods = np.abs(base)[None, :] + drift[None, :] * s[:, None]
+    if cross:
+        mods[:, 0] = 0.9 + 0.2 * s                     # through |μ| = 1 at s = 0.5
+    if lone:
+        mods[:, 1] = 1.0 - 1e-7
+    mu = mods * np.exp(1j * (np.angle(base)[None, :] + 0.3 * s[:, None]))
+    V0 = rng.normal(size=(r, r)) + 1j * rng.normal(size=(r, r)) + 3 * np.eye(r)
+    dV = rng.normal(size=(r, r))
+    V = V0[None] + 0.2 * s[:, None, None] * dV[None]
+    return V @ (mu[:, :, None] * np.linalg.inv(V)), mu
+
+
+@pytest.mark.parametrize("seed,cross,lone", [(0, True, False), (1, False, True), (2, True, True),
+                                             (3, False, False)])
+def test_certified_moduli_signs_exact(seed, cross, lone):
+    from spine_ref.tdfind import certified_moduli
+
+    K, mu = _family(seed, cross=cross, lone=lone)
+    exact = -np.sort(-np.abs(mu), axis=1)             # the moduli the family was built from
+    got = certified_moduli(K)
+    # the sign of every sorted |μ| − 1 is the certificate's claim: it must hold at every point
+    np.testing.assert_array_equal(np.sign(got - 1.0), np.sign(exact - 1.0))
+    # the anchors (every ANCHOR_STRIDE-th matrix) carry eig's own moduli: round-off of an
+    # eigenvalue of a cond(V) ≈ 10 matrix, ≤ 1e2·cond·eps ≈ 1e-12
+    from spine_ref.tdfind import ANCHOR_STRIDE
+    np.testing.assert_allclose(got[::ANCHOR_STRIDE], exact[::ANCHOR_STRIDE], atol=1e-12)
+    # the computed eigenvalue of the lone mode: to the fixed point's step (≤ 1e-6 of its
+    # distance 1e-7) plus round-off of the similarity (cond V·eps ≈ 1e-14)
+    if lone:
+        k = np.argmin(np.abs(exact - (1.0 - 1e-7)), axis=1)
+        rows = np.arange(K.shape[0])
+        assert np.max(np.abs(got[rows, k] - exact[rows, k])) < 1e-12
+
+
+def test_certified_moduli_falls_back_to_eigvals_near_the_circle(monkeypatch):
+    # where a disc meets the circle and is not isolated (two moduli at 1 ± 1e-9, close in angle)
+    # nothing is certified: those matrices must get numpy's eigvals
+    import spine_ref.tdfind as tf
+
+    K, mu = _family(4, cross=False)
+    r = K.shape[-1]
+    mu = mu.copy()
+    mu[:, 0] = (1 + 1e-9) * np.exp(0.1j)
+    mu[:, 1] = (1 - 1e-9) * np.exp(0.1j + 1e-6j)
+    # eigenvectors that turn fast along the path: between anchors T = V_a⁻¹·K·V_a is far from
+    # diagonal (off-diagonals ≫ 1e-9), so those discs meet the circle and overlap each other
+    rng = np.random.default_rng(5)
+    s = np.linspace(0.0, 1.0, K.shape[0])[:, None, None]
+    V = np.eye(r) + 0.3 * rng.normal(size=(r, r)) + 2.0 * s * rng.normal(size=(r, r))
+    K = V @ (mu[:, :, None] * np.linalg.inv(V))
+    calls = []
+    real = np.linalg.eigvals
+    monkeypatch.setattr(tf.np.linalg, "eigvals", lambda A: calls.append(A.shape) or real(A))
+    got = tf.certified_moduli(K)
+    assert calls and calls[-1][0] > 0
+    np.testing.assert_array_equal(np.sign(got - 1.0),
+                                  np.sign(-np.sort(-np.abs(mu), axis=1) - 1.0))
+
+
+@pytest.mark.parametrize("case", ["36", "switch", "two-in-one-cell", "block"])
+def test_certified_sweep_finds_the_same_crossings(case):
+    # the certificate only saves eigenvalue computations: the crossings must be those of the
+    # eigvals-everywhere sweep, to the brentq tolerance
+    if case == "36":
+        Ji, Jd = rank_deficient_36()
+    elif case == "switch":
+        Ji, Jd = second_order(0.2, 1.0, 0.5)
+    elif case == "two-in-one-cell":
+        Ji, Jd = second_order(0.2, 1.0, math.sqrt(0.0396 + 9e-8))
+    else:
+        Ji, Jd = block_diagonal(BLOCKS)
+    wmax = 1.01 * tdfmax(Ji, Jd)
+    a = [(c.omega, c.tau) for c in tdfind(Ji, Jd, wmax, certify=True)]
+    b = [(c.omega, c.tau) for c in tdfind(Ji, Jd, wmax, certify=False)]
+    assert len(a) == len(b) > 0
+    np.testing.assert_allclose(np.array(a), np.array(b), rtol=REL_TOL)
