@@ -148,7 +148,8 @@ def cmd_run(args) -> int:
         load = args.load if args.load is not None else (None if args.forcefile else 200.0)
         sc = Scenario(case=args.case, load_N=load, q=args.q, b=args.b, Gp=args.Gp, Gd=args.Gd,
                       n_starts=args.starts, seed=args.seed, t_end=args.time,
-                      simulate=not args.no_simulation, readings=args.readings,
+                      simulate=not args.no_simulation, spread=not args.no_spread,
+                      readings=args.readings,
                       musclefile=args.musclefile, forcefile=args.forcefile)
     for w in sc.warnings:
         print(f"spine-ref: warning: {w}", file=sys.stderr)
@@ -304,6 +305,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--time", type=float, default=5.0, help="simulated time, s (default 5)")
     r.add_argument("--no-simulation", action="store_true")
+    r.add_argument("--no-spread", action="store_true",
+                   help="skip the delay margins of the other starts that reach the optimum's "
+                        "power (results.json optimum_spread; one delay margin per such start)")
     r.add_argument("--readings", default="spec", metavar="NAME",
                    help="named reading set of the OPEN points (spine_ref.readings.READING_SETS; "
                         "default spec)")

@@ -245,6 +245,9 @@ class Scenario:
     the magnitudes in ``forcefile``); q, b : stiffness and damping gains;
     Gp, Gd : reflex gains; n_starts, seed : optimiser starts; t_end : simulated time, s;
     tau_factor : simulated delay / delay margin; disturbance_deg : initial flexion of body 0;
+    spread : also compute ``optimum_spread`` — the delay margin of every start that reaches the
+    optimum's power (issue 7's non-unique optimum; one more delay margin per such start); False
+    skips it (large sweeps: the best start's results are unchanged).
     rtol, atol : DDE tolerances (dde23 defaults); clip_activation : clip α(t) to [0, 1] in the
     simulation (ASSUMPTIONS.md A-9/10.9); margin : stability margin of the optimisation, 1/s;
     disc_stiffness_scale : factor on the disc stiffnesses IKp and IKt of the case (SPEC §6;
@@ -280,6 +283,7 @@ class Scenario:
     seed: int = 0
     t_end: float = 5.0
     simulate: bool = True
+    spread: bool = True
     tau_factor: float = 0.99
     disturbance_deg: float = 0.01
     rtol: float = 1e-3
@@ -346,7 +350,7 @@ class Scenario:
         if not 0 <= self.seed < 2 ** 32:
             raise SpineRefInputError(f"must be between 0 and 2**32 - 1, got {self.seed}",
                                      parameter="seed")
-        for name in ("simulate", "clip_activation"):
+        for name in ("simulate", "spread", "clip_activation"):
             if not isinstance(getattr(self, name), bool):
                 raise SpineRefInputError(f"must be true or false, got {getattr(self, name)!r}",
                                          parameter=name)
@@ -854,7 +858,8 @@ def run_scenario(sc: Scenario, progress=lambda msg: None) -> ScenarioResult:
     from .reproduce import SAME_OPTIMUM_REL, optimum_spread
     t2 = time.perf_counter()
     try:
-        res.optimum_spread = optimum_spread(opt, problem, pieces, best_tau=_f(dm.tau_m))
+        if sc.spread:
+            res.optimum_spread = optimum_spread(opt, problem, pieces, best_tau=_f(dm.tau_m))
     except (ArithmeticError, np.linalg.LinAlgError, ValueError) as exc:
         res.messages.append(f"spread over the optimum's starts not computed: "
                             f"{type(exc).__name__}: {exc}")

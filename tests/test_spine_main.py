@@ -113,7 +113,18 @@ def test_thesis_scenario_ok(thesis):
     assert r.simulation is None and "simulation" not in r.timings
 
 
+def test_spread_off_skips_only_the_other_starts_delay_margins(thesis):
+    # spread=False (large sweeps) must leave the best start's optimum and delay margin as they are
+    # and only drop optimum_spread: the same optimiser and tdinvest calls, so identical numbers
+    r = run_scenario(Scenario(simulate=False, spread=False))
+    assert thesis.optimum_spread is not None and thesis.optimum_spread["n_same"] >= 1
+    assert r.optimum_spread is None and "optimum_spread" not in r.to_json()
+    np.testing.assert_array_equal(r.optimization.alpha, thesis.optimization.alpha)
+    assert r.delay.tau_m == thesis.delay.tau_m and r.verdict == thesis.verdict
+
+
 @pytest.mark.parametrize("field, value, parameter", [
+    ("spread", "yes", "spread"),
     ("load_N", -1.0, "load_N"),
     ("q", float("nan"), "q"),
     ("b", -2.0, "b"),
