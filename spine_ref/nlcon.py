@@ -230,10 +230,21 @@ class SpectralData:
 _DEFECTIVE_CONDITION = 1.0 / np.sqrt(np.finfo(float).eps)
 
 
-def eigen_sensitivity(J: np.ndarray, dJ_flat: np.ndarray, full: bool = False) -> SpectralData:
+def sorted_eig(J: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(λ, left vectors, right vectors) of the real (N, N) J, sorted by descending real part
+    (ties: descending imaginary part) — the one eigen-decomposition behind the stability
+    constraint's values and its gradient."""
+    lam, vl, vr = scipy.linalg.eig(J, left=True, right=True, check_finite=False)
+    order = np.lexsort((-lam.imag, -lam.real))
+    return lam[order], vl[:, order], vr[:, order]
+
+
+def eigen_sensitivity(J: np.ndarray | None, dJ_flat: np.ndarray, full: bool = False, *,
+                      eig=None) -> SpectralData:
     """Eigenvalues of J and their derivatives w.r.t. the coefficients of an affine family.
 
     J : (N, N) real; dJ_flat : (n, N·N) real, row m = ∂J/∂α_m flattened (C order).
+    eig : :func:`sorted_eig` of J if already computed (J is then not used).
     Returns :class:`SpectralData` (eigenvalues sorted by descending real part).
 
     ∂λ_i/∂α_m = w_iᴴ (∂J/∂α_m) v_i / (w_iᴴ v_i) (simple eigenvalues) = ⟨∂J/∂α_m, conj(u_i) v_iᵀ⟩
@@ -242,10 +253,8 @@ def eigen_sensitivity(J: np.ndarray, dJ_flat: np.ndarray, full: bool = False) ->
     computed (k ≈ N/2 for an oscillatory mechanical system) and the partner is copied; only the
     real part is formed unless ``full``.
     """
-    N = J.shape[0]
-    lam, vl, vr = scipy.linalg.eig(J, left=True, right=True, check_finite=False)
-    order = np.lexsort((-lam.imag, -lam.real))
-    lam, vl, vr = lam[order], vl[:, order], vr[:, order]
+    lam, vl, vr = sorted_eig(J) if eig is None else eig
+    N = lam.shape[0]
     denom = np.einsum("ai,ai->i", vl.conj(), vr)
     absd = np.abs(denom)
     floor = 1.0 / _DEFECTIVE_CONDITION
@@ -289,22 +298,44 @@ def constraint_from_spectrum(sd: SpectralData, margin: float = DEFAULT_MARGIN,
                              formulation: str = "all",
                              smoothing: float = DEFAULT_SMOOTHING) -> tuple[np.ndarray, np.ndarray]:
     """Inequality c ≤ 0 and its Jacobian from precomputed spectral data (see :func:`nlcon`)."""
-    re = sd.eigenvalues.real
-    dre = sd.dre  # (N, n): ∂Re λ_i/∂α_m = Re ∂λ_i/∂α_m (α real)
+    return (constraint_values(sd.eigenvalues.real, margin, formulation, smoothing),
+            constraint_jacobian(sd.eigenvalues.real, sd.dre, formulation, smoothing))
+
+
+def constraint_values(re: np.ndarray, margin: float = DEFAULT_MARGIN, formulation: str = "all",
+                      smoothing: float = DEFAULT_SMOOTHING) -> np.ndarray:
+    """c of :func:`constraint_from_spectrum` from the sorted real parts ``re`` alone (no
+    eigenvectors needed: SLSQP's line search asks for c only)."""
     if formulation == "all":
-        return re + margin, dre
+        return re + margin
     if formulation == "abscissa":
-        return np.array([re[0] + margin]), dre[:1].copy()
+        return np.array([re[0] + margin])
     if formulation == "lse":
-        if not smoothing > 0:
-            raise SpineRefInputError(f"must be > 0, got {smoothing}", parameter="smoothing")
-        z = (re - re[0]) / smoothing          # ≤ 0, re[0] is the max: no overflow
-        w = np.exp(z)
-        sw = w.sum()
-        s = re[0] + smoothing * np.log(sw)
-        return np.array([s + margin]), ((w / sw) @ dre)[None, :]
+        w, sw = _lse_weights(re, smoothing)
+        return np.array([re[0] + smoothing * np.log(sw) + margin])
     raise SpineRefInputError(f"must be one of {FORMULATIONS}, got {formulation!r}",
                              parameter="formulation")
+
+
+def constraint_jacobian(re: np.ndarray, dre: np.ndarray, formulation: str = "all",
+                        smoothing: float = DEFAULT_SMOOTHING) -> np.ndarray:
+    """∂c/∂α of :func:`constraint_from_spectrum`; dre (N, n) = ∂Re λ_i/∂α_m (α real)."""
+    if formulation == "all":
+        return dre
+    if formulation == "abscissa":
+        return dre[:1].copy()
+    if formulation == "lse":
+        w, sw = _lse_weights(re, smoothing)
+        return ((w / sw) @ dre)[None, :]
+    raise SpineRefInputError(f"must be one of {FORMULATIONS}, got {formulation!r}",
+                             parameter="formulation")
+
+
+def _lse_weights(re, smoothing):
+    if not smoothing > 0:
+        raise SpineRefInputError(f"must be > 0, got {smoothing}", parameter="smoothing")
+    w = np.exp((re - re[0]) / smoothing)      # ≤ 0 exponents, re[0] is the max: no overflow
+    return w, w.sum()
 
 
 def nlcon(alpha, problem: StabilityProblem, margin: float = DEFAULT_MARGIN,

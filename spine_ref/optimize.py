@@ -23,12 +23,14 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 import scipy.optimize as so
 
 from spine_ref.costfun import costfun
 from spine_ref.errors import SpineRefInputError
 from spine_ref.nlcon import (DEFAULT_MARGIN, DEFAULT_SMOOTHING, FORMULATIONS, StabilityProblem,
-                             constraint_from_spectrum, spectral_data)
+                             constraint_jacobian, constraint_values, eigen_sensitivity,
+                             sorted_eig)
 
 __all__ = ["StabilityProblem", "StartResult", "OptimizationResult", "Confirmation",
            "optimize", "confirm", "check_equilibrium", "evaluate_point", "solver_options",
@@ -329,14 +331,30 @@ class _Evaluator:
             self._key_f = k
         return self._P, self._g
 
-    def _cg(self, a):
+    def _eig(self, a):
+        # SLSQP's line search asks for c alone (≈ 7 of 8 points of a hard start): there the
+        # eigenvalues come from eigvals (no eigenvectors, ≈ 2.3× cheaper); the eigenvectors and
+        # the sensitivities (the GEMM against ∂J/∂α) are formed only where ∇c is asked for.
+        # LAPACK's dgeev returns the same eigenvalues with and without vectors here (the
+        # optimiser's iterates are bit for bit those of computing everything at every point:
+        # tests/test_optimize.py); G's rows follow its own sorted decomposition.
         k = a.tobytes()
         if k != self._key_c:
-            sd = spectral_data(a, self.problem)
-            self._c, self._G = constraint_from_spectrum(sd, self.margin, self.formulation,
-                                                        self.smoothing)
+            self._J = self.problem.jacobian(a)
+            lam = scipy.linalg.eigvals(self._J, check_finite=False)
+            lam = lam[np.lexsort((-lam.imag, -lam.real))]
+            self._c = constraint_values(lam.real, self.margin, self.formulation, self.smoothing)
+            self._G = None
             self._key_c = k
             self.n_eig += 1
+
+    def _cg(self, a):
+        self._eig(a)
+        if self._G is None:
+            sd = eigen_sensitivity(None, self.problem.sensitivity_flat(a),
+                                   eig=sorted_eig(self._J))
+            self._G = constraint_jacobian(sd.eigenvalues.real, sd.dre, self.formulation,
+                                          self.smoothing)
         return self._c, self._G
 
     def f(self, a):
@@ -353,7 +371,9 @@ class _Evaluator:
         return np.diag(h)
 
     def c(self, a):
-        return self._cg(np.asarray(a, dtype=float))[0]
+        a = np.asarray(a, dtype=float)
+        self._eig(a)
+        return self._c
 
     def G(self, a):
         return self._cg(np.asarray(a, dtype=float))[1]

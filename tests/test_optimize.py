@@ -331,3 +331,33 @@ def test_mechanical_optimum_vs_stiffness_formulation(seed, n, dof):
     assert np.isfinite(best)
     # both at 1e−6-level feasibility (margin 1e−6 1/s vs K_s ⪰ 0): powers agree to 1e−5 rel.
     assert abs(res.power - best) <= 1e-5 * best
+
+
+def test_line_search_points_skip_eigenvectors_bit_for_bit(monkeypatch):
+    # The evaluator forms eigenvectors and eigenvalue sensitivities only where SLSQP asks for ∇c
+    # (eigvals elsewhere). Reference: the plain evaluation of c and ∇c together at every point
+    # (nlcon.spectral_data + constraint_from_spectrum, the form nlcon documents). The optimiser's
+    # iterates must be the same bit for bit on the trunk (thesis scenario, 2 starts). (Checked
+    # by hand also on an infeasible discs-off scenario — 5 starts, 772 points of which 100 with
+    # ∇c — too slow for the default run.)
+    import spine_ref.optimize as O
+    from spine_ref.nlcon import constraint_from_spectrum, spectral_data
+    from spine_ref.spine_main import Scenario, build_problem, scenario_model
+
+    class Plain(O._Evaluator):
+        def _cg(self, a):
+            c, G = constraint_from_spectrum(spectral_data(a, self.problem), self.margin,
+                                            self.formulation, self.smoothing)
+            return c, G
+
+        def c(self, a):
+            return self._cg(np.asarray(a, dtype=float))[0]
+
+    sc = Scenario(simulate=False)
+    problem, _ = build_problem(scenario_model(sc), sc)
+    fast = O.optimize(problem, n_starts=2, seed=0)
+    monkeypatch.setattr(O, "_Evaluator", Plain)
+    plain = O.optimize(problem, n_starts=2, seed=0)
+    for a, b in zip(fast.starts, plain.starts):
+        np.testing.assert_array_equal(a.alpha, b.alpha)
+        assert a.iterations == b.iterations and a.n_function_evals == b.n_function_evals
