@@ -62,6 +62,17 @@ except Exception as exc:  # pragma: no cover - exercised only on a broken instal
 
 KERNELS = ("auto", "numba", "numpy")
 
+
+def _jit(fn):
+    """``njit(cache=True)`` with numba's numpy error model (a float division by zero gives
+    inf/NaN, no Python exception check in the loops; ``fastmath`` stays off). Where numba finds no
+    writable cache location at all (read-only install and read-only home), it raises at
+    decoration time: then compile without a cache (each process compiles once on first call)."""
+    try:
+        return njit(cache=True, error_model="numpy")(fn)
+    except RuntimeError:
+        return njit(error_model="numpy")(fn)
+
 #: status codes of the kernels
 OK, BAD_STATE, GIMBAL, MISALIGNED, NOT_SPD, NOT_FINITE = 0, 1, 2, 3, 4, 5
 
@@ -145,7 +156,7 @@ def pack(model) -> Packed:
 
 # ---------------------------------------------------------------------------------------------
 # compiled pieces (single state; explicit loops)
-@njit(cache=True, error_model="numpy")
+@_jit
 def _check_state(x):
     for i in range(36):
         if not math.isfinite(x[i]):
@@ -156,7 +167,7 @@ def _check_state(x):
     return OK
 
 
-@njit(cache=True, error_model="numpy")
+@_jit
 def _kinematics(fp, x, R, W, om, O, dO):
     """R (7,3,3), W (6,3,3), ω (6,3), O (7,3), Ȯ (7,3) of state x (rotationmatrices,
     origin_body; SPEC §1, §2)."""
@@ -206,7 +217,7 @@ def _kinematics(fp, x, R, W, om, O, dO):
         dO[bdy - 1, 2] = dO[bdy, 2] + L * (w0 * z1 - w1 * z0)
 
 
-@njit(cache=True, error_model="numpy")
+@_jit
 def _geometry(pts, pbody, seg, n, R, om, O, dO, pos, vel, ML, MV, u, pa):
     """Muscle path geometry (rotate_anatomy.muscle_geometry; SPEC §3): point positions/velocities
     (P, 3), per segment unit vector u (S, 3) and start point pa (S, 3); ML, MV (n,). Returns
@@ -255,7 +266,7 @@ def _geometry(pts, pbody, seg, n, R, om, O, dO, pos, vel, ML, MV, u, pa):
     return ok
 
 
-@njit(cache=True, error_model="numpy")
+@_jit
 def _discs(fp, R, om, tau):
     """Add the disc moments (ivd_calcs, disc_body_moments; SPEC §6) to τ (6, 3). Returns False
     if a dummy plane is misaligned beyond the task-10.2 tolerance."""
@@ -334,7 +345,7 @@ def _discs(fp, R, om, tau):
     return ok
 
 
-@njit(cache=True, error_model="numpy")
+@_jit
 def _loads(loadf, loadi, R, O, F, tau):
     """Add the load wrenches (generalized_force.load_wrenches; SPEC §4) to F, τ (6, 3)."""
     for ld in range(loadf.shape[0]):
@@ -366,7 +377,7 @@ def _loads(loadf, loadi, R, O, F, tau):
             tau[b0, 2] += r[0] * f1 - r[1] * f0
 
 
-@njit(cache=True, error_model="numpy")
+@_jit
 def _muscle_wrenches(pbody, seg, T, u, pa, O, F, tau):
     """Add the muscle wrenches (generalized_force.muscle_wrenches) of tensions T (n,) to F, τ."""
     Fm = np.zeros((6, 3))
@@ -403,12 +414,12 @@ def _muscle_wrenches(pbody, seg, T, u, pa, O, F, tau):
         tau[bdy, 2] += tm[bdy, 2] - (o0 * F1 - o1 * F0)
 
 
-@njit(cache=True, error_model="numpy")
+@_jit
 def _cross(a0, a1, a2, b0, b1, b2):
     return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
-@njit(cache=True, error_model="numpy")
+@_jit
 def _dynamics_solve(fp, x, R, W, om, F, tau, out):
     """θ̈ = Mm⁻¹(Q(F, τ) − Cm − Gm) into out[18:] (dynam.mass_matrix, bias_and_gravity,
     wrench_to_Q; SPEC §5), Cholesky solve. Returns a status."""
@@ -553,7 +564,7 @@ def _dynamics_solve(fp, x, R, W, om, F, tau, out):
     return OK
 
 
-@njit(cache=True, error_model="numpy")
+@_jit
 def _plain_one(fp, pts, pbody, seg, loadf, loadi, fmax, x0, x, alpha, q, b, discs, loads,
                out):
     """f(x) of spineacc.state_derivative for one state into out (36,); returns a status."""
@@ -590,7 +601,7 @@ def _plain_one(fp, pts, pbody, seg, loadf, loadi, fmax, x0, x, alpha, q, b, disc
     return _dynamics_solve(fp, x, R, W, om, F, tau, out)
 
 
-@njit(cache=True, error_model="numpy")
+@_jit
 def plain_kernel(fp, pts, pbody, seg, loadf, loadi, fmax, x0, X, A, q, b, discs, loads, out):
     """Batch loop of :func:`_plain_one`: X (N, 36), A (N or 1, n) activations, out (N, 36).
     Returns the first nonzero status (and stops), else 0."""
@@ -607,7 +618,7 @@ def plain_kernel(fp, pts, pbody, seg, loadf, loadi, fmax, x0, X, A, q, b, discs,
     return OK
 
 
-@njit(cache=True, error_model="numpy")
+@_jit
 def reflex_kernel(fp, pts, pbody, seg, loadf, loadi, fmax, x0, x, xd, alpha0, q, b, Gp, Gd,
                   scale_alpha_t, clip, allow_pushing, law_series, kappa, discs, loads, out):
     """f(x(t), x(t−τ)) of spineacc.state_derivative_reflex for one state into out (36,)

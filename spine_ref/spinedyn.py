@@ -45,31 +45,36 @@ class SimulationResult:
     nfev: int = 0
 
 
-def reflex_rhs(model, alpha0, sc, x0=None):
+def reflex_rhs(model, alpha0, sc, x0=None, kernel: str = "auto"):
     """f(t, x, x_delayed) of the scenario (single state), for :func:`solve_dde`. Rest lengths x0
     default to those of the scenario's reference posture (spine_main.scenario_reference: the
-    thesis's rest_lengths when upright); the scenario's stiffness law (if any) is passed on."""
+    thesis's rest_lengths when upright); the scenario's stiffness law (if any) is passed on.
+    ``kernel``: "auto" (the compiled :mod:`spine_ref.fast_rhs` kernel where it covers the
+    scenario, else numpy), "numba", "numpy" (spineacc.state_derivative_reflex)."""
+    from .fast_rhs import reflex_function
     from .spine_main import scenario_reference
-    from .spineacc import state_derivative_reflex
 
     x0 = scenario_reference(model, sc)[1] if x0 is None else x0
     law = getattr(sc, "stiffness_law", None)
+    rhs = reflex_function(model, alpha0, sc.q, sc.b, sc.Gp, sc.Gd, x0=x0,
+                          stiffness_scales_with=sc.reflex_scaling, clip=sc.clip_activation,
+                          stiffness_law=law, kernel=kernel)
 
     def f(t, x, xd):
-        return state_derivative_reflex(model, x, xd, alpha0, sc.q, sc.b, sc.Gp, sc.Gd, x0=x0,
-                                       stiffness_scales_with=sc.reflex_scaling,
-                                       clip=sc.clip_activation, stiffness_law=law)
+        return rhs(x, xd)
+    f.kernel = rhs.kernel
     return f
 
 
-def delayed_equilibrium(model, alpha0, sc, x_start=None, tol: float = EQUILIBRIUM_TOL):
+def delayed_equilibrium(model, alpha0, sc, x_start=None, tol: float = EQUILIBRIUM_TOL,
+                        kernel: str = "auto"):
     """x̄ with θ̇ = 0 and f(x̄, x̄) = 0 (18 accelerations in the 18 angles), by scipy's hybrid
     Newton method. Returns (x̄, residual ‖θ̈‖∞, message)."""
     from scipy.optimize import root
 
     from .spine_main import scenario_reference
 
-    f = reflex_rhs(model, alpha0, sc)
+    f = reflex_rhs(model, alpha0, sc, kernel=kernel)
     x_start = scenario_reference(model, sc)[0] if x_start is None else np.asarray(x_start, float)
 
     def acc(theta):
@@ -92,16 +97,17 @@ DEFAULT_METHOD = "Radau"
 
 def spinedyn(model, alpha0, sc, tau: float, *, history: str = "equilibrium",
              t_eval=None, dt_out: float = 0.005, method: str = DEFAULT_METHOD,
-             Ji=None) -> SimulationResult:
+             Ji=None, kernel: str = "auto") -> SimulationResult:
     """Simulate scenario ``sc`` (a :class:`~spine_ref.spine_main.Scenario`) with optimal
     activations ``alpha0`` (90,) and delay ``tau`` (s) for ``sc.t_end`` s. ``Ji`` (36, 36): the
     instantaneous Jacobian at the optimum, given to the implicit integrator (else it estimates
-    one by differences). Never raises for a diverging or failing integration: the status says so."""
+    one by differences). ``kernel``: the right-hand side's path (:func:`reflex_rhs`). Never raises
+    for a diverging or failing integration: the status says so."""
     from .dde import solve_dde
     from .stability_metrics import distance_from_equilibrium, stability_trend
 
     alpha0 = np.asarray(alpha0, float)
-    xbar, eq_res, eq_msg = delayed_equilibrium(model, alpha0, sc)
+    xbar, eq_res, eq_msg = delayed_equilibrium(model, alpha0, sc, kernel=kernel)
     if not math.isfinite(eq_res) or eq_res > 1e-6:
         empty = np.zeros(0)
         return SimulationResult(empty, np.zeros((36, 0)), xbar, tau, "no equilibrium",
@@ -118,7 +124,7 @@ def spinedyn(model, alpha0, sc, tau: float, *, history: str = "equilibrium",
         raise ValueError("history must be 'equilibrium' or 'disturbed'")
     if t_eval is None:
         t_eval = np.linspace(0.0, sc.t_end, int(round(sc.t_end / dt_out)) + 1)
-    sol = solve_dde(reflex_rhs(model, alpha0, sc), (0.0, sc.t_end), hist, tau, rtol=sc.rtol,
+    sol = solve_dde(reflex_rhs(model, alpha0, sc, kernel=kernel), (0.0, sc.t_end), hist, tau, rtol=sc.rtol,
                     atol=sc.atol, y0=y0, t_eval=t_eval, method=method, jac=Ji)
     t, X = sol.t, sol.y
     status = "ok" if sol.status == "ok" else sol.status

@@ -72,12 +72,20 @@ def test_bench_tdinvest_trunk(benchmark, trunk):
 
 
 @pytest.mark.task_16
-def test_bench_spinedyn_trunk_5s(benchmark, trunk):
-    """5 s nonlinear trunk simulation at 0.99·τm (Radau, jac = Ji, dde23 tolerances)."""
+@pytest.mark.parametrize("kernel", ["numpy", "numba"])
+def test_bench_spinedyn_trunk_5s(benchmark, trunk, kernel):
+    """5 s nonlinear trunk simulation at 0.99·τm (Radau, jac = Ji, dde23 tolerances), with the
+    right-hand side on the numpy path or the compiled kernel (spine_ref.fast_rhs; compiled or
+    loaded from the cache before timing)."""
     from spine_ref.spine_main import Scenario
-    from spine_ref.spinedyn import spinedyn
+    from spine_ref.spinedyn import reflex_rhs, spinedyn
 
     model, opt, Ji, Jd = trunk
     tau = 0.99 * 0.2652283
-    r = benchmark(spinedyn, model, opt.alpha, Scenario(t_end=5.0), tau, Ji=Ji)
+    sc = Scenario(t_end=5.0)
+    f = reflex_rhs(model, opt.alpha, sc, kernel=kernel)
+    f(0.0, np.zeros(36), np.zeros(36))
+    benchmark.group = "spinedyn trunk 5 s"
+    r = benchmark.pedantic(spinedyn, (model, opt.alpha, sc, tau), {"Ji": Ji, "kernel": kernel},
+                           rounds=3, iterations=1)
     assert r.status == "ok" and r.trend.verdict == "approaching equilibrium"

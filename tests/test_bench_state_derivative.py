@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 
 from legacy_fixtures import pinocchio_chain as pc
+from spine_ref import fast_rhs
 from spine_ref.jacobians import jacobian_pieces
 from spine_ref.model import build_model
 from spine_ref.model_parameters import thesis_2022
-from spine_ref.spineacc import rest_lengths, state_derivative
+from spine_ref.spineacc import rest_lengths, state_derivative, state_derivative_reflex
 
 pytestmark = [pytest.mark.task_12]
 MODEL = build_model(thesis_2022(), load_N=200.0)
@@ -19,11 +20,39 @@ X1 = RNG.uniform(-0.1, 0.1, 36)
 XB = RNG.uniform(-0.1, 0.1, (1000, 36))
 ALPHA = RNG.uniform(0, 0.3, 90)
 X0 = rest_lengths(MODEL)
+XD1 = RNG.uniform(-0.1, 0.1, 36)
 
 
 def test_f_single(benchmark):
     benchmark.group = "f(x) single state"
     out = benchmark(state_derivative, MODEL, X1, ALPHA, 20.0, 2.0, x0=X0)
+    assert out.shape == (36,)
+
+
+def test_f_single_numba(benchmark):
+    """The compiled kernel (spine_ref.fast_rhs) of the same f(x), through its Python wrapper."""
+    benchmark.group = "f(x) single state"
+    fast_rhs.state_derivative(MODEL, X1, ALPHA, 20.0, 2.0, x0=X0, kernel="numba")  # compile/load
+    out = benchmark(fast_rhs.state_derivative, MODEL, X1, ALPHA, 20.0, 2.0, x0=X0,
+                    kernel="numba")
+    assert out.shape == (36,)
+
+
+def test_f_reflex_single(benchmark):
+    """The delayed-reflex RHS f(x(t), x(t−τ)) of the nonlinear simulations (spinedyn), numpy."""
+    benchmark.group = "f(x) single state"
+    out = benchmark(state_derivative_reflex, MODEL, X1, XD1, ALPHA, 20.0, 2.0, 10.0, 0.0,
+                    x0=X0, clip=False)
+    assert out.shape == (36,)
+
+
+def test_f_reflex_single_numba(benchmark):
+    """The same delayed-reflex RHS as spinedyn calls it: fast_rhs.reflex_function (packed once)."""
+    benchmark.group = "f(x) single state"
+    f = fast_rhs.reflex_function(MODEL, ALPHA, 20.0, 2.0, 10.0, 0.0, x0=X0, clip=False,
+                                 kernel="numba")
+    f(X1, XD1)
+    out = benchmark(f, X1, XD1)
     assert out.shape == (36,)
 
 
@@ -36,6 +65,14 @@ def test_pinocchio_crba_rnea_single(benchmark):
 def test_f_batch_1000(benchmark):
     benchmark.group = "f(x) batch of 1000 (time per call = 1000 states)"
     out = benchmark(state_derivative, MODEL, XB, ALPHA, 20.0, 2.0, x0=X0)
+    assert out.shape == (1000, 36)
+
+
+def test_f_batch_1000_numba(benchmark):
+    benchmark.group = "f(x) batch of 1000 (time per call = 1000 states)"
+    fast_rhs.state_derivative(MODEL, XB[:2], ALPHA, 20.0, 2.0, x0=X0, kernel="numba")
+    out = benchmark(fast_rhs.state_derivative, MODEL, XB, ALPHA, 20.0, 2.0, x0=X0,
+                    kernel="numba")
     assert out.shape == (1000, 36)
 
 

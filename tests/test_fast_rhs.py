@@ -250,3 +250,54 @@ def test_errors_like_numpy(what):
             e_nb = _numpy_error(lambda: fast_rhs.state_derivative(model, x, a, 20.0, 2.0,
                                                                   kernel="numba"))
             assert type(e_nb) is SpineRefInputError and str(e_nb) == str(e_np)
+
+
+# ---------------------------------------------------------------------------------------------
+_PROBE = """
+import sys, numpy as np
+{patch}
+from spine_ref import fast_rhs
+from spine_ref.model import build_model
+from spine_ref.model_parameters import thesis_2022
+print(type(fast_rhs.reflex_kernel._cache).__name__)
+if {call}:
+    m = build_model(thesis_2022(), load_N=200.0)
+    f = fast_rhs.reflex_function(m, np.full(90, 0.1), 20.0, 2.0, 10.0, 0.0, kernel="numba")
+    f(np.zeros(36), np.zeros(36))
+    print(sum(fast_rhs.reflex_kernel.stats.cache_hits.values()))
+"""
+
+
+def _probe(patch="", call=True):
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+    root = str(Path(fast_rhs.__file__).resolve().parent.parent)
+    env = {**os.environ, "PYTHONPATH": root + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    r = subprocess.run([sys.executable, "-c", _PROBE.format(patch=patch, call=call)],
+                       capture_output=True, text=True, env=env, timeout=600)
+    assert r.returncode == 0, r.stderr
+    return r.stdout.split()
+
+
+def test_no_writable_cache_location_still_imports():
+    """A read-only install with a read-only home: numba has no cache location and would raise at
+    decoration time; fast_rhs then compiles without a cache (simulated: every cache locator's
+    writability probe fails as on a read-only file system)."""
+    patch = ("import numba.core.caching as c\n"
+             "def deny(self):\n    raise PermissionError(13, 'read-only file system')\n"
+             "c._CacheLocator.ensure_cache_path = deny")
+    assert _probe(patch, call=False) == ["NullCache"]
+
+
+def test_cache_is_used_by_a_fresh_process():
+    """After this process has compiled (or loaded) the kernel, a fresh interpreter loads it from
+    numba's cache instead of compiling (the dispatcher's cache_hits)."""
+    model = _model("normal_58.1")
+    fast_rhs.reflex_function(model, np.full(90, 0.1), 20.0, 2.0, 10.0, 0.0,
+                             kernel="numba")(np.zeros(36), np.zeros(36))
+    out = _probe()
+    if out[0] == "NullCache":
+        pytest.skip("no writable numba cache location on this install")
+    assert int(out[1]) >= 1
