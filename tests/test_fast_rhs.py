@@ -301,3 +301,33 @@ def test_cache_is_used_by_a_fresh_process():
     if out[0] == "NullCache":
         pytest.skip("no writable numba cache location on this install")
     assert int(out[1]) >= 1
+
+
+@pytest.mark.slow
+@pytest.mark.task_16
+def test_simulation_same_with_both_kernels():
+    """spinedyn of the thesis scenario (normal lordosis, 200 N, q = 20, b = 2, Gp = 10, 5 s at
+    0.99·τm, Radau with Ji, dde23 tolerances rtol 1e−3, atol 1e−6) with the compiled and the
+    numpy right-hand side: the trajectories agree to the integrator's own error-control level,
+    |ΔX| ≤ atol + rtol·|X| at every output time (the right-hand sides differ by round-off only,
+    so the two runs differ by what the step-size control lets through; measured 0.12 of it),
+    and the verdicts are the same."""
+    from spine_ref.optimize import optimize
+    from spine_ref.spine_main import Scenario, build_problem
+    from spine_ref.spinedyn import reflex_rhs, spinedyn
+    from spine_ref.tdinvest import tdinvest
+
+    model = _model("normal_58.1")
+    sc = Scenario()
+    problem, _ = build_problem(model, sc)
+    opt = optimize(problem, n_starts=sc.n_starts, seed=sc.seed)
+    Ji, Jd = problem.jacobian_parts(opt.alpha)
+    tau = 0.99 * tdinvest(Ji, Jd).tau_m
+    assert reflex_rhs(model, opt.alpha, sc).kernel == "numba"      # auto takes the kernel
+    r_nb = spinedyn(model, opt.alpha, sc, tau, Ji=Ji, kernel="numba")
+    r_np = spinedyn(model, opt.alpha, sc, tau, Ji=Ji, kernel="numpy")
+    assert r_nb.status == r_np.status == "ok"
+    assert np.array_equal(r_nb.t, r_np.t)
+    assert np.all(np.abs(r_nb.X - r_np.X) <= sc.atol + sc.rtol * np.abs(r_np.X))
+    assert r_nb.trend.verdict == r_np.trend.verdict
+    assert r_nb.trend_robust.verdict == r_np.trend_robust.verdict
