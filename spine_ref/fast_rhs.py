@@ -378,6 +378,17 @@ def _loads(loadf, loadi, R, O, F, tau):
 
 
 @_jit
+def _load_and_discs(fp, loadf, loadi, R, om, O, discs, loads, F, tau):
+    """The load (if ``loads``) and the disc moments (if ``discs`` and IVD) into F, τ
+    (spineacc._passive_and_dyn). False if a disc plane is misaligned."""
+    if loads:
+        _loads(loadf, loadi, R, O, F, tau)
+    if discs and fp[_DISC] != 0.0:
+        return _discs(fp, R, om, tau)
+    return True
+
+
+@_jit
 def _muscle_wrenches(pbody, seg, T, u, pa, O, F, tau):
     """Add the muscle wrenches (generalized_force.muscle_wrenches) of tensions T (n,) to F, τ."""
     Fm = np.zeros((6, 3))
@@ -580,11 +591,8 @@ def _plain_one(fp, pts, pbody, seg, loadf, loadi, fmax, x0, x, alpha, q, b, disc
     _kinematics(fp, x, R, W, om, O, dO)
     F = np.zeros((6, 3))
     tau = np.zeros((6, 3))
-    if loads:
-        _loads(loadf, loadi, R, O, F, tau)
-    if discs and fp[_DISC] != 0.0:
-        if not _discs(fp, R, om, tau):
-            return MISALIGNED
+    if not _load_and_discs(fp, loadf, loadi, R, om, O, discs, loads, F, tau):
+        return MISALIGNED
     P, S = pts.shape[0], seg.shape[0]
     pos = np.empty((P, 3))
     vel = np.empty((P, 3))
@@ -649,11 +657,8 @@ def reflex_kernel(fp, pts, pbody, seg, loadf, loadi, fmax, x0, x, xd, alpha0, q,
     _kinematics(fp, x, R, W, om, O, dO)
     F = np.zeros((6, 3))
     tau = np.zeros((6, 3))
-    if loads:
-        _loads(loadf, loadi, R, O, F, tau)
-    if discs and fp[_DISC] != 0.0:
-        if not _discs(fp, R, om, tau):
-            return MISALIGNED
+    if not _load_and_discs(fp, loadf, loadi, R, om, O, discs, loads, F, tau):
+        return MISALIGNED
     ML = np.empty(n)
     MV = np.empty(n)
     if not _geometry(pts, pbody, seg, n, R, om, O, dO, pos, vel, ML, MV, u, pa):
