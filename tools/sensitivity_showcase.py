@@ -1,12 +1,14 @@
-"""Regenerate the Morris screening of docs/sensitivity.md (issue 10).
+"""Regenerate a Morris screening of docs/sensitivity.md (issue 10).
 
-Runs the sweep ``tools/sweeps/thesis_morris.toml`` on a local Dask cluster (default: the machine's
-cores) into the store ``sweeps/thesis_morris.sqlite`` (resumable: a rerun computes only what is
-missing), writes ``sweeps/thesis_morris/`` (results.csv, indices.csv/md, indices.png, sweep.json),
-copies the figure to ``docs/figures/sensitivity_morris.png`` and rewrites the generated part of
-``docs/sensitivity.md`` (between the ``generated`` markers) from the run.
+Runs the sweep ``tools/sweeps/<NAME>.toml`` (``--spec NAME``, default the 1 001-scenario showcase
+``thesis_morris_1000``; ``thesis_morris`` is the small wide-range screening) on a local Dask
+cluster (default: the machine's cores) into the store ``sweeps/<NAME>.sqlite`` (resumable: a rerun
+computes only what is missing), writes ``sweeps/<NAME>/`` (results.csv, indices.csv/md,
+indices.png, sweep.json), copies the figure to ``docs/figures/sensitivity_<NAME>.png`` (the wide
+screening keeps its old name ``sensitivity_morris.png``) and rewrites the generated part of
+``docs/sensitivity.md`` between the markers ``<!-- generated:NAME:start/end -->`` from the run.
 
-    nice -n 10 python tools/sensitivity_showcase.py [--workers 2] [--scheduler ADDRESS]
+    nice -n 10 python tools/sensitivity_showcase.py [--spec NAME] [--workers 2] [--scheduler ADDRESS]
 """
 from __future__ import annotations
 
@@ -21,10 +23,21 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-SPEC = ROOT / "tools" / "sweeps" / "thesis_morris.toml"
 DOC = ROOT / "docs" / "sensitivity.md"
-FIG = ROOT / "docs" / "figures" / "sensitivity_morris.png"
-START, END = "<!-- generated:start -->", "<!-- generated:end -->"
+DEFAULT_SPEC = "thesis_morris_1000"
+
+
+def spec_path(name):
+    return ROOT / "tools" / "sweeps" / f"{name}.toml"
+
+
+def figure_path(name):
+    return ROOT / "docs" / "figures" / ("sensitivity_morris.png" if name == "thesis_morris"
+                                        else f"sensitivity_{name}.png")
+
+
+def markers(name):
+    return f"<!-- generated:{name}:start -->", f"<!-- generated:{name}:end -->"
 UNITS = {"power_W": "W", "muscle_force_N": "N", "tau_m_s": "s", "inv_tau_m_1_s": "1/s",
          "max_re_lambda": "1/s", "stable": "0/1"}
 
@@ -44,6 +57,25 @@ def generated_text(run, analysis) -> str:
              f"{s.get('load', '?')}.", "",
              "Verdicts over the design: " + ", ".join(f"{k}: {v}" for k, v in
                                                       sorted(s["verdicts"].items())) + ".", ""]
+    per = s.get("per_verdict_s") or {}
+    if per:
+        lines += ["Worker time per scenario by verdict (median / max, s): "
+                  + "; ".join(f"{k} {v['median']:.2f} / {v['max']:.1f} (n = {v['n']})"
+                              for k, v in sorted(per.items()))
+                  + (f"; total worker time {s['worker_s_total']:.0f} s." if s.get("worker_s_total")
+                     else "."), ""]
+    ranks = []
+    for outp, r in analysis.items():
+        if "mu_star" not in r:
+            continue
+        mu = np.asarray(r["mu_star"], dtype=float)
+        ok = np.flatnonzero(np.isfinite(mu))
+        top = ok[np.argsort(-mu[ok])][:3]
+        if top.size:
+            ranks.append(f"* **{outp}**: " + ", ".join(
+                f"{r['names'][i]} (μ* {mu[i]:.3g}, μ {float(r['mu'][i]):+.3g})" for i in top))
+    if ranks:
+        lines += ["Largest three μ* per output (the ranking the text below reads):", "", *ranks, ""]
     for outp, r in analysis.items():
         if "mu_star" not in r:
             lines += [f"**{outp}**: {r['note']}", ""]
@@ -60,7 +92,7 @@ def generated_text(run, analysis) -> str:
     return "\n".join(lines)
 
 
-def stored_run(store):
+def stored_run(store, spec_file):
     """The SweepRun of the spec from the rows already in ``store``, computing nothing. A design
     point matches a stored row when their definitions agree on every field the stored one has
     (Scenario fields added to the code since, at their defaults, are ignored); every point must
@@ -68,7 +100,7 @@ def stored_run(store):
     from spine_ref.sweep import SCENARIO, SweepRun, design_matrix, load_spec, point_definition
     from spine_ref.sweepstore import SQLiteStore, canonical_json
 
-    spec = load_spec(SPEC)
+    spec = load_spec(spec_file)
     rows = list(SQLiteStore(store).rows("WHERE sweep = ?", (spec.name,)))
     by_def = {}
     for r in rows:
@@ -94,6 +126,8 @@ def stored_run(store):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--spec", default=DEFAULT_SPEC,
+                    help=f"sweep name in tools/sweeps/ (default {DEFAULT_SPEC})")
     ap.add_argument("--workers", type=int)
     ap.add_argument("--scheduler")
     ap.add_argument("--analyse-only", action="store_true",
@@ -107,9 +141,11 @@ def main(argv=None):
     from spine_ref.sweep import analyse, run_sweep, write_outputs
 
     t0 = time.perf_counter()
-    store = ROOT / "sweeps" / "thesis_morris.sqlite"
+    SPEC, FIG = spec_path(args.spec), figure_path(args.spec)
+    START, END = markers(args.spec)
+    store = ROOT / "sweeps" / f"{args.spec}.sqlite"
     if args.analyse_only:
-        run = stored_run(store)
+        run = stored_run(store, SPEC)
         workers, load0, load1 = None, os.getloadavg()[0], os.getloadavg()[0]
     else:
         with DaskExecutor(scheduler=args.scheduler, n_workers=args.workers) as ex:
@@ -121,7 +157,14 @@ def main(argv=None):
     out = write_outputs(run, ROOT / "sweeps" / run.spec.name)
     summary = json.loads((out / "sweep.json").read_text())
     el = [r["elapsed_s"] for r in run.rows.values() if r.get("elapsed_s")]
+    by_verdict = {}
+    for r in run.rows.values():
+        if r.get("elapsed_s"):
+            by_verdict.setdefault(str(r.get("verdict")), []).append(float(r["elapsed_s"]))
     summary.update({"workers": workers, "per_scenario_s": statistics.median(el) if el else None,
+                    "worker_s_total": sum(el) if el else None,
+                    "per_verdict_s": {k: {"n": len(v), "median": statistics.median(v),
+                                          "max": max(v)} for k, v in by_verdict.items()},
                     "load": f"{load0:.1f} at the start, {load1:.1f} at the end (1-min load average, "
                             f"{os.cpu_count()} cores)",
                     "script_wall_s": time.perf_counter() - t0})
@@ -134,9 +177,13 @@ def main(argv=None):
     (out / "sweep.json").write_text(json.dumps(summary, indent=2))
     FIG.parent.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(out / "indices.png", FIG)
-    shutil.copyfile(out / "indices.csv", ROOT / "docs" / "sensitivity_morris_indices.csv")
+    shutil.copyfile(out / "indices.csv", ROOT / "docs" / (
+        "sensitivity_morris_indices.csv" if args.spec == "thesis_morris"
+        else f"sensitivity_{args.spec}_indices.csv"))
     text = generated_text(run, analysis)
-    doc = DOC.read_text(encoding="utf-8") if DOC.exists() else f"# Sensitivity\n\n{START}\n{END}\n"
+    doc = DOC.read_text(encoding="utf-8") if DOC.exists() else "# Sensitivity\n"
+    if START not in doc:
+        doc += f"\n{START}\n{END}\n"
     doc = re.sub(re.escape(START) + ".*?" + re.escape(END), lambda m: f"{START}\n{text}\n{END}",
                  doc, flags=re.S)
     DOC.write_text(doc, encoding="utf-8")
