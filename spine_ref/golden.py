@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .oracle import inputs_hash, load_arrays, save_arrays, sha256, task_file_stem, versions
+from .oracle import (inputs_hash, load_arrays, resolve_only, save_arrays, sha256, task_file_stem,
+                     versions)
 from .report import atomic_write
 
 GOLDEN_DIR = Path(__file__).resolve().parent.parent / "golden"
@@ -52,9 +53,12 @@ def diff_arrays(old: dict, new: dict) -> list[str]:
 
 def regenerate(only=None, progress=print) -> list[str]:
     """Recompute the goldens of every implemented task (or ``only`` those), write them
-    atomically and return a description of what changed."""
+    atomically and return a description of what changed. An unknown id in ``only`` is a
+    :class:`~spine_ref.errors.SpineRefInputError` naming it and the known ids, raised before
+    anything is computed or written (the check of ``verify --only``, :func:`oracle.resolve_only`)."""
     from verification_tasks.registry import Context, all_tasks
 
+    only = resolve_only(only)
     ctx = Context()
     manifest = read_manifest()
     changes = []

@@ -204,3 +204,24 @@ def test_unknown_task_id_is_an_error_and_writes_nothing(tmp_path, capsys, cmd):
     assert (tmp_path / "VERIFICATION.md").read_text() == "old report"
     assert (tmp_path / "ORACLE_COMPARISON.md").read_text() == "old report"
     assert not (tmp_path / "schema.json").exists()
+
+
+def test_golden_regenerate_unknown_task_id_is_an_error_and_writes_nothing(tmp_path, capsys,
+                                                                          monkeypatch):
+    """``golden --regenerate --only 99.9`` used to do nothing silently (and rewrite the manifest);
+    it must fail like ``verify --only``: exit 2, the unknown and the known ids named, no file
+    written. The golden folder is redirected to tmp_path so a regression cannot touch golden/."""
+    from spine_ref import golden
+    from verification_tasks.registry import thesis_rows
+
+    manifest = tmp_path / "manifest.json"
+    manifest.write_text('{"tasks": {}}')
+    monkeypatch.setattr(golden, "GOLDEN_DIR", tmp_path)
+    monkeypatch.setattr(golden, "MANIFEST", manifest)
+    assert main(["golden", "--regenerate", "--only", "4.1", "99.9"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown task id(s) 99.9" in err and "--only" in err
+    known = err.split("known:", 1)[1].split()
+    assert known == list(thesis_rows()) and "4.1" in known and "4.1" not in err.split("known:")[0]
+    assert manifest.read_text() == '{"tasks": {}}'
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["manifest.json"]
