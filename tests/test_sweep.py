@@ -90,6 +90,7 @@ def test_key_changes_with_every_scenario_field_and_the_code_version():
     k0 = point_key(d0, "e", "v1")
     data = Path(__file__).resolve().parent.parent / "spine_ref" / "data"
     changed = {"case": "hypolordosis_32.1", "n_starts": 6, "seed": 1, "simulate": True,
+               "spread": False,
                "clip_activation": True, "musclefile": str(data / "musclefile_Cholewicki.xlsx"),
                "forcefile": str(data / "LoadLift.xlsx"),
                # the future-work fields (issue 12), in their serialised form
