@@ -1,7 +1,7 @@
 """Results store of a sweep (DESIGN.md: "a sweep's executor and store are swappable behind one
 small interface"). One row per evaluated point — a scenario, or any definition an injected
-evaluator understands — keyed by a hash of the definition, the evaluator and the code version, so
-a rerun or an interrupted sweep resumes and never computes a point twice.
+evaluator understands — keyed by a hash of the definition (a file by its content hash, not its
+path), the evaluator and the code version, so a rerun or an interrupted sweep resumes and never computes a point twice.
 
 The interface a store must offer (:class:`ResultStore`) is four methods: ``known(keys)`` (which of
 these keys are stored), ``put(row)`` (store one finished row; a key already stored is left alone),
@@ -56,9 +56,21 @@ def canonical_json(obj) -> str:
     return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=True)
 
 
+def keyed_definition(definition: dict) -> dict:
+    """The part of a definition that enters the key: a file named by its location ``X`` whose
+    content hash ``X_sha256`` is set (Scenario's ``musclefile``/``forcefile``) is keyed by the
+    hash alone, so the same spreadsheet in two checkouts or folders gives the same key and an
+    edited one a different key. The stored definition keeps the path (for the user); a
+    definition without such files is keyed unchanged (keys of existing stores stay valid)."""
+    return {k: v for k, v in definition.items()
+            if not (isinstance(definition.get(f"{k}_sha256"), str) and definition[f"{k}_sha256"])}
+
+
 def point_key(definition: dict, evaluator: str, version: str) -> str:
-    """sha256 hex of (definition, evaluator name, code version) — the store's primary key."""
-    blob = canonical_json({"definition": definition, "evaluator": evaluator, "code_version": version})
+    """sha256 hex of (definition, evaluator name, code version) — the store's primary key; files
+    enter by content hash, not path (:func:`keyed_definition`)."""
+    blob = canonical_json({"definition": keyed_definition(definition), "evaluator": evaluator,
+                           "code_version": version})
     return hashlib.sha256(blob.encode()).hexdigest()
 
 

@@ -123,6 +123,45 @@ def test_key_changes_with_every_scenario_field_and_the_code_version():
     assert code_version() == code_version() and "+" in code_version()
 
 
+def test_key_depends_on_file_content_not_path(tmp_path):
+    """The same spreadsheets copied to two folders (two checkouts) give one key; the stored
+    definition keeps each path; an edited spreadsheet gives another key (its content hash)."""
+    import shutil
+
+    from openpyxl import load_workbook
+
+    data = Path(__file__).resolve().parent.parent / "spine_ref" / "data"
+    defs = {}
+    for where in ("checkout_a", "checkout_b/deeper"):
+        d = tmp_path / where
+        d.mkdir(parents=True)
+        for name in ("musclefile_Cholewicki.xlsx", "LoadLift.xlsx"):
+            shutil.copyfile(data / name, d / name)
+        defs[where] = canonical_scenario(Scenario(
+            simulate=False, musclefile=str(d / "musclefile_Cholewicki.xlsx"),
+            forcefile=str(d / "LoadLift.xlsx")).to_dict())
+    a, b = defs["checkout_a"], defs["checkout_b/deeper"]
+    assert a["musclefile"] != b["musclefile"] and a["forcefile"] != b["forcefile"]
+    assert a["musclefile"].startswith(str(tmp_path / "checkout_a"))      # path kept for the user
+    assert point_key(a, "e", "v1") == point_key(b, "e", "v1")
+    # no file at all: a different key (the hashes go from None to a digest)
+    assert point_key(canonical_scenario(Scenario(simulate=False).to_dict()), "e", "v1") \
+        != point_key(a, "e", "v1")
+    # one changed cell in b's copy of each spreadsheet: a different key
+    for name, kind in (("musclefile_Cholewicki.xlsx", "musclefile"), ("LoadLift.xlsx", "forcefile")):
+        p = tmp_path / "checkout_b/deeper" / name
+        saved = p.read_bytes()
+        wb = load_workbook(p)
+        ws = wb.worksheets[0]
+        cell = next(c for row in ws.iter_rows() for c in row if isinstance(c.value, (int, float)))
+        cell.value = cell.value + 1
+        wb.save(p)
+        changed = canonical_scenario({**b, f"{kind}_sha256": None})   # hash filled from the file
+        assert changed[f"{kind}_sha256"] != b[f"{kind}_sha256"]
+        assert point_key(changed, "e", "v1") != point_key(a, "e", "v1"), kind
+        p.write_bytes(saved)
+
+
 def test_disc_stiffness_scale_is_bit_for_bit_at_one_and_scales_IKp_IKt():
     from spine_ref.spine_main import scenario_model
     m1 = scenario_model(Scenario(simulate=False))
