@@ -5,12 +5,17 @@
     python tools/readme_numbers.py --check    # rerun and fail (exit 1) if the README's block differs
     python tools/readme_numbers.py --tests    # also time the README's test command and rewrite
                                               # the test-duration line (takes as long as the tests)
+    python tools/readme_numbers.py --status   # only rewrite the status line from the committed
+                                              # VERIFICATION.md (no run; after `spine-ref verify`)
 
 The README regions between ``<!-- readme_numbers:NAME -->`` and ``<!-- /readme_numbers:NAME -->``
-are owned by this script (NAME = scenario, scenario_time, test_time); do not edit them by hand.
-The scenario block is the console output of ``spine-ref run`` for the thesis scenario without its
-``timings`` and ``results in`` lines (those change from run to run); the run time is measured
-wall time of the same call, rounded to a second.
+are owned by this script (NAME = scenario, scenario_time, test_time, status); do not edit them by
+hand. The scenario block is the console output of ``spine-ref run`` for the thesis scenario
+without its ``timings`` and ``results in`` lines (those change from run to run); the run time is
+measured wall time of the same call, rounded to a second. The status line is the task count and
+the verdict categories of VERIFICATION.md's task table (the report ``spine-ref verify`` writes,
+spine_ref/report.py), with the task ids of every category other than plain ``pass``; every run of
+this script rewrites it (``--check`` also fails when it is stale).
 """
 from __future__ import annotations
 
@@ -29,6 +34,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
+VERIFICATION = ROOT / "VERIFICATION.md"
 FIGURES = ROOT / "docs" / "figures"
 #: the README's scenario command (the thesis scenario, SPEC §11)
 SCENARIO_ARGS = ["run", "--case", "normal_58.1", "--load", "200", "--q", "20", "--b", "2",
@@ -44,6 +50,45 @@ def _region(text: str, name: str, new: str | None = None):
     if new is None:
         return m.group(2)
     return text[:m.start(2)] + new + text[m.end(2):]
+
+
+def verification_verdicts(md: str) -> list[tuple[str, str]]:
+    """(task id, verdict) of every row of the task table of a VERIFICATION.md (the first table,
+    columns spine_ref.report.COLUMNS), in the report's order. A row that does not split into those
+    columns (a ``|`` inside a cell) or a summary line that disagrees with the table is an error."""
+    sys.path.insert(0, str(ROOT))
+    from spine_ref.report import COLUMNS
+
+    lines = md.splitlines()
+    head = next((i for i, ln in enumerate(lines)
+                 if ln.startswith("|") and [c.strip() for c in ln.strip("|").split("|")] == COLUMNS),
+                None)
+    if head is None:
+        raise SystemExit("VERIFICATION.md has no task table (header " + " | ".join(COLUMNS) + ")")
+    out = []
+    for ln in lines[head + 2:]:
+        if not ln.startswith("|"):
+            break
+        cells = [c.strip() for c in ln.strip().strip("|").split("|")]
+        if len(cells) != len(COLUMNS):
+            raise SystemExit(f"VERIFICATION.md task table: row does not have {len(COLUMNS)} "
+                             f"cells: {ln[:80]}")
+        out.append((cells[0], cells[COLUMNS.index("verdict")]))
+    summary = re.search(r"^(\d+) tasks: (.*)\.$", md, re.M)
+    if summary is None or int(summary.group(1)) != len(out):
+        raise SystemExit(f"VERIFICATION.md's summary line disagrees with its {len(out)}-row table")
+    return out
+
+
+def status_line(md: str) -> str:
+    """The README's status: ``N tasks — n1 verdict1; n2 verdict2 (ids); …`` from VERIFICATION.md,
+    categories by decreasing count (as spine_ref.report._summary), ids for all but plain pass."""
+    by: dict[str, list[str]] = {}
+    for task, verdict in verification_verdicts(md):
+        by.setdefault(verdict, []).append(task)
+    parts = [f"{len(ids)} {v}" + ("" if v == "pass" else f" ({', '.join(ids)})")
+             for v, ids in sorted(by.items(), key=lambda kv: -len(kv[1]))]
+    return f"{sum(map(len, by.values()))} tasks — " + "; ".join(parts)
 
 
 def run_scenario_cli() -> tuple[str, float, Path]:
@@ -72,19 +117,31 @@ def main(argv=None) -> int:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--check", action="store_true")
     ap.add_argument("--tests", action="store_true")
+    ap.add_argument("--status", action="store_true")
     args = ap.parse_args(argv)
 
+    sys.path.insert(0, str(ROOT))          # this checkout's spine_ref, not an installed one
+    from spine_ref.output import atomic_write
     text = README.read_text(encoding="utf-8")
+    status = status_line(VERIFICATION.read_text(encoding="utf-8"))
+    if args.status:
+        atomic_write(README, lambda p: p.write_text(_region(text, "status", status),
+                                                    encoding="utf-8"))
+        print(f"README.md status: {status}")
+        return 0
     out, seconds, folder = run_scenario_cli()
     block = f"```\n{out}```\n"
     if args.check:
-        if _region(text, "scenario") != block:
-            print("README.md scenario output is stale; run python tools/readme_numbers.py")
-            print(block)
+        stale = [name for name, new in (("scenario", block), ("status", status))
+                 if _region(text, name) != new]
+        if stale:
+            print(f"README.md {' and '.join(stale)} stale; run python tools/readme_numbers.py")
+            print(block if "scenario" in stale else status)
             return 1
-        print("README.md scenario output matches a fresh run")
+        print("README.md scenario output matches a fresh run; status matches VERIFICATION.md")
         return 0
     text = _region(text, "scenario", block)
+    text = _region(text, "status", status)
     text = _region(text, "scenario_time",
                    f"≈ {seconds:.0f} s on a {os.cpu_count()}-core {platform.machine()} machine "
                    f"at load average {os.getloadavg()[0]:.0f}; measured by "
@@ -100,7 +157,6 @@ def main(argv=None) -> int:
         text = _region(text, "test_time",
                        f"about {minutes:.0f} minutes on a {os.cpu_count()}-core machine "
                        "(measured by `python tools/readme_numbers.py --tests`)")
-    from spine_ref.output import atomic_write
     atomic_write(README, lambda p: p.write_text(text, encoding="utf-8"))
     print(f"README.md updated (scenario run {seconds:.1f} s)")
     return 0
