@@ -99,3 +99,14 @@ def test_bench_scenario_baseline(benchmark, baseline):
 def test_bench_scenario_today(benchmark, baseline):
     res = benchmark.pedantic(run_scenario, args=(SC,), rounds=3, iterations=1, warmup_rounds=1)
     _same_result(res, baseline.first_result)
+
+
+@pytest.mark.benchmark(group="scenario without simulation: today vs baseline")
+def test_bench_scenario_today_no_spread(benchmark, baseline):
+    # the sweep configuration (Scenario.spread = False, tools/sweeps/thesis_morris_1000.toml): LESS
+    # work than the baseline, which always computes the other starts' delay margins — a separate
+    # row, not the like-for-like ratio; the best start's results are the same
+    sc = Scenario(simulate=False, spread=False)
+    res = benchmark.pedantic(run_scenario, args=(sc,), rounds=3, iterations=1, warmup_rounds=1)
+    _same_result(res, baseline.first_result)
+    assert res.optimum_spread is None
