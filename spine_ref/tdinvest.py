@@ -63,7 +63,8 @@ class DelayMarginResult:
 
 
 def tdinvest(Ji, Jd, tau_min_reflex: float = TAU_MIN_REFLEX, *, n_grid: int = 4000,
-             method: str = "reduced", hurwitz_margin: float = 0.0) -> DelayMarginResult:
+             method: str = "reduced", hurwitz_margin: float = 0.0,
+             certify: bool = True) -> DelayMarginResult:
     """Delay margin of ``ẋ = Ji·x(t) + Jd·x(t − τ)`` — port of ``tdinvest.m`` (SPEC §9).
 
     Parameters
@@ -73,7 +74,8 @@ def tdinvest(Ji, Jd, tau_min_reflex: float = TAU_MIN_REFLEX, *, n_grid: int = 40
         trunk: x = [θ; θ̇]).
     tau_min_reflex : float
         s; τm below it sets ``below_reflex_limit`` (SPEC §9: 0.06 s).
-    n_grid, method : passed to :func:`spine_ref.tdfind.tdfind`.
+    n_grid, method, certify : passed to :func:`spine_ref.tdfind.tdfind` (certify: the
+        Gershgorin-certified sweep, default; False computes eigenvalues at every swept point).
     hurwitz_margin : τ = 0 counts as stable iff max Re eig(Ji + Jd) < −hurwitz_margin (1/s).
 
     Returns
@@ -91,7 +93,8 @@ def tdinvest(Ji, Jd, tau_min_reflex: float = TAU_MIN_REFLEX, *, n_grid: int = 40
             f"delay margin 0", alpha0, math.nan, tau_min_reflex)
     wmax = tdfmax(Ji, Jd)
     # 1 % above the bound so a crossing exactly at the bound is bracketed
-    crossings = tuple(c for c in tdfind(Ji, Jd, 1.01 * wmax, n_grid=n_grid, method=method)
+    crossings = tuple(c for c in tdfind(Ji, Jd, 1.01 * wmax, n_grid=n_grid, method=method,
+                                             certify=certify)
                       if c.omega > 0)
     if not crossings:
         return DelayMarginResult(

@@ -62,10 +62,12 @@ def trunk():
     return model, opt, Ji, Jd
 
 
-def test_bench_tdinvest_trunk(benchmark, trunk):
-    """Delay margin of the trunk's (Ji, Jd) (‖Ji‖ ≈ 2e6, quasi-static crossing at 1.5e-3 rad/s)."""
+@pytest.mark.parametrize("certify", [True, False], ids=["certified", "eigvals"])
+def test_bench_tdinvest_trunk(benchmark, trunk, certify):
+    """Delay margin of the trunk's (Ji, Jd) (‖Ji‖ ≈ 2e6, quasi-static crossing at 1.5e-3 rad/s):
+    the Gershgorin-certified sweep (default) and eigenvalues at every swept point."""
     _, _, Ji, Jd = trunk
-    res = benchmark(tdinvest, Ji, Jd)
+    res = benchmark(tdinvest, Ji, Jd, certify=certify)
     # τm of this optimum: 0.2652283 s (docs/delay_analysis.md); 1e-6 relative covers BLAS-order
     # differences in the optimum (margin-active eigenvalue) between machines
     assert res.status == STATUS_MARGIN and res.tau_m == pytest.approx(0.2652283, rel=1e-6)

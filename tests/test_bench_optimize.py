@@ -43,3 +43,32 @@ def test_bench_jacobian_assembly(benchmark):
 def test_bench_nlcon(benchmark):
     c, G = benchmark(nlcon, ALPHA, PROBLEM)
     assert c.shape == (36,) and G.shape == (36, 90)
+
+
+def _slsqp_qp(bounds: bool):
+    """SLSQP's own cost per iteration at the trunk's size, apart from our callbacks: a convex
+    quadratic in n = 90 variables with 18 linear equalities and 36 linear inequalities (the
+    trunk's eigenvalue rows), with or without the bounds 0 ≤ α ≤ 1 (the trunk's 180 bound rows).
+    Seeded; the callbacks are a few µs, so the time per iteration is scipy's _slsqplib."""
+    import scipy.optimize as so
+
+    rng = np.random.default_rng(0)
+    n = 90
+    A = rng.normal(size=(18, n))
+    b = A @ np.full(n, 0.3)
+    C = rng.normal(size=(36, n))
+    w = np.arange(1, n + 1.0)
+    cons = [{"type": "eq", "fun": lambda a: A @ a - b, "jac": lambda a: A},
+            {"type": "ineq", "fun": lambda a: 1 - C @ a, "jac": lambda a: -C}]
+    return so.minimize(lambda a: float(np.sum((a - 0.5) ** 2 * w)), np.full(n, 0.1),
+                       jac=lambda a: 2 * (a - 0.5) * w, method="SLSQP",
+                       bounds=so.Bounds(np.zeros(n), np.ones(n)) if bounds else None,
+                       constraints=cons, options=dict(maxiter=200, ftol=1e-9))
+
+
+@pytest.mark.benchmark(group="SLSQP per iteration (synthetic QP, trunk size)")
+@pytest.mark.parametrize("bounds", [True, False], ids=["with bounds", "no bounds"])
+def test_bench_slsqp_qp(benchmark, bounds):
+    res = benchmark.pedantic(_slsqp_qp, args=(bounds,), rounds=5, iterations=1)
+    assert res.success, res.message
+    benchmark.extra_info["nit"] = int(res.nit)
