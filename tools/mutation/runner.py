@@ -36,7 +36,7 @@ from collections import OrderedDict
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]
-IGNORE = shutil.ignore_patterns(".git", "__pycache__", "*.pyc", ".pytest_cache", "results",
+IGNORE = shutil.ignore_patterns(".git", "__pycache__", "*.pyc", ".pytest_cache", "results", "sweeps",
                                 ".hypothesis", "*.xlsx.tmp", ".benchmarks")
 DEFAULT_SUMMARY = REPO / "docs" / "mutation_summary.json"
 DEFAULT_MARKDOWN = REPO / "docs" / "mutation.md"
