@@ -64,6 +64,18 @@ def generated_text(run, analysis) -> str:
                               for k, v in sorted(per.items()))
                   + (f"; total worker time {s['worker_s_total']:.0f} s." if s.get("worker_s_total")
                      else "."), ""]
+    tau = run.Y("tau_m_s")
+    mre = run.Y("max_re_lambda")
+    fin = tau[np.isfinite(tau)]
+    if tau.size:
+        lines += [f"Over the {tau.size} design points: τm = ∞ (no root ever reaches the imaginary "
+                  f"axis: stable for every delay) at {int(np.sum(np.isposinf(tau)))}; finite τm at "
+                  f"{fin.size}" + (f", from {fin.min():.3g} s to {fin.max():.3g} s (median "
+                                   f"{np.median(fin):.3g} s)" if fin.size else "")
+                  + f". The stability constraint is active at the optimum (max Re λ within 1e-5 "
+                  f"1/s of 0, the optimiser's margin being 1e-6) at "
+                  f"{int(np.sum(np.isfinite(mre) & (mre > -1e-5)))} points; at the others the "
+                  "optimum of the equilibrium alone is already stable.", ""]
     ranks = []
     for outp, r in analysis.items():
         if "mu_star" not in r:
