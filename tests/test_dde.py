@@ -50,6 +50,62 @@ def test_references_agree():
                                atol=1e-15)
 
 
+@pytest.mark.parametrize("a,b,tau,c,n", [("-1/2", "-3/2", "7/10", "1", 9), ("0", "-1", "1", "1", 6),
+                                         ("1/3", "-2", "1/2", "-3/4", 6)])
+def test_scalar_pieces_solve_the_dde_exactly(a, b, tau, c, n):
+    """The method-of-steps recurrence's pieces x_k(kτ + u) = e^{au}·P_k(u, e^{aτ}) + q_k satisfy,
+    exactly in sympy (zero after expansion, no floating point): the DDE ẋ_k(u) = a x_k(u) +
+    b x_{k−1}(u) on every interval, continuity x_k(0) = x_{k−1}(τ), and the history x_{−1} ≡ c.
+    A solution of the DDE with these properties is unique, so this checks the reference
+    without trusting the recurrence's derivation."""
+    import sympy as sp
+
+    from verification_tasks.references.linear_dde_exact import scalar_pieces
+
+    u, E, pieces = scalar_pieces(a, b, tau, c, n)
+    aq, bq, tq, cq = (sp.Rational(v) for v in (a, b, tau, c))
+    Ev = sp.exp(aq * tq)
+
+    def x(k):
+        if k < 0:
+            return cq
+        P, q = pieces[k]
+        return sp.exp(aq * u) * P.as_expr().subs(E, Ev) + q
+
+    for k in range(n):
+        xk = x(k)
+        assert sp.expand(sp.diff(xk, u) - aq * xk - bq * x(k - 1)) == 0, k
+        prev_end = x(k - 1).subs(u, tq) if k > 0 else cq
+        assert sp.expand(xk.subs(u, 0) - prev_end) == 0, k
+
+
+@pytest.mark.slow
+def test_scalar_exact_vs_symbolic_integration():
+    """The recurrence against sympy's symbolic integration of the method of steps
+    x_k(t) = e^{a(t − kτ)} x_{k−1}(kτ) + ∫_{kτ}^{t} e^{a(t − s)} b x_{k−1}(s − τ) ds (the form
+    scalar_exact used before issue 10; ≈ 8 s). Both are exact, both evaluated with 30 digits:
+    agreement to 1e−15 (the final float rounding)."""
+    import mpmath
+    import sympy as sp
+
+    a, b, tau, c = (sp.Rational(v) for v in ("-1/2", "-3/2", "7/10", "1"))
+    t, s = sp.symbols("t s", real=True)
+    tt = np.linspace(0, 6, 61)
+    prev, x_start, fns = c, c, []
+    for k in range(9):
+        tk = k * tau
+        xk = sp.expand(sp.exp(a * (t - tk)) * x_start
+                       + sp.integrate(sp.exp(a * (t - s)) * b * sp.sympify(prev).subs(t, s - tau),
+                                      (s, tk, t)))
+        fns.append(sp.lambdify(t, xk, modules="mpmath"))
+        x_start, prev = xk.subs(t, tk + tau), xk
+    with mpmath.workdps(30):
+        ref = [float(c) if ti <= 0 else float(fns[min(int(ti // 0.7), 8)](mpmath.mpf(ti)))
+               for ti in tt]
+    np.testing.assert_allclose(scalar_exact("-1/2", "-3/2", "7/10", "1", tt), ref, rtol=0,
+                               atol=1e-15)
+
+
 # --------------------------------------------------------------------------------------------
 # solver vs exact
 @pytest.mark.parametrize("rtol,atol", [(1e-3, 1e-6), (1e-6, 1e-9), (1e-9, 1e-12)])

@@ -3,7 +3,9 @@
 Generic, model-independent part (this file, done):
   * the DDE solver (spine_ref.dde.solve_dde, dde23 defaults RelTol 1e−3 / AbsTol 1e−6) against
     exact method-of-steps solutions: ẋ = −x(t − 1) with unit history (piecewise polynomials), a
-    scalar ẋ = a x + b x(t − τ) done symbolically in sympy, and a 36-state linear system by the
+    scalar ẋ = a x + b x(t − τ) by the method of steps in exact rational arithmetic (sympy Poly
+    over ℚ[e^{aτ}]; until issue 10 by sympy's symbolic integrate, which gives the same floats and
+    is kept as a slow test), and a 36-state linear system by the
     block-expm form of the method of steps (verification_tasks/references/linear_dde_exact.py);
   * D(t) of SPEC §10 against the formula written out here, and the trend on a linear 36-state
     trunk-like system simulated at 0.5·τm (D must fall) and 1.25·τm (D must grow).
@@ -239,7 +241,7 @@ def model_checks_16_1(ctx, out: dict) -> list:
 
 @task("16.1", kind="closed form",
       reference="exact method-of-steps solutions of linear DDEs (piecewise polynomial, sympy "
-                "symbolic, block-expm for 36 states); D(t) formula written out; D trend of a "
+                "exact rational, block-expm for 36 states); D(t) formula written out; D trend of a "
                 "linear 36-state system below/above its delay margin; on the trunk: D(t) at "
                 "0.5–1.25·τm, late growth vs the pseudospectral rightmost root, and the nonlinear "
                 "response vs the linear delay system from the same disturbance")

@@ -7,9 +7,23 @@ references for ``spine_ref.dde.solve_dde``. Nothing here calls the solver under 
 
    (induction: the k-th term integrates the (k−1)-th shifted by one).
 2. :func:`scalar_pieces` / :func:`scalar_exact` — ẋ = a·x + b·x(t − τ), x ≡ c for t ≤ 0, by the
-   method of steps done symbolically in sympy with exact rational arithmetic:
-   x_k(t) = e^{a(t − kτ)}·x_{k−1}(kτ) + ∫_{kτ}^{t} e^{a(t − s)}·b·x_{k−1}(s − τ) ds on
-   [kτ, (k+1)τ], evaluated with 30-digit mpmath arithmetic.
+   method of steps in exact rational arithmetic (sympy ``Poly`` over ℚ), evaluated with 30-digit
+   mpmath arithmetic. On interval k, t = kτ + u with u ∈ [0, τ], the piece is
+
+       a ≠ 0:  x_k = e^{a u}·P_k(u) + q_k,    a = 0:  x_k = P_k(u),
+
+   with P_k a polynomial in u whose coefficients are polynomials in E = e^{aτ} with rational
+   coefficients. Substituting into ẋ_k(u) = a x_k(u) + b x_{k−1}(u) (the delayed argument
+   t − τ = (k − 1)τ + u is the SAME local u on the previous interval) and matching the e^{au}
+   and constant parts gives the exact recurrence
+
+       P_k′ = b·P_{k−1},   q_k = −(b/a)·q_{k−1}          (a = 0: P_k′ = b·P_{k−1}),
+       P_k(0) = E·P_{k−1}(τ) + q_{k−1} − q_k              (continuity x_k(0) = x_{k−1}(τ)),
+
+   started from the history P_{−1} = 0, q_{−1} = c (a = 0: P_{−1} = c, E = 1). Only
+   polynomial integration of rationals is involved (no symbolic ``integrate``); the pieces are
+   checked in tests/test_dde.py to satisfy the DDE and continuity symbolically, and to agree
+   with the block-expm form (3) and with (1).
 3. :func:`linear_exact` — ẋ = A·x + B·x(t − τ) (n × n), x ≡ h for t < 0, x(0) = y0: the method of
    steps as ONE linear ODE. With x_j(s) = x(jτ + s), s ∈ [0, τ], the stack
    w = [x_K; x_{K−1}; …; x_0; h] obeys ẇ = M·w with M block lower-bidiagonal
@@ -45,45 +59,60 @@ def unit_delay_decay(t) -> np.ndarray:
 
 @lru_cache(maxsize=32)
 def scalar_pieces(a: str, b: str, tau: str, c: str, n_intervals: int) -> tuple:
-    """Symbolic pieces x_k(t), k = 0 … n_intervals − 1, of ẋ = a x + b x(t − τ), x ≡ c (t ≤ 0).
-    Parameters are strings of exact rationals (e.g. "-1/2") so the algebra is exact.
-    Returns (t_symbol, tuple of sympy expressions)."""
+    """Exact pieces of ẋ = a x + b x(t − τ), x ≡ c (t ≤ 0), on the intervals k = 0 …
+    n_intervals − 1 (module docstring (2)). Parameters are strings of exact rationals (e.g.
+    "-1/2") so the algebra is exact. Returns (u, E, pieces) with pieces a tuple of (P_k, q_k):
+    P_k a sympy ``Poly`` in (u, E) over ℚ, q_k a sympy Rational; x(kτ + u) = e^{au}·P_k(u, E)
+    + q_k with E = e^{aτ} (for a = 0: E = 1 and q_k = 0)."""
     a, b, tau, c = (sp.Rational(v) for v in (a, b, tau, c))
-    t, s = sp.symbols("t s", real=True)
-    prev = c                       # history as a function of t (constant)
-    x_start = c                    # x at the start of the interval
+    u, E = sp.symbols("u E")
+    if a == 0:
+        P_prev, q_prev, E_val = sp.Poly(c, u, E, domain="QQ"), sp.Integer(0), 1
+    else:
+        P_prev, q_prev, E_val = sp.Poly(0, u, E, domain="QQ"), c, E
     pieces = []
-    for k in range(n_intervals):
-        tk = k * tau
-        integrand = sp.exp(a * (t - s)) * b * sp.sympify(prev).subs(t, s - tau)
-        xk = sp.exp(a * (t - tk)) * x_start + sp.integrate(integrand, (s, tk, t))
-        xk = sp.expand(xk)
-        pieces.append(xk)
-        x_start = xk.subs(t, tk + tau)
-        prev = xk
-    return t, tuple(pieces)
+    for _ in range(n_intervals):
+        q = -b / a * q_prev if a != 0 else sp.Integer(0)
+        P = (b * P_prev).integrate(u)                     # P_k′ = b P_{k−1}, P(0) = 0
+        start = E_val * P_prev.as_expr().subs(u, tau) + q_prev - q   # x_{k−1}(τ) − q_k
+        P = P + sp.Poly(start, u, E, domain="QQ")
+        pieces.append((P, q))
+        P_prev, q_prev = P, q
+    return u, E, tuple(pieces)
 
 
 def scalar_exact(a, b, tau, c, t, digits: int = 30) -> np.ndarray:
     """Evaluate the exact solution of ẋ = a x + b x(t − τ), x ≡ c (t ≤ 0) at times t ≥ 0.
     a, b, tau, c: numbers or strings convertible to exact rationals (floats are converted with
-    their decimal repr, e.g. 0.1 → 1/10)."""
-    t = np.atleast_1d(np.asarray(t, dtype=float))
-    tau_q = sp.Rational(str(tau))
-    n_int = int(math.floor(float(t.max()) / float(tau_q))) + 1 if t.size else 1
-    tsym, pieces = scalar_pieces(str(sp.Rational(str(a))), str(sp.Rational(str(b))),
-                                 str(tau_q), str(sp.Rational(str(c))), n_int)
-    fns = [sp.lambdify(tsym, p, modules="mpmath") for p in pieces]
+    their decimal repr, e.g. 0.1 → 1/10). Each t is converted to an mpmath number exactly
+    (binary float), u = t − kτ and the piece are evaluated with ``digits`` significant digits."""
     import mpmath
 
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    a_q, b_q, tau_q, c_q = (sp.Rational(str(v)) for v in (a, b, tau, c))
+    n_int = int(math.floor(float(t.max()) / float(tau_q))) + 1 if t.size else 1
+    _, _, pieces = scalar_pieces(str(a_q), str(b_q), str(tau_q), str(c_q), n_int)
     out = np.empty(t.size)
     with mpmath.workdps(digits):
+        am = mpmath.mpf(a_q.p) / a_q.q
+        taum = mpmath.mpf(tau_q.p) / tau_q.q
+        Em = mpmath.exp(am * taum)
+        # coefficient of u^i: Σ_j r_ij E^j, evaluated once per piece
+        coefs = []
+        for P, q in pieces:
+            deg = P.degree(P.gens[0])
+            cu = [mpmath.mpf(0)] * (deg + 1)
+            for (i, j), r in P.terms():
+                cu[i] += mpmath.mpf(r.p) / r.q * Em ** j
+            coefs.append((cu, mpmath.mpf(q.p) / q.q))
         for i, ti in enumerate(t):
             if ti <= 0:
-                out[i] = float(sp.Rational(str(c)))
+                out[i] = float(c_q)
                 continue
-            k = min(int(math.floor(ti / float(tau_q))), len(fns) - 1)
-            out[i] = float(fns[k](mpmath.mpf(ti)))
+            k = min(int(math.floor(ti / float(tau_q))), len(pieces) - 1)
+            um = mpmath.mpf(float(ti)) - k * taum
+            cu, q = coefs[k]
+            out[i] = float(mpmath.exp(am * um) * mpmath.polyval(cu[::-1], um) + q)
     return out
 
 
