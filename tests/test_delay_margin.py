@@ -268,6 +268,52 @@ def test_36_pseudospectral_root_on_axis_at_margin(big):
     assert top.imag == pytest.approx(res.omega_c, rel=1e-9)
 
 
+@pytest.mark.parametrize("N,factor", [(12, 0.99), (12, 1.25), (24, 1.01)])
+def test_36_reduced_generator_gives_the_full_rightmost_roots(big, N, factor):
+    """The reduced generator (history of Jd's 18 nonzero rows only, issue 10) against the full
+    n(N+1) one, both by dense eigvals: the 10 rightmost roots agree (sorted, measured ≤ 5e−12;
+    1e−10 allows eigenvalue round-off eps·‖A‖·cond ≈ 1e−16·2e3·1e2 with margin), and the guard
+    that falls back to the full matrix is not what made them agree."""
+    from verification_tasks.references.pseudospectral import reduced_generator_matrix
+
+    Ji, Jd, res = big
+    tau = factor * res.tau_m
+    red = rightmost_roots(Ji, Jd, tau, N=N, k=10)
+    full = rightmost_roots(Ji, Jd, tau, N=N, k=10, reduce=False)
+    key = lambda z: z[np.lexsort((z.imag, np.round(z.real, 8)))]  # noqa: E731
+    np.testing.assert_allclose(key(red), key(full), rtol=0, atol=1e-10)
+    A, sig = reduced_generator_matrix(Ji, Jd, tau, N)
+    assert A.shape == (36 + 18 * N,) * 2
+    assert red[-1].real > sig + 0.1 * abs(sig)            # the reduced matrix was used
+
+
+def test_reduced_generator_spectrum_is_the_full_one_minus_sigma():
+    """spec(A_full) = spec(A_red) ∪ (n − r)·N eigenvalues of Σ = spec((2/τ)D[1:, 1:]) (module
+    docstring of references.pseudospectral), on a random 6-state system with 2 zero rows of Jd
+    at N = 8: every reduced eigenvalue is a full one, and the full ones left over number
+    (n − r)·N and lie in Re ≤ max Re Σ (to the eigenvalue round-off of the defective Σ
+    copies, ≲ eps^(1/(n−r)) relative ≈ 1e−4·|Σ|: allow 1 % of |max Re Σ|)."""
+    from verification_tasks.references.pseudospectral import (generator_matrix,
+                                                             reduced_generator_matrix)
+
+    rng = np.random.default_rng(3)
+    n, N, tau = 6, 8, 0.7
+    Ji = rng.standard_normal((n, n))
+    Jd = rng.standard_normal((n, n))
+    Jd[[1, 4]] = 0.0
+    ef = np.linalg.eigvals(generator_matrix(Ji, Jd, tau, N))
+    A, sig = reduced_generator_matrix(Ji, Jd, tau, N)
+    er = np.linalg.eigvals(A)
+    assert A.shape == (n + 4 * N,) * 2
+    left = list(ef)
+    for e in er:                       # greedy matching, nearest first
+        j = int(np.argmin(np.abs(np.array(left) - e)))
+        assert abs(left[j] - e) <= 1e-8 * max(1.0, abs(e))
+        left.pop(j)
+    assert len(left) == 2 * N
+    assert max(z.real for z in left) <= sig + 0.01 * abs(sig)
+
+
 @pytest.mark.slow  # default run: test_36_pseudospectral_root_on_axis_at_margin (same reference, one resolution)
 def test_36_pseudospectral_converged(big):
     Ji, Jd, res = big

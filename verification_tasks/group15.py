@@ -8,6 +8,12 @@ Generic, model-independent part (this file, done):
   * an independent implementation — the spectral abscissa of the seeded rank-deficient 36×36
     trunk-like system by Chebyshev pseudospectral discretisation of the DDE's infinitesimal
     generator (Breda–Maset–Vermiglio), which must be < 0 at 0.99·τm and > 0 at 1.01·τm.
+    Since issue 10 the eigenvalues come from the reduced generator (history of Jd's nonzero
+    rows only: 468 instead of 900 states at N = 24, 252 instead of 468 for the trunk at N = 12);
+    its spectrum is the full generator's minus eigenvalues of the collocated d/dθ far in the
+    left half-plane (proof in references/pseudospectral.py), ``rightmost_roots`` falls back to
+    the full matrix when a returned root is not clear of them, and tests/test_delay_margin.py
+    checks reduced against full. Same roots, ≈ 1/6 of the cost: the reference is unchanged.
 
 Model part (``model_outputs_15_1`` / ``model_checks_15_1``): for normal (58.1°), hypo (32.1°) and
 hyper (84.1°) lordosis at 200 N, the optimum's stability margin, the delay margin τm from Chen's
