@@ -95,6 +95,18 @@ def muscle_length(theta, lordosis_rad, spacings, Lp, path):
     """Length of a path given as a list of (point xyz body-fixed, body) in geometric order."""
     R = body_to_n(theta, lordosis_rad)
     O = origins(theta, lordosis_rad, spacings, Lp)
+    return _path_length(R, O, path)
+
+
+def path_lengths(theta, lordosis_rad, spacings, Lp, paths):
+    """Lengths (len(paths),) of several paths (as :func:`muscle_length`) with the frames
+    computed once: the same arithmetic per path, 1/len(paths) of the frame cost (issue 10)."""
+    R = body_to_n(theta, lordosis_rad)
+    O = origins(theta, lordosis_rad, spacings, Lp)
+    return np.array([_path_length(R, O, path) for path in paths])
+
+
+def _path_length(R, O, path):
     pts = [R[b] @ np.asarray(p, dtype=float) + O[b] for p, b in path]
     total = 0
     for a, c in zip(pts[:-1], pts[1:]):

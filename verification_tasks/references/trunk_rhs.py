@@ -30,13 +30,15 @@ EPS = np.finfo(float).eps
 
 
 def muscle_lengths_and_arms(params, names, theta):
-    """ML (90,) and ∂ML/∂θ (90, 18) at θ (18,) by complex step of the legacy chain."""
-    paths = text_anatomy.paths()
+    """ML (90,) and ∂ML/∂θ (90, 18) at θ (18,) by complex step of the legacy chain (all paths
+    per complex-step direction, frames computed once per direction)."""
+    all_paths = text_anatomy.paths()
+    paths = [all_paths[str(n)] for n in names]
     lam, L, Lp = params.lordosis_rad, params.spacings, params.Lp
     th = np.asarray(theta, float)
-    ML = np.array([float(lk.muscle_length(th, lam, L, Lp, paths[str(n)])) for n in names])
-    dML = np.array([[lk.partial(lambda t, p=paths[str(n)]: lk.muscle_length(t, lam, L, Lp, p),
-                                th, i) for i in range(18)] for n in names])
+    ML = np.real(lk.path_lengths(th, lam, L, Lp, paths)).astype(float)
+    dML = np.stack([lk.partial(lambda t: lk.path_lengths(t, lam, L, Lp, paths), th, i)
+                    for i in range(18)], axis=1)
     return ML, dML
 
 
