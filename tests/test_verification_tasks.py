@@ -6,9 +6,26 @@ it is listed as "not implemented" in the report, never as passed.
 """
 import pytest
 
+from spine_ref.optimize import _BlasThreads, _openblas_thread_setters
 from verification_tasks.registry import Context, all_tasks, evaluate
 
 _CTX = Context()
+
+
+@pytest.fixture(autouse=True)
+def _blas_single_thread():
+    """OpenBLAS pinned to 1 thread while a task runs, as ``run_all`` (``spine-ref verify``) does:
+    the tasks' many small dense solves and eigvals only slow down with threads on a shared
+    2-core machine (docs/performance.md "Speed (issue 10)"); restored afterwards."""
+    with _BlasThreads(1):
+        yield
+
+
+def test_tasks_run_with_openblas_pinned_to_one_thread():
+    setters = _openblas_thread_setters()
+    if not setters:
+        pytest.skip("no OpenBLAS loaded (other BLAS): nothing to pin")
+    assert [g() for g, _ in setters] == [1] * len(setters)
 
 
 def _params():
