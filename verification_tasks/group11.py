@@ -43,8 +43,8 @@ def _ref_muscle(ctx, th, T):
     text = text_anatomy.paths()
     paths = [text[n] for n in ctx.model.names]
 
-    def work(t):
-        return sum(Tm * lk.muscle_length(t, lam, L, Lp, path) for Tm, path in zip(T, paths))
+    def work(t):   # frames once per complex-step direction, same sum order as per muscle
+        return sum(Tm * ML for Tm, ML in zip(T, lk.path_lengths(t, lam, L, Lp, paths)))
     return -np.array([lk.partial(work, th, i) for i in range(18)])
 
 
