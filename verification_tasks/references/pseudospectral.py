@@ -26,7 +26,7 @@ nonzero (the trunk: the delay enters the 18 acceleration rows only), Jd = U·V w
 With T·[φ_0; φ_1 … φ_N] = [φ_0; Vφ_1 … Vφ_N], T·A_full = A_red·T, and an eigenvector of either
 matrix for an eigenvalue λ outside Σ = spec((2/τ)·D[1:, 1:]) lifts uniquely to the other
 (solve (λ − (2/τ)D[1:, 1:] ⊗ I)φ_{1:} = (2/τ)D[1:, 0] ⊗ φ_0). So spec(A_full) ∖ Σ =
-spec(A_red) ∖ Σ exactly; Σ (the collocated d/dθ with φ(0) = 0) lies in Re λ ≤ −2/τ for N ≤ 48
+spec(A_red) ∖ Σ exactly; Σ (the collocated d/dθ with φ(0) = 0) lies in Re λ ≤ −1/τ for N ≤ 48
 (max Re = −4.0/τ at N = 12, −4.5/τ at N = 24). :func:`rightmost_roots` uses the reduced matrix
 only when the k roots it returns all lie to the right of max Re Σ (else the full one), so it
 returns the full generator's rightmost roots, at (468 → 252 states for the trunk at N = 12,
