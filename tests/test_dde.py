@@ -53,29 +53,35 @@ def test_references_agree():
 @pytest.mark.parametrize("a,b,tau,c,n", [("-1/2", "-3/2", "7/10", "1", 9), ("0", "-1", "1", "1", 6),
                                          ("1/3", "-2", "1/2", "-3/4", 6)])
 def test_scalar_pieces_solve_the_dde_exactly(a, b, tau, c, n):
-    """The method-of-steps recurrence's pieces x_k(kτ + u) = e^{au}·P_k(u, e^{aτ}) + q_k satisfy,
+    """The method-of-steps recurrence's pieces x_k(kτ + u) = e^{au}·P_k(u, E) + q_k satisfy,
     exactly in sympy (zero after expansion, no floating point): the DDE ẋ_k(u) = a x_k(u) +
-    b x_{k−1}(u) on every interval, continuity x_k(0) = x_{k−1}(τ), and the history x_{−1} ≡ c.
-    A solution of the DDE with these properties is unique, so this checks the reference
-    without trusting the recurrence's derivation."""
+    b x_{k−1}(u) on every interval, continuity x_k(0) = x_{k−1}(τ) = E·P_{k−1}(τ, E) + q_{k−1}
+    with E = e^{aτ}, and the history x_{−1} ≡ c. E is kept as a symbol: both identities hold
+    for every E, so in particular for E = e^{aτ} (and the check stays a cheap polynomial
+    expansion). A solution of the DDE with these properties is unique, so this checks the
+    reference without trusting the recurrence's derivation."""
     import sympy as sp
 
     from verification_tasks.references.linear_dde_exact import scalar_pieces
 
     u, E, pieces = scalar_pieces(a, b, tau, c, n)
     aq, bq, tq, cq = (sp.Rational(v) for v in (a, b, tau, c))
-    Ev = sp.exp(aq * tq)
+    Ev = E if aq != 0 else sp.Integer(1)
 
     def x(k):
         if k < 0:
             return cq
         P, q = pieces[k]
-        return sp.exp(aq * u) * P.as_expr().subs(E, Ev) + q
+        return sp.exp(aq * u) * P.as_expr() + q
 
     for k in range(n):
         xk = x(k)
         assert sp.expand(sp.diff(xk, u) - aq * xk - bq * x(k - 1)) == 0, k
-        prev_end = x(k - 1).subs(u, tq) if k > 0 else cq
+        if k == 0:
+            prev_end = cq
+        else:
+            P, q = pieces[k - 1]
+            prev_end = Ev * P.as_expr().subs(u, tq) + q     # e^{aτ}·P_{k−1}(τ) + q_{k−1}
         assert sp.expand(xk.subs(u, 0) - prev_end) == 0, k
 
 

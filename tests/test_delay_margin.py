@@ -268,7 +268,8 @@ def test_36_pseudospectral_root_on_axis_at_margin(big):
     assert top.imag == pytest.approx(res.omega_c, rel=1e-9)
 
 
-@pytest.mark.parametrize("N,factor", [(12, 0.99), (12, 1.25), (24, 1.01)])
+@pytest.mark.parametrize("N,factor", [(12, 0.99), pytest.param(12, 1.25, marks=pytest.mark.slow),
+                                      pytest.param(24, 1.01, marks=pytest.mark.slow)])
 def test_36_reduced_generator_gives_the_full_rightmost_roots(big, N, factor):
     """The reduced generator (history of Jd's 18 nonzero rows only, issue 10) against the full
     n(N+1) one, both by dense eigvals: the 10 rightmost roots agree (sorted, measured ≤ 5e−12;
@@ -276,10 +277,13 @@ def test_36_reduced_generator_gives_the_full_rightmost_roots(big, N, factor):
     that falls back to the full matrix is not what made them agree."""
     from verification_tasks.references.pseudospectral import reduced_generator_matrix
 
+    from spine_ref.optimize import _BlasThreads
+
     Ji, Jd, res = big
     tau = factor * res.tau_m
-    red = rightmost_roots(Ji, Jd, tau, N=N, k=10)
-    full = rightmost_roots(Ji, Jd, tau, N=N, k=10, reduce=False)
+    with _BlasThreads(1):       # the dense 468/900-state eigvals: threads only slow them down
+        red = rightmost_roots(Ji, Jd, tau, N=N, k=10)
+        full = rightmost_roots(Ji, Jd, tau, N=N, k=10, reduce=False)
     key = lambda z: z[np.lexsort((z.imag, np.round(z.real, 8)))]  # noqa: E731
     np.testing.assert_allclose(key(red), key(full), rtol=0, atol=1e-10)
     A, sig = reduced_generator_matrix(Ji, Jd, tau, N)
