@@ -103,9 +103,10 @@ def test_bench_scenario_today(benchmark, baseline):
 
 @pytest.mark.benchmark(group="scenario without simulation: today vs baseline")
 def test_bench_scenario_today_no_spread(benchmark, baseline):
-    # the sweep configuration (Scenario.spread = False, tools/sweeps/thesis_morris_1000.toml): LESS
-    # work than the baseline, which always computes the other starts' delay margins — a separate
-    # row, not the like-for-like ratio; the best start's results are the same
+    # spread off (Scenario.spread = False, the sweep configuration of
+    # tools/sweeps/thesis_morris_1000.toml): the baseline's own work — the baseline commit predates
+    # optimum_spread (issue 7) — so this is the like-for-like row; today's default (spread on)
+    # does more work than the baseline. The best start's results are the same.
     sc = Scenario(simulate=False, spread=False)
     res = benchmark.pedantic(run_scenario, args=(sc,), rounds=3, iterations=1, warmup_rounds=1)
     _same_result(res, baseline.first_result)

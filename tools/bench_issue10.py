@@ -77,12 +77,15 @@ def table(st: dict, before: str, after: str, data: dict) -> str:
         ("delay margin of the thesis trunk, certified sweep (default)", tdc,
          f"{mi[tde] / mi[tdc]:.2f}× faster than eigvals everywhere", "", ""),
         ("delay margin of the thesis trunk, eigvals at every swept point", tde, "1", "", ""),
-        ("one scenario without simulation, today (spread on, like the baseline)", today,
-         f"{mi[base] / mi[today]:.2f}× faster than the baseline", "5× faster",
-         "yes" if mi[base] / mi[today] >= 5 else "**no**"),
-        ("one scenario without simulation, baseline commit", base, "1", "", ""),
-        ("one scenario, today, spread off (the sweep configuration; less work)", nosp,
-         f"{mi[base] / mi[nosp]:.2f}× faster than the baseline", "", ""),
+        ("one scenario without simulation, today with spread off — the baseline's work "
+         "(Jacobians, 5-start optimisation, delay margin)", nosp,
+         f"{mi[base] / mi[nosp]:.2f}× faster than the baseline", "5× faster",
+         "yes" if mi[base] / mi[nosp] >= 5 else "**no**"),
+        ("one scenario without simulation, baseline commit (no optimum_spread yet)", base, "1",
+         "", ""),
+        ("one scenario, today, default spread on (+ the other starts' delay margins, issue 7: "
+         "more work than the baseline)", today, f"{mi[base] / mi[today]:.2f}× the baseline's speed",
+         "", ""),
     ]
     qb, qn = "test_bench_slsqp_qp[with bounds]", "test_bench_slsqp_qp[no bounds]"
     for label, k in [("SLSQP alone, synthetic QP of the trunk's size, with the 0 ≤ α ≤ 1 bounds", qb),
