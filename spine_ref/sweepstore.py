@@ -179,9 +179,9 @@ def flatten(d: dict, prefix: str = "") -> dict:
 
 
 def export_rows(rows: list[dict], path) -> Path:
-    """Write stored rows to ``path`` (``.csv``; ``.parquet`` needs pyarrow, which is not a
-    dependency — the error says so). Columns: key, code version, status, verdict, the scalar
-    results, then the flattened definition (``def.<field>``). Written atomically."""
+    """Write stored rows to ``path`` (``.csv``, or ``.parquet`` through pyarrow). Columns: key,
+    code version, status, verdict, the scalar results, then the flattened definition
+    (``def.<field>``). Written atomically."""
     from .output import atomic_write
 
     path = Path(path)
@@ -198,8 +198,8 @@ def export_rows(rows: list[dict], path) -> Path:
             import pyarrow as pa
             import pyarrow.parquet as pq
         except ImportError:
-            raise RuntimeError("parquet export needs pyarrow (not a spine_ref dependency); "
-                               "export .csv instead") from None
+            raise RuntimeError("parquet export needs pyarrow (a dependency of spine_ref: "
+                               "pip install pyarrow); or export .csv") from None
         atomic_write(path, lambda p: pq.write_table(
             pa.table({c: [r.get(c) for r in table] for c in cols}), str(p)))
         return path

@@ -189,12 +189,17 @@ def test_store_put_is_idempotent_and_exports_flat_csv(tmp_path):
     p = export_rows(list(st.rows()), tmp_path / "out.csv")
     head = p.read_text().splitlines()[0].split(",")
     assert {"key", "verdict", "y", "def.q", "def.readings.load_kind"} <= set(head)
-    with pytest.raises(RuntimeError, match="pyarrow"):
-        try:
-            import pyarrow  # noqa: F401
-            pytest.skip("pyarrow installed")
-        except ImportError:
-            export_rows(list(st.rows()), tmp_path / "out.parquet")
+    # Parquet: the same table as the CSV, read back by pyarrow (an independent reader)
+    import csv
+
+    import pyarrow.parquet as pq
+    q = export_rows(list(st.rows()), tmp_path / "out.parquet")
+    pt = pq.read_table(q).to_pylist()
+    with open(p, newline="", encoding="utf-8") as fh:
+        ct = list(csv.DictReader(fh))
+    assert len(pt) == len(ct) == 1 and list(pt[0]) == head
+    assert (pt[0]["y"], pt[0]["z"], pt[0]["w"]) == (2.0, None, math.inf)
+    assert pt[0]["key"] == ct[0]["key"] and pt[0]["def.q"] == float(ct[0]["def.q"])
 
 
 def test_bad_spec_names_the_file_and_key(tmp_path):
