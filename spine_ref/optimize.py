@@ -661,7 +661,11 @@ def synthetic_problem(seed: int = 0, n: int = 90, dof: int = 18, q: float = 10.0
         G[idx, m] = rng.normal(0.0, 0.05, size=3)        # moment arms, m
     fmax = rng.uniform(100.0, 1000.0, n)                 # N
     x0 = rng.uniform(0.1, 0.3, n)                        # m
-    masses = 1059.7 * fmax / 46e4 * x0                   # kg
+    from spine_ref.model import SPECIFIC_TENSION_N_PER_CM2
+    from spine_ref.musclemodel import MUSCLE_DENSITY_KG_PER_M3
+    # density × PCSA (fmax / 46 N/cm², cm² → m²: × 1e-4) × x0; 46.0·1e4 = 46e4 exactly, so the
+    # operations are those of the written-out 1059.7 · fmax / 46e4 · x0
+    masses = MUSCLE_DENSITY_KG_PER_M3 * fmax / (SPECIFIC_TENSION_N_PER_CM2 * 1e4) * x0  # kg
     Bd = rng.normal(size=(dof, dof))
     Kd = 100.0 * (np.eye(dof) + Bd @ Bd.T / (4 * dof))   # disc stiffness, N·m/rad
     Dd = 0.05 * Kd                                       # disc damping, N·m·s/rad
