@@ -267,13 +267,23 @@ def certified_moduli(K: np.ndarray, stride: int = ANCHOR_STRIDE) -> np.ndarray:
                 ok |= good
         exact[rest[ok]] = True
         # one disc meets the circle but is isolated from every other disc, and all the others
-        # are clear of the circle: that disc holds exactly one (simple) eigenvalue; find it by
-        # Newton on the Schur complement and take its exact modulus (_isolated_eigenvalue)
+        # are clear of the circle: that disc holds exactly one (simple) eigenvalue; find it by a
+        # fixed point of the Schur complement and take its exact modulus (_isolated_eigenvalue).
+        # Isolated: |T_kk − T_jj| > ρ_k + ρ_j for every j ≠ k (then the other components are
+        # each wholly inside or outside the circle and keep their discs' signs).
         lone = ~ok & (np.sum(d <= off_row + r * E, axis=1) == 1)
         if np.any(lone):
             idx = np.flatnonzero(lone)
-            kk = np.argmin(d[idx] - off_row[idx], axis=1)
-            mu_k, good = _isolated_eigenvalue(T[idx], kk, off_row[idx] + r * E[idx])
+            rho_l = off_row[idx] + r * E[idx]
+            kk = np.argmin(d[idx] - rho_l, axis=1)
+            z = np.diagonal(T[idx], axis1=1, axis2=2)
+            rows_l = np.arange(idx.size)
+            gap = np.abs(z - z[rows_l, kk][:, None]) - rho_l - rho_l[rows_l, kk][:, None]
+            gap[rows_l, kk] = np.inf
+            iso = np.all(gap > 0, axis=1)
+            idx, kk, rho_l = idx[iso], kk[iso], rho_l[iso]
+        if np.any(lone) and idx.size:
+            mu_k, good = _isolated_eigenvalue(T[idx], kk, rho_l)
             if np.any(good):
                 sel = idx[good]
                 vals = np.where(c[sel] > 1.0, c[sel] - off_row[sel] - r * E[sel],

@@ -458,3 +458,29 @@ def test_certified_sweep_finds_the_same_crossings(case):
     b = [(c.omega, c.tau) for c in tdfind(Ji, Jd, wmax, certify=False)]
     assert len(a) == len(b) > 0
     np.testing.assert_allclose(np.array(a), np.array(b), rtol=REL_TOL)
+
+
+def test_certified_moduli_lone_disc_overlapping_another_is_not_trusted(monkeypatch):
+    # One disc meets the circle (|μ| = 1 − 1e-3) and overlaps a neighbour that is itself clear of
+    # the circle: the pair's component holds two eigenvalues anywhere in the union, so the
+    # fixed point inside the lone disc must not be used — those matrices get numpy's eigvals.
+    # Built exactly: even matrices diagonal (the anchors, eigenvectors I), odd ones
+    # D + ε·(1 − I) with Gershgorin radius ε(r − 1) = 0.01: disc 1 at 1 − 1e-3 meets the circle,
+    # disc 2 at 0.985 (distance 0.015 > 0.01) does not, and the two overlap (0.014 < 0.02).
+    import spine_ref.tdfind as tf
+
+    r, m = 6, 4 * tf.ANCHOR_STRIDE
+    D = np.diag([1 - 1e-3, 0.985, 0.3, 0.3j, -0.3, -0.3j]).astype(complex)
+    eps = 0.01 / (r - 1)
+    K = np.array([D + (i % 2) * eps * (np.ones((r, r)) - np.eye(r)) for i in range(m)])
+    calls, fixed = [], []
+    real = np.linalg.eigvals
+    monkeypatch.setattr(tf.np.linalg, "eigvals", lambda A: calls.append(A.shape[0]) or real(A))
+    iso = tf._isolated_eigenvalue
+    monkeypatch.setattr(tf, "_isolated_eigenvalue",
+                        lambda T, *a, **k: fixed.append(T.shape[0]) or iso(T, *a, **k))
+    got = tf.certified_moduli(K)
+    assert not fixed                                # the fixed point was never asked
+    assert calls and calls[-1] == m // 2            # every odd matrix went to eigvals
+    exact = -np.sort(-np.abs(real(K)), axis=1)
+    np.testing.assert_array_equal(np.sign(got - 1.0), np.sign(exact - 1.0))
