@@ -140,7 +140,7 @@ class _Sweep:
 
     def moduli(self, omegas) -> np.ndarray:
         """Sorted (descending) |μ| at each frequency, shape (m, r) (exact solve-based K)."""
-        return -np.sort(-np.abs(self.mu(omegas)), axis=1)
+        return _descending(np.abs(self.mu(omegas)))
 
     def moduli_sweep(self, omegas, skip_below: float | None = None, certify: bool = False):
         """As :meth:`moduli`, through the modal form when available (grid bracketing only).
@@ -161,13 +161,11 @@ class _Sweep:
             if np.all(np.isfinite(d)):
                 K = np.einsum("kn,mn,nl->mkl", W, d, Z, optimize=True)
         if skip_below is None:
+            if K is None and not certify:
+                return self.moduli(omegas)
             if K is None:
-                K = self._K(omegas) if certify else None
-                if K is None:
-                    return self.moduli(omegas)
-            if certify:
-                return certified_moduli(K)
-            return -np.sort(-np.abs(np.linalg.eigvals(K)), axis=1)
+                K = self._K(omegas)
+            return certified_moduli(K) if certify else eigvals_moduli(K)
         if K is None:
             K = self._K(omegas)
         A = np.abs(K)
@@ -176,8 +174,7 @@ class _Sweep:
         skip = bound < skip_below
         out = np.repeat(bound[:, None], self.r, axis=1)
         if np.any(~skip):
-            out[~skip] = (certified_moduli(K[~skip]) if certify
-                          else -np.sort(-np.abs(np.linalg.eigvals(K[~skip])), axis=1))
+            out[~skip] = (certified_moduli if certify else eigvals_moduli)(K[~skip])
         return out, skip
 
     def _K(self, omegas) -> np.ndarray:
@@ -194,6 +191,22 @@ class _Sweep:
                     w2 = w * (1 + 1e-9) + 1e-300
                     Y[i] = np.linalg.solve(1j * w2 * self.I - self.Ji, self.L)
         return self.R @ Y
+
+
+def _descending(a: np.ndarray) -> np.ndarray:
+    """Each row of ``a`` sorted in descending order."""
+    return -np.sort(-a, axis=1)
+
+
+def eigvals_moduli(K: np.ndarray) -> np.ndarray:
+    """Sorted (descending) eigenvalue moduli of each K[i], (m, r, r) → (m, r), by ``eigvals``."""
+    return _descending(np.abs(np.linalg.eigvals(K)))
+
+
+def _nearest_circle_point(c: np.ndarray, rho: np.ndarray) -> np.ndarray:
+    """|z| of the point nearest the unit circle of each disc with centre modulus ``c`` and
+    radius ``rho`` that does not meet the circle: c − ρ outside, c + ρ inside."""
+    return np.where(c > 1.0, c - rho, c + rho)
 
 
 #: matrices per anchor of :func:`certified_moduli` (one eigen-decomposition with vectors per
@@ -228,13 +241,13 @@ def certified_moduli(K: np.ndarray, stride: int = ANCHOR_STRIDE) -> np.ndarray:
     out = np.empty((m, r))
     if m <= 2 * stride or r == 0:
         if m:
-            out[:] = -np.sort(-np.abs(np.linalg.eigvals(K)), axis=1)
+            out[:] = eigvals_moduli(K)
         return out
     anchors = np.arange(0, m, stride)
     mu_a, V = np.linalg.eig(K[anchors])
     exact = np.zeros(m, bool)
     exact[anchors] = True
-    out[anchors] = -np.sort(-np.abs(mu_a), axis=1)
+    out[anchors] = _descending(np.abs(mu_a))
     try:
         X = np.linalg.inv(V)
     except np.linalg.LinAlgError:
@@ -252,18 +265,17 @@ def certified_moduli(K: np.ndarray, stride: int = ANCHOR_STRIDE) -> np.ndarray:
             E = (np.linalg.norm(T, axis=(1, 2)) * Fa / (1.0 - Fa)
                  + 4 * r * eps * nx[ia] * np.linalg.norm(Kr, axis=(1, 2)) * nv[ia])
         E = np.where(Fa < 0.5, E, np.inf)[:, None]                          # (k, 1)
-        c = np.abs(np.diagonal(T, axis1=1, axis2=2))                        # (k, r)
+        z = np.diagonal(T, axis1=1, axis2=2)                                # (k, r) centres
+        c = np.abs(z)
         A = np.abs(T)
-        off_row = A.sum(axis=2) - c
-        off_col = A.sum(axis=1) - c
+        rho_row = A.sum(axis=2) - c + r * E                                 # disc radii,
+        rho_col = A.sum(axis=1) - c + r * E                                 # widened by r·E
         d = np.abs(c - 1.0)
         ok = np.zeros(rest.size, bool)
-        for rho in (off_row, off_col):
-            rho = rho + r * E
+        for rho in (rho_row, rho_col):
             good = np.all(d > rho, axis=1) & ~ok
             if np.any(good):
-                cg, rg = c[good], rho[good]
-                out[rest[good]] = -np.sort(-np.where(cg > 1.0, cg - rg, cg + rg), axis=1)
+                out[rest[good]] = _descending(_nearest_circle_point(c[good], rho[good]))
                 ok |= good
         exact[rest[ok]] = True
         # one disc meets the circle but is isolated from every other disc, and all the others
@@ -271,29 +283,24 @@ def certified_moduli(K: np.ndarray, stride: int = ANCHOR_STRIDE) -> np.ndarray:
         # fixed point of the Schur complement and take its exact modulus (_isolated_eigenvalue).
         # Isolated: |T_kk − T_jj| > ρ_k + ρ_j for every j ≠ k (then the other components are
         # each wholly inside or outside the circle and keep their discs' signs).
-        lone = ~ok & (np.sum(d <= off_row + r * E, axis=1) == 1)
-        if np.any(lone):
-            idx = np.flatnonzero(lone)
-            rho_l = off_row[idx] + r * E[idx]
-            kk = np.argmin(d[idx] - rho_l, axis=1)
-            z = np.diagonal(T[idx], axis1=1, axis2=2)
-            rows_l = np.arange(idx.size)
-            gap = np.abs(z - z[rows_l, kk][:, None]) - rho_l - rho_l[rows_l, kk][:, None]
-            gap[rows_l, kk] = np.inf
-            iso = np.all(gap > 0, axis=1)
-            idx, kk, rho_l = idx[iso], kk[iso], rho_l[iso]
-        if np.any(lone) and idx.size:
-            mu_k, good = _isolated_eigenvalue(T[idx], kk, rho_l)
-            if np.any(good):
-                sel = idx[good]
-                vals = np.where(c[sel] > 1.0, c[sel] - off_row[sel] - r * E[sel],
-                                c[sel] + off_row[sel] + r * E[sel])
-                vals[np.arange(sel.size), kk[good]] = np.abs(mu_k[good])
-                out[rest[sel]] = -np.sort(-vals, axis=1)
-                exact[rest[sel]] = True
+        idx = np.flatnonzero(~ok & (np.sum(d <= rho_row, axis=1) == 1))
+        kk = np.argmin(d[idx] - rho_row[idx], axis=1)
+        rows_l = np.arange(idx.size)
+        zk, rk = z[idx, kk][:, None], rho_row[idx, kk][:, None]
+        gap = np.abs(z[idx] - zk) - rho_row[idx] - rk
+        gap[rows_l, kk] = np.inf
+        iso = np.all(gap > 0, axis=1)
+        idx, kk = idx[iso], kk[iso]
+        if idx.size:
+            mu_k, good = _isolated_eigenvalue(T[idx], kk, rho_row[idx])
+            sel = idx[good]
+            vals = _nearest_circle_point(c[sel], rho_row[sel])
+            vals[np.arange(sel.size), kk[good]] = np.abs(mu_k[good])
+            out[rest[sel]] = _descending(vals)
+            exact[rest[sel]] = True
     todo = np.flatnonzero(~exact)
     if todo.size:
-        out[todo] = -np.sort(-np.abs(np.linalg.eigvals(K[todo])), axis=1)
+        out[todo] = eigvals_moduli(K[todo])
     return out
 
 
@@ -400,7 +407,8 @@ def tdfind(Ji, Jd, omega_max: float, n_grid: int = 4000, *, method: str = "reduc
         certificate holds (:func:`certified_moduli`: the sign of every |μ|_(k) − 1 is exact, so
         the coarse brackets are the same; a bounded value stands for the modulus where the
         eigenvalue is not computed, as with the norm-bound skip). False: ``eigvals`` at every
-        swept point (the port as verified before; tests compare the two).
+        swept point (the port as verified before; tests compare the two). Used by
+        ``method="reduced"`` only; the generalized method keeps its own eigenproblem.
     zero_tol : Ji + Jd counts as singular (a root at s = 0 for every τ, the ω → 0 limit λ = 1)
         if σ_min(Ji + Jd) ≤ zero_tol·max(1, ‖Ji + Jd‖₂); default 100·n·eps. Such a case is
         returned as a Crossing with omega = 0, tau = 0.
@@ -417,6 +425,7 @@ def tdfind(Ji, Jd, omega_max: float, n_grid: int = 4000, *, method: str = "reduc
         raise ValueError(f"method must be 'reduced' or 'generalized', got {method!r}")
     rank_rtol = _default_rank_rtol(n) if rank_rtol is None else rank_rtol
     zero_tol = 100 * n * np.finfo(float).eps if zero_tol is None else zero_tol
+    certify = certify and method == "reduced"   # "generalized" stays the literal cross-check
     crossings: list[Crossing] = []
 
     # ω → 0: λ = 1 at ω = 0 ⇔ det(Ji + Jd) = 0: s = 0 is a root for every delay.
