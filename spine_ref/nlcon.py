@@ -230,13 +230,24 @@ class SpectralData:
 _DEFECTIVE_CONDITION = 1.0 / np.sqrt(np.finfo(float).eps)
 
 
+def _spectral_order(lam: np.ndarray) -> np.ndarray:
+    """Indices sorting eigenvalues by descending real part (ties: descending imaginary part, so
+    a conjugate pair is adjacent, +imag first) — the constraint's order."""
+    return np.lexsort((-lam.imag, -lam.real))
+
+
 def sorted_eig(J: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(λ, left vectors, right vectors) of the real (N, N) J, sorted by descending real part
-    (ties: descending imaginary part) — the one eigen-decomposition behind the stability
-    constraint's values and its gradient."""
+    """(λ, left vectors, right vectors) of the real (N, N) J in :func:`_spectral_order` — the
+    eigen-decomposition behind the stability constraint's gradient."""
     lam, vl, vr = scipy.linalg.eig(J, left=True, right=True, check_finite=False)
-    order = np.lexsort((-lam.imag, -lam.real))
+    order = _spectral_order(lam)
     return lam[order], vl[:, order], vr[:, order]
+
+
+def sorted_eigvals(J: np.ndarray) -> np.ndarray:
+    """The eigenvalues of :func:`sorted_eig` without the eigenvectors (the constraint's values)."""
+    lam = scipy.linalg.eigvals(J, check_finite=False)
+    return lam[_spectral_order(lam)]
 
 
 def eigen_sensitivity(J: np.ndarray | None, dJ_flat: np.ndarray, full: bool = False, *,

@@ -23,14 +23,13 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 import scipy.optimize as so
 
 from spine_ref.costfun import costfun
 from spine_ref.errors import SpineRefInputError
 from spine_ref.nlcon import (DEFAULT_MARGIN, DEFAULT_SMOOTHING, FORMULATIONS, StabilityProblem,
                              constraint_jacobian, constraint_values, eigen_sensitivity,
-                             sorted_eig)
+                             sorted_eig, sorted_eigvals)
 
 __all__ = ["StabilityProblem", "StartResult", "OptimizationResult", "Confirmation",
            "optimize", "confirm", "check_equilibrium", "evaluate_point", "solver_options",
@@ -341,9 +340,8 @@ class _Evaluator:
         k = a.tobytes()
         if k != self._key_c:
             self._J = self.problem.jacobian(a)
-            lam = scipy.linalg.eigvals(self._J, check_finite=False)
-            lam = lam[np.lexsort((-lam.imag, -lam.real))]
-            self._c = constraint_values(lam.real, self.margin, self.formulation, self.smoothing)
+            self._c = constraint_values(sorted_eigvals(self._J).real, self.margin,
+                                        self.formulation, self.smoothing)
             self._G = None
             self._key_c = k
             self.n_eig += 1
