@@ -856,14 +856,14 @@ def run_scenario(sc: Scenario, progress=lambda msg: None) -> ScenarioResult:
         res.status = "unstable at zero delay"
         res.messages.append(dm.message)
     from .reproduce import SAME_OPTIMUM_REL, optimum_spread
-    t2 = time.perf_counter()
-    try:
-        if sc.spread:
+    if sc.spread:
+        t2 = time.perf_counter()
+        try:
             res.optimum_spread = optimum_spread(opt, problem, pieces, best_tau=_f(dm.tau_m))
-    except (ArithmeticError, np.linalg.LinAlgError, ValueError) as exc:
-        res.messages.append(f"spread over the optimum's starts not computed: "
-                            f"{type(exc).__name__}: {exc}")
-    timings["optimum spread"] = time.perf_counter() - t2
+        except (ArithmeticError, np.linalg.LinAlgError, ValueError) as exc:
+            res.messages.append(f"spread over the optimum's starts not computed: "
+                                f"{type(exc).__name__}: {exc}")
+        timings["optimum spread"] = time.perf_counter() - t2
     tr = None if res.optimum_spread is None else res.optimum_spread["tau_m_range_s"]
     if tr and res.optimum_spread["n_same"] > 1 and tr[1] - tr[0] > 1e-3 * abs(tr[1]):
         res.messages.append(f"non-unique optimum: {res.optimum_spread['n_same']} starts reach the "
