@@ -124,8 +124,8 @@ def spinedyn(model, alpha0, sc, tau: float, *, history: str = "equilibrium",
         raise ValueError("history must be 'equilibrium' or 'disturbed'")
     if t_eval is None:
         t_eval = np.linspace(0.0, sc.t_end, int(round(sc.t_end / dt_out)) + 1)
-    sol = solve_dde(reflex_rhs(model, alpha0, sc, kernel=kernel), (0.0, sc.t_end), hist, tau, rtol=sc.rtol,
-                    atol=sc.atol, y0=y0, t_eval=t_eval, method=method, jac=Ji)
+    sol = solve_dde(reflex_rhs(model, alpha0, sc, kernel=kernel), (0.0, sc.t_end), hist, tau,
+                    rtol=sc.rtol, atol=sc.atol, y0=y0, t_eval=t_eval, method=method, jac=Ji)
     t, X = sol.t, sol.y
     status = "ok" if sol.status == "ok" else sol.status
     if X.shape[1] > 3:

@@ -56,12 +56,7 @@ def table(st: dict, before: str, after: str, data: dict) -> str:
     ro = {k: v["rounds"] for k, v in st.items()}
     mach = data["machine_info"]
 
-    def t(k):
-        v = mi[k]
-        return f"{v * 1e6:.1f} µs" if v < 1e-3 else (f"{v * 1e3:.1f} ms" if v < 1 else f"{v:.2f} s")
-
-    def tm(k):
-        v = me[k]
+    def fmt(v):
         return f"{v * 1e6:.1f} µs" if v < 1e-3 else (f"{v * 1e3:.1f} ms" if v < 1 else f"{v:.2f} s")
 
     pin, fnp, fnb = ("test_pinocchio_crba_rnea_single", "test_f_single", "test_f_single_numba")
@@ -102,7 +97,7 @@ def table(st: dict, before: str, after: str, data: dict) -> str:
              "| what | min | median | rounds | ratio (min / min) | goal | met? |",
              "|---|---|---|---|---|---|---|"]
     for label, k, ratio, goal, met in rows:
-        lines.append(f"| {label} | {t(k)} | {tm(k)} | {ro[k]} | {ratio} | {goal} | {met} |")
+        lines.append(f"| {label} | {fmt(mi[k])} | {fmt(me[k])} | {ro[k]} | {ratio} | {goal} | {met} |")
     return "\n".join(lines)
 
 
