@@ -44,7 +44,7 @@ _API = {
     "VERDICTS": ("spine_ref.spine_main", "VERDICTS"),
     "Readings": ("spine_ref.readings", "Readings"),
     "write_results": ("spine_ref.output", "write_results"),
-    "run_study": ("spine_ref.studies", "run_study"),
+    "run_study": ("spine_ref.study_runner", "run_study"),
     "q_critical": ("spine_ref.studies", "q_critical"),
     "run_verification": ("verification_tasks.registry", "run_all"),
     "write_markdown": ("spine_ref.report", "write_markdown"),

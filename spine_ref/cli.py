@@ -23,6 +23,10 @@ import argparse
 import sys
 from pathlib import Path
 
+# Start-up: each command imports the modules it needs inside its own function, so `spine-ref
+# --help`, a bad argument and `import spine_ref.cli` answer without loading numpy and scipy (the
+# one exception to "imports at the top", docs/architecture.md).
+
 
 def _progress(msg: str):
     print(msg, file=sys.stderr, flush=True)
@@ -31,7 +35,7 @@ def _progress(msg: str):
 def cmd_verify(args) -> int:
     from verification_tasks.registry import all_tasks, run_all
 
-    from .oracle import resolve_only
+    from .taskfiles import resolve_only
     from .report import _summary, write_markdown, write_xlsx
 
     only = resolve_only(args.only)   # an unknown id is an error before anything runs or is written
@@ -54,7 +58,7 @@ def cmd_verify(args) -> int:
 
 def _check_report_destination(out, markdown, xlsx) -> Path:
     """The report's folder and files are checked before anything runs (spine_ref.output)."""
-    from .output import check_output_dir, check_output_file
+    from .files import check_output_dir, check_output_file
 
     out = check_output_dir(out, "--out")
     check_output_file(out / markdown, "--markdown")
@@ -120,7 +124,7 @@ def cmd_oracle(args) -> int:
     from . import oracle
     only = oracle.resolve_only(args.only)
     if args.action == "export":
-        from .output import check_output_dir
+        from .files import check_output_dir
         check_output_dir(args.directory, "directory")
         d = oracle.export(args.directory, only=only, progress=_progress)
         print(f"wrote inputs, outputs and schema.json to {d}")
@@ -163,8 +167,8 @@ def cmd_run(args) -> int:
 
 
 def cmd_study(args) -> int:
-    from .output import check_output_dir
-    from .studies import run_study
+    from .files import check_output_dir
+    from .study_runner import run_study
 
     check_output_dir(args.out)
     folder = run_study(args.name, args.out, n_starts=args.starts, simulate=args.simulate,

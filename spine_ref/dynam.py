@@ -41,6 +41,7 @@ from functools import cached_property
 import numpy as np
 
 from .errors import SpineRefInputError, SpineRefNumericalError
+from .kinematics import kinematics
 
 #: Mm is reported ill-conditioned beyond this 2-norm condition number. A solve then loses about
 #: log10(cond) digits: 1e10 leaves ≈ 1e10·eps ≈ 2e−6 relative accuracy in θ̈, the least we accept
@@ -133,8 +134,6 @@ def body_frames(params, theta, thetad) -> BodyFrames:
     evaluation (:func:`spine_ref.kinematics.kinematics`, fast path without angle partials,
     complex-step safe) plus the link vectors and rotation axes the dynamics uses. No gimbal
     check here (callers validate states)."""
-    from .kinematics import kinematics
-
     params = getattr(params, "params", params)
     x = np.concatenate([np.asarray(theta), np.asarray(thetad)], axis=-1)
     return frames_from_kinematics(params, kinematics(params, x, check_gimbal=False, partials=False))

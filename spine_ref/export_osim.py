@@ -60,6 +60,12 @@ from pathlib import Path
 import numpy as np
 
 from .errors import SpineRefInputError
+from .files import atomic_write
+from .kinematics import kinematics
+from .optimize import optimize
+from .rotateforce import dead_directions
+from .rotationmatrices import elementary
+from .spine_main import build_problem, scenario_model
 
 #: OpenSim body names of bodies 0..6 (the port's body indices).
 BODY_NAMES = ("body0", "L1", "L2", "L3", "L4", "L5", "pelvis")
@@ -81,7 +87,6 @@ def coordinate_names(b: int) -> tuple:
 
 def _Rx(t):
     """R1(t) (SPEC §1)."""
-    from .rotationmatrices import elementary
     return elementary(1, t)
 
 
@@ -100,8 +105,6 @@ def osim_coordinates(params, theta, thetad=None):
     joint coordinates q (6, 3) rad and speeds u (6, 3) rad/s, row b = body b's joint
     (``coordinate_names(b)``). See the module docstring for the map. Raises SpineRefInputError
     within ~0.1° of the joint's gimbal lock (|b| = 90°)."""
-    from .kinematics import kinematics
-
     params = getattr(params, "params", params)
     th = np.asarray(theta, dtype=float).reshape(18)
     thd = np.zeros(18) if thetad is None else np.asarray(thetad, dtype=float).reshape(18)
@@ -138,8 +141,6 @@ def _muscle_points(model, m: int):
 def _load_forces(model):
     """[(name, body, point body-fixed (3,), force (3,), in_ground)] of the model's loads;
     in_ground None: force = (terminal body, terminal point, magnitude) of a cable load."""
-    from .rotateforce import dead_directions
-
     out = []
     if len(model.E) == 0:
         return out
@@ -301,8 +302,6 @@ def export_osim(path, model, alpha=None, *, name: str = "spine_ref_trunk") -> Ex
     ``alpha`` (90,) also ``<stem>_controls.sto`` and ``<stem>_states.sto`` beside it."""
     import opensim as osim
 
-    from .report import atomic_write
-
     path = _check_destination(path)
     om = build_osim_model(model, alpha, name=name)
     atomic_write(path, lambda tmp: om.printToXML(str(tmp)))
@@ -337,15 +336,11 @@ def export_scenario(path, scenario, *, optimise: bool = True, progress=lambda ms
     included) and, with ``optimise``, its optimal activations (:func:`spine_ref.optimize.optimize`
     at the scenario's q, b, Gp, Gd, starts and seed). Returns (ExportedFiles, OptimizationResult
     or None). The destination is checked before anything is computed."""
-    from .spine_main import build_problem, scenario_model
-
     _check_destination(path)
     model = scenario_model(scenario)
     opt = None
     alpha = None
     if optimise:
-        from .optimize import optimize
-
         progress(f"{scenario.label}: optimising ({scenario.n_starts} starts)")
         problem, _ = build_problem(model, scenario)
         opt = optimize(problem, n_starts=scenario.n_starts, seed=scenario.seed,

@@ -47,7 +47,12 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import spineacc
+from .dynam import _mass_props
+from .errors import SpineRefInputError
+from .ivd_calcs import _lordosis_turn
 from .kinematics import GIMBAL_MARGIN_RAD
+from .rotateforce import dead_directions
 
 try:  # numba is a runtime dependency; "auto" falls back to numpy if it cannot be imported
     from numba import njit
@@ -119,9 +124,6 @@ def pack(model) -> Packed:
     p = _PACKED.get(model)
     if p is not None:
         return p
-    from .dynam import _mass_props
-    from .ivd_calcs import _lordosis_turn
-    from .rotateforce import dead_directions
 
     par = model.params
     m, mu, com, Ib, g = _mass_props(par)[:5]
@@ -738,7 +740,6 @@ def supports(model, **kwargs) -> bool:
 
 def _choose(kernel: str, reason):
     if kernel not in KERNELS:
-        from .errors import SpineRefInputError
         raise SpineRefInputError(f"must be one of {KERNELS}, got {kernel!r}", parameter="kernel")
     if kernel == "numpy":
         return False
@@ -755,8 +756,6 @@ def state_derivative(model, x, alpha, q: float, b: float, *, x0=None, discs: boo
     same result to round-off) through the compiled kernel; ``kernel``: "auto" (compiled where
     :func:`unsupported_reason` allows, else numpy), "numba" (compiled or KernelNotSupported),
     "numpy" (the reference path)."""
-    from . import spineacc
-
     def ref():
         return spineacc.state_derivative(model, x, alpha, q, b, x0=x0, discs=discs, loads=loads)
 
@@ -799,8 +798,6 @@ def reflex_function(model, alpha0, q: float, b: float, Gp: float, Gd: float, *, 
     (packed once: the per-call cost is the kernel's). ``kernel`` as in :func:`state_derivative`;
     for states the kernel does not cover (not (36,), complex) the function evaluates the numpy
     path. The function's ``kernel`` attribute says which path it takes ("numba" | "numpy")."""
-    from . import spineacc
-
     alpha0 = np.asarray(alpha0, dtype=float)
     x0a = spineacc.rest_lengths(model) if x0 is None else np.asarray(x0, dtype=float)
     kw = dict(x0=x0a, stiffness_scales_with=stiffness_scales_with, clip=clip,

@@ -24,8 +24,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .dynam import BodyFrames, cross, frames_from_kinematics, wrench_to_Q
-from .rotate_anatomy import MuscleGeometry, muscle_geometry
 from .errors import SpineRefInputError
+from .rotate_anatomy import MuscleGeometry, muscle_geometry
+from .rotateforce import dead_directions
 
 
 # ---------------------------------------------------------------------------------------------
@@ -134,8 +135,6 @@ def load_wrenches(model, kin):
     the force acts at the origin point of each E row; "dead" loads keep the reference-posture
     direction (:func:`spine_ref.rotateforce.dead_directions`), "follower" loads the current
     origin → terminal direction. Loads on the pelvis are dropped (it does not move)."""
-    from .rotateforce import dead_directions
-
     fr = _frames(model, kin)
     P = prepare(model)
     batch = fr.batch_shape

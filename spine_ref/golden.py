@@ -13,9 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .oracle import (inputs_hash, load_arrays, resolve_only, save_arrays, sha256, task_file_stem,
-                     versions)
-from .report import atomic_write
+from verification_tasks.registry import Context, all_tasks
+
+from .files import atomic_write, sha256
+from .taskfiles import (inputs_hash, load_arrays, resolve_only, save_arrays, task_file_stem,
+                        versions)
 
 GOLDEN_DIR = Path(__file__).resolve().parent.parent / "golden"
 MANIFEST = GOLDEN_DIR / "manifest.json"
@@ -56,7 +58,6 @@ def regenerate(only=None, progress=print) -> list[str]:
     atomically and return a description of what changed. An unknown id in ``only`` is a
     :class:`~spine_ref.errors.SpineRefInputError` naming it and the known ids, raised before
     anything is computed or written (the check of ``verify --only``, :func:`oracle.resolve_only`)."""
-    from verification_tasks.registry import Context, all_tasks
 
     only = resolve_only(only)
     ctx = Context()

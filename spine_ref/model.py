@@ -13,8 +13,10 @@ from functools import cached_property
 import numpy as np
 
 from .errors import SpineRefInputError
-from .load_musclefile import geometric_slot_order
-from .model_parameters import ModelParameters
+from .kinematics import body_groups
+from .load_forcefile import load_forcefile
+from .load_musclefile import geometric_slot_order, load_musclefile
+from .model_parameters import ModelParameters, thesis_2022
 
 #: Specific tension, N/cm² (SPEC §7): fmax = 46 N/cm² × PCSA.
 SPECIFIC_TENSION_N_PER_CM2 = 46.0
@@ -58,7 +60,6 @@ class Model:
     @cached_property
     def path_groups(self) -> tuple:
         """Path points grouped by body (for :func:`spine_ref.kinematics.point_kinematics`)."""
-        from .kinematics import body_groups
         return body_groups(self.path_bodies)
 
     @cached_property
@@ -139,6 +140,24 @@ def _path_arrays(M: np.ndarray):
             np.array(mus, int))
 
 
+#: muscle groups of SPEC §11 by name stem (side letter removed)
+MUSCLE_GROUPS = {
+    "external obliques": "ExtOb", "internal obliques": "IntOb", "pars lumborum": "ParsL",
+    "longissimus thoracis": "LongT", "latissimus dorsi": "LatD", "multifidus": "Mult",
+    "quadratus lumborum": "Quad", "iliocostalis lumborum": "IlioLum", "rectus abdominis": "RectAb",
+    "psoas": "Psoa",
+}
+
+
+def muscle_group(name: str) -> str:
+    """The group of :data:`MUSCLE_GROUPS` of muscle ``name`` (side letter first), or "other"."""
+    stem = name[1:]
+    for group, prefix in MUSCLE_GROUPS.items():
+        if stem.startswith(prefix):
+            return group
+    return "other"
+
+
 def build_model(params: ModelParameters | None = None, musclefile=None, forcefile=None, *,
                 load_N: float | None = None) -> Model:
     """Build the Model.
@@ -148,10 +167,6 @@ def build_model(params: ModelParameters | None = None, musclefile=None, forcefil
     forcefile : path or loaded ForceFile (default: the shipped LoadLift.xlsx).
     load_N : override every load's magnitude (N), e.g. 0 or 200 for the thesis scenario.
     """
-    from .load_forcefile import load_forcefile
-    from .load_musclefile import load_musclefile
-    from .model_parameters import thesis_2022
-
     params = params or thesis_2022()
     mf = musclefile if hasattr(musclefile, "M") else load_musclefile(musclefile)
     ff = forcefile if hasattr(forcefile, "E") else load_forcefile(forcefile)

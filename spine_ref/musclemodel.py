@@ -27,6 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import SpineRefInputError
+from .kinematics import kinematics
+from .rotate_anatomy import muscle_lengths
 
 #: Muscle density, kg/m³ — the value OpenSim's Bhargava et al. (2004) metabolic model uses
 #: (Umberger/Bhargava: 1059.7 kg/m³), SPEC §8.
@@ -288,9 +290,6 @@ def rest_lengths(model) -> np.ndarray:
     Computed once per Model (immutable) and returned read-only."""
     x0 = _X0.get(model)
     if x0 is None:
-        from .kinematics import kinematics
-        from .rotate_anatomy import muscle_lengths
-
         x0 = np.array(muscle_lengths(model, kinematics(model.params, np.zeros(36)))[0], float)
         x0.setflags(write=False)
         _X0[model] = x0

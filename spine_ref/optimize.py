@@ -27,6 +27,8 @@ import scipy.optimize as so
 
 from spine_ref.costfun import costfun
 from spine_ref.errors import SpineRefInputError
+from spine_ref.model import SPECIFIC_TENSION_N_PER_CM2
+from spine_ref.musclemodel import MUSCLE_DENSITY_KG_PER_M3
 from spine_ref.nlcon import (DEFAULT_MARGIN, DEFAULT_SMOOTHING, FORMULATIONS, StabilityProblem,
                              constraint_jacobian, constraint_values, eigen_sensitivity,
                              sorted_eig, sorted_eigvals)
@@ -659,8 +661,6 @@ def synthetic_problem(seed: int = 0, n: int = 90, dof: int = 18, q: float = 10.0
         G[idx, m] = rng.normal(0.0, 0.05, size=3)        # moment arms, m
     fmax = rng.uniform(100.0, 1000.0, n)                 # N
     x0 = rng.uniform(0.1, 0.3, n)                        # m
-    from spine_ref.model import SPECIFIC_TENSION_N_PER_CM2
-    from spine_ref.musclemodel import MUSCLE_DENSITY_KG_PER_M3
     # density × PCSA (fmax / 46 N/cm², cm² → m²: × 1e-4) × x0; 46.0·1e4 = 46e4 exactly, so the
     # operations are those of the written-out 1059.7 · fmax / 46e4 · x0
     masses = MUSCLE_DENSITY_KG_PER_M3 * fmax / (SPECIFIC_TENSION_N_PER_CM2 * 1e4) * x0  # kg

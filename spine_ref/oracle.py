@@ -28,39 +28,34 @@ candidate side.
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import keyword
-import math
-import platform
 import re
 import shutil
 import sys
-import zipfile
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
-from .errors import SpineRefInputError
-from .report import atomic_write
+from verification_tasks.oracle_inputs import (FRAME, R_CONVENTION, STATE, declaration, spec_for,
+                                              task_inputs)
+from verification_tasks.registry import (FAIL, Context, TaskResult, all_tasks, check_bool, evaluate,
+                                         thesis_rows)
 
-FORMATS = ("npz", "mat", "json")
+from . import model_parameters as mp
+from .errors import SpineRefInputError
+from .files import atomic_write, sha256  # noqa: F401  (sha256 re-exported: its old home)
+from .golden import golden_path
+from .taskfiles import (FORMATS, OracleFileError, input_files, inputs_hash,  # noqa: F401  (re-export)
+                        load_arrays, resolve_only, save_arrays, task_file_stem, versions)
+
 NOT_PROVIDED = "not provided"
 SCHEMA_VERSION = "spine_ref-oracle-schema/2"
 MATLAB_NAMELENGTHMAX = 63
 
 
-class OracleFileError(Exception):
-    """A candidate file that cannot be read; the message is one line naming the file."""
-
-
 # ---------------------------------------------------------------------------------------------
 # names
-def task_file_stem(task_id: str) -> str:
-    return "task_" + task_id.replace(".", "_")
-
-
 _IDENT = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 #: MATLAB's reserved words (iskeyword): a name equal to one gets a trailing '_'
 MATLAB_KEYWORDS = frozenset("break case catch classdef continue else elseif end for function "
@@ -100,182 +95,6 @@ def name_map(names) -> dict[str, str]:
 
 
 # ---------------------------------------------------------------------------------------------
-# provenance
-def sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 16), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
-def versions() -> dict:
-    import scipy
-
-    import spine_ref
-    out = {"python": platform.python_version(), "numpy": np.__version__, "scipy": scipy.__version__,
-           "spine_ref": spine_ref.__version__, "machine": platform.machine()}
-    for mod in ("sympy", "openpyxl"):
-        try:
-            out[mod] = __import__(mod).__version__
-        except ImportError:
-            pass
-    return out
-
-
-def input_files() -> dict[str, Path]:
-    from verification_tasks.inputs import MAT_FILE
-    data = resources.files("spine_ref").joinpath("data")
-    return {"Stateo_Pango_Rand.mat": Path(MAT_FILE),
-            "musclefile_Cholewicki.xlsx": Path(str(data.joinpath("musclefile_Cholewicki.xlsx"))),
-            "LoadLift.xlsx": Path(str(data.joinpath("LoadLift.xlsx")))}
-
-
-def inputs_hash() -> str:
-    h = hashlib.sha256()
-    for name, p in sorted(input_files().items()):
-        h.update(name.encode())
-        h.update(sha256(p).encode())
-    return h.hexdigest()
-
-
-# ---------------------------------------------------------------------------------------------
-# files
-def _to_json(v: np.ndarray):
-    if v.dtype.kind == "U":
-        return v.tolist()
-    if v.dtype.kind == "b":
-        return v.tolist()
-    if v.dtype.kind in "iu":
-        return v.tolist()
-
-    def f(x):
-        x = float(x)
-        if math.isnan(x):
-            return None          # jsonencode writes NaN as null
-        if math.isinf(x):
-            return "Inf" if x > 0 else "-Inf"
-        return x
-    if v.ndim == 0:
-        return f(v)
-    return np.vectorize(f, otypes=[object])(v).tolist()
-
-
-def _from_json(name: str, value, path: Path) -> np.ndarray:
-    def fix(x):
-        if isinstance(x, list):
-            return [fix(y) for y in x]
-        if x is None:
-            return math.nan
-        if x in ("Inf", "Infinity"):
-            return math.inf
-        if x in ("-Inf", "-Infinity"):
-            return -math.inf
-        return x
-    try:
-        a = np.array(fix(value))
-    except ValueError as exc:
-        raise OracleFileError(f"{path.name}: array '{name}' is not rectangular ({exc})") from None
-    if a.dtype == object:
-        raise OracleFileError(f"{path.name}: array '{name}' is not a rectangular array of numbers "
-                              "or strings")
-    return a
-
-
-def _mat_value(v: np.ndarray):
-    if v.dtype.kind == "U":
-        cell = np.empty(v.shape, dtype=object)
-        for idx in np.ndindex(v.shape):
-            cell[idx] = str(v[idx])
-        return cell if v.ndim else str(v)
-    if v.dtype.kind == "b":
-        return v.astype(np.uint8)
-    return v
-
-
-def _from_mat(name: str, v, path: Path) -> np.ndarray:
-    """A loadmat value as a plain array: cell arrays of char → str array, char matrices → stripped
-    str array; structs and nested cells are not arrays."""
-    v = np.asarray(v)
-    if v.dtype.names:
-        raise OracleFileError(f"{path.name}: '{name}' is a struct, expected a numeric array")
-    if v.dtype == object:
-        out = np.empty(v.shape, dtype=object)
-        for idx in np.ndindex(v.shape):
-            e = np.asarray(v[idx])
-            if e.dtype.kind == "U" and e.size <= 1:
-                out[idx] = str(e.item()) if e.size else ""
-            else:
-                raise OracleFileError(f"{path.name}: cell array '{name}' holds something other "
-                                      "than strings")
-        return out.astype(str) if out.size else np.array([], dtype=str).reshape(v.shape)
-    if v.dtype.kind == "U":
-        return np.char.rstrip(v)   # char matrices come back blank-padded
-    return v
-
-
-def save_arrays(path: Path, arrays: dict, fmt: str | None = None):
-    """Write ``arrays`` atomically as .npz, .mat (v5) or .json (format from ``fmt`` or the suffix).
-    Names are written as given (the export maps them with :func:`matlab_name` first)."""
-    path = Path(path)
-    fmt = fmt or path.suffix.lstrip(".")
-    arrays = {k: np.asarray(v) for k, v in arrays.items()}
-    if fmt == "npz":
-        def w(p):
-            with open(p, "wb") as fh:
-                np.savez(fh, **arrays)
-        atomic_write(path, w)
-    elif fmt == "mat":
-        from scipy.io import savemat
-        atomic_write(path, lambda p: savemat(p, {k: _mat_value(v) for k, v in arrays.items()},
-                                             format="5", oned_as="column"))
-    elif fmt == "json":
-        atomic_write(path, lambda p: p.write_text(
-            json.dumps({k: _to_json(v) for k, v in arrays.items()}, allow_nan=False),
-            encoding="utf-8"))
-    else:
-        raise ValueError(f"format must be one of {FORMATS}, got {fmt!r}")
-
-
-def load_arrays(path: Path) -> dict:
-    """Read a .npz, .mat or .json file of named arrays. Anything unreadable raises
-    :class:`OracleFileError` with a one-line message naming the file."""
-    path = Path(path)
-    kind = path.suffix.lstrip(".")
-    try:
-        if kind == "mat":
-            from scipy.io import loadmat
-            m = loadmat(path, squeeze_me=False, chars_as_strings=True)
-            return {k: _from_mat(k, v, path) for k, v in m.items() if not k.startswith("__")}
-        if kind == "json":
-            data = json.loads(path.read_text(encoding="utf-8"))
-            if not isinstance(data, dict):
-                raise OracleFileError(f"{path.name}: expected a JSON object of named arrays, got "
-                                      f"{type(data).__name__}")
-            return {k: _from_json(k, v, path) for k, v in data.items()}
-        if kind == "npz":
-            with open(path, "rb") as fh:   # own handle: np.load leaks it on a bad zip
-                z = np.load(fh, allow_pickle=False)
-                if not hasattr(z, "files"):
-                    raise OracleFileError(f"{path.name}: a single .npy array, expected an .npz "
-                                          "archive of named arrays")
-                with z:
-                    return {k: z[k] for k in z.files}
-    except OracleFileError:
-        raise
-    except (OSError, ValueError, TypeError, KeyError, EOFError, zipfile.BadZipFile,
-            NotImplementedError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-        raise OracleFileError(f"{path.name}: cannot be read as .{kind} ({type(exc).__name__}: "
-                              f"{first})") from None
-    except Exception as exc:  # scipy raises assorted errors on truncated .mat files
-        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-        raise OracleFileError(f"{path.name}: cannot be read as .{kind} ({type(exc).__name__}: "
-                              f"{first})") from None
-    raise OracleFileError(f"{path.name}: unknown format (expected .npz, .mat or .json)")
-
-
-# ---------------------------------------------------------------------------------------------
 # expected arrays and the shape/dtype rules
 def _kind(dtype) -> str:
     if isinstance(dtype, str) and dtype == "string":
@@ -287,7 +106,6 @@ def _kind(dtype) -> str:
 
 def expected_arrays(task_id: str) -> dict[str, tuple[tuple, str]]:
     """registry name → (shape, dtype name) of the task's outputs, from its golden array file."""
-    from .golden import golden_path
     p = golden_path(task_id)
     if not p.exists():
         raise SpineRefInputError(f"no golden file for task {task_id}: cannot know the expected "
@@ -338,25 +156,8 @@ def conform(name: str, value, shape: tuple, dtype: str, where: str):
 
 
 # ---------------------------------------------------------------------------------------------
-# task ids
-def resolve_only(only) -> list[str] | None:
-    """Validate task ids given on the command line: an unknown id is an input error (so nothing
-    runs and no report is overwritten)."""
-    if only is None:
-        return None
-    from verification_tasks.registry import thesis_rows
-    known = list(thesis_rows())
-    bad = [t for t in only if t not in known]
-    if bad:
-        raise SpineRefInputError(f"unknown task id(s) {', '.join(bad)}; known: {' '.join(known)}",
-                                 parameter="--only")
-    return list(only)
-
-
-# ---------------------------------------------------------------------------------------------
 # export
 def schema_entry(task, outputs: dict, inputs: dict) -> dict:
-    from verification_tasks.oracle_inputs import declaration, spec_for
     d = declaration(task.id)
     arrays = {}
     for legacy, m in name_map(outputs).items():
@@ -383,10 +184,7 @@ def schema_entry(task, outputs: dict, inputs: dict) -> dict:
 
 def export(directory, *, only=None, formats=FORMATS, progress=print) -> Path:
     """Write inputs, spine_ref's outputs and the schema for every implemented task (or ``only``)."""
-    from verification_tasks.oracle_inputs import FRAME, R_CONVENTION, STATE, task_inputs
-    from verification_tasks.registry import Context, all_tasks
 
-    from . import model_parameters as mp
 
     only = resolve_only(only)
     bad = [f for f in formats if f not in FORMATS]
@@ -520,7 +318,6 @@ def compare(directory, *, only=None, progress=print, ctx=None):
     """Run every task's checks on another implementation's outputs in ``directory``; returns one
     :class:`~verification_tasks.registry.TaskResult` per requested task. A task without a file is
     ``"not provided"``; a file with any problem fails its task (the checks say which file, array)."""
-    from verification_tasks.registry import FAIL, Context, TaskResult, all_tasks, check_bool, evaluate
 
     only = resolve_only(only)
     base = candidate_base(directory)
@@ -552,7 +349,6 @@ def compare(directory, *, only=None, progress=print, ctx=None):
 def stray_files(directory) -> list[str]:
     """Files in the candidate directory that look like task files but belong to no thesis task
     or have another extension (e.g. ``task_4_l.mat``, ``task_4_1.txt``): reported, never read."""
-    from verification_tasks.registry import thesis_rows
     base = candidate_base(directory)
     known = {f"{task_file_stem(t)}.{e}" for t in thesis_rows() for e in FORMATS}
     return sorted(p.name for p in base.glob("task_*") if p.is_file() and p.name not in known)

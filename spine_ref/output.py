@@ -1,5 +1,8 @@
 """Every file and folder spine_ref writes goes through here (DESIGN.md: one home for writers).
 
+The writers live in :mod:`spine_ref.files` (the lowest layer, so every layer can write) and are
+re-exported here, their old home:
+
 * :func:`atomic_write` — a file is written to a temporary sibling and renamed onto its name only
   when the writer returned, so an interrupted write never leaves a half-written file. The file
   gets the user's umask (``0o666 & ~umask``), like a file opened with ``open(path, "w")``;
@@ -15,122 +18,19 @@
 """
 from __future__ import annotations
 
-import contextlib
 import csv
 import json
-import os
-import shutil
-import tempfile
-import threading
 from pathlib import Path
 
 import numpy as np
 
-from .errors import SpineRefInputError
+from .costfun import costfun
+from .files import (atomic_folder, atomic_write, check_output_dir,  # noqa: F401  (re-export)
+                    check_output_file, dir_mode, file_mode)
+from .plots import scenario_plots
 
 __all__ = ["atomic_write", "atomic_folder", "check_output_dir", "check_output_file",
            "write_results", "file_mode", "dir_mode"]
-
-_UMASK_LOCK = threading.Lock()
-
-
-def _umask() -> int:
-    """The process umask (read by setting and restoring it; there is no getter)."""
-    with _UMASK_LOCK:
-        m = os.umask(0o022)
-        os.umask(m)
-    return m
-
-
-def file_mode() -> int:
-    """Mode of a new file under the user's umask (``0o666 & ~umask``)."""
-    return 0o666 & ~_umask()
-
-
-def dir_mode() -> int:
-    """Mode of a new folder under the user's umask (``0o777 & ~umask``)."""
-    return 0o777 & ~_umask()
-
-
-def atomic_write(path: Path, write_fn, mode: str = "w"):
-    """Call ``write_fn(tmp_path)`` and move the result onto ``path`` only when it succeeded; the
-    file gets the user's umask. ``mode`` is kept for callers of the old signature (unused)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        write_fn(Path(tmp))
-        os.chmod(tmp, file_mode())
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
-@contextlib.contextmanager
-def atomic_folder(folder: Path):
-    """Context manager yielding a temporary sibling of ``folder`` to fill; on a clean exit it
-    replaces ``folder`` (an earlier folder of the same name is removed only after the new one is
-    complete), on an exception it is removed and ``folder`` is left as it was."""
-    folder = Path(folder)
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}.tmp-"))
-    try:
-        os.chmod(tmp, dir_mode())
-        yield tmp
-        old = None
-        if folder.exists() or folder.is_symlink():
-            if not folder.is_dir():
-                raise SpineRefInputError(f"'{folder}' exists and is not a folder", parameter="--out")
-            old = Path(tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}.old-"))
-            os.rmdir(old)
-            os.replace(folder, old)
-        os.replace(tmp, folder)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
-
-
-def _probe_writable(d: Path, option: str):
-    try:
-        fd, p = tempfile.mkstemp(dir=d, prefix=".spine_ref-write-check-")
-    except OSError as exc:
-        raise SpineRefInputError(f"folder '{d}' is not writable ({exc.strerror or exc})",
-                                 parameter=option) from None
-    os.close(fd)
-    os.unlink(p)
-
-
-def check_output_dir(path, option: str = "--out") -> Path:
-    """Check, before any computation, that ``path`` is (or can be made) a writable folder: no
-    file in its place or on the way to it, and the nearest existing ancestor writable. Creates
-    nothing. Returns ``Path(path)``."""
-    path = Path(path)
-    p = path
-    while not p.exists():
-        if p.is_symlink():
-            raise SpineRefInputError(f"'{p}' is a broken symbolic link", parameter=option)
-        if p.parent == p:
-            break
-        p = p.parent
-    if p.exists() and not p.is_dir():
-        what = "is a file, not a folder" if p == path else f"cannot be created: '{p}' is a file"
-        raise SpineRefInputError(f"'{path}' {what}", parameter=option)
-    _probe_writable(p, option)
-    return path
-
-
-def check_output_file(path, option: str) -> Path:
-    """Check, before any computation, that file ``path`` can be written (atomically: its folder
-    must be writable) and is not a folder."""
-    path = Path(path)
-    if path.is_dir():
-        raise SpineRefInputError(f"'{path}' is a folder, not a file", parameter=option)
-    check_output_dir(path.parent if str(path.parent) else Path("."), option)
-    return path
 
 
 # ------------------------------------------------------------------------------- one scenario
@@ -150,7 +50,6 @@ def _write_result_files(res, folder: Path, plots: bool):
                  lambda p: p.write_text(json.dumps(res.to_json(), indent=2), encoding="utf-8"))
     o = res.optimization
     if o is not None and o.alpha is not None:
-        from .costfun import costfun
         masses = res.problem.masses
 
         def w(p):
@@ -172,5 +71,4 @@ def _write_result_files(res, folder: Path, plots: bool):
             p, np.c_[s.t, s.D, s.D_robust], delimiter=",", header="t_s,D_thesis,D_robust",
             comments=""))
     if plots:
-        from .plots import scenario_plots
         scenario_plots(res, folder)

@@ -5,6 +5,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .files import atomic_write
+
 
 def _plt():
     import matplotlib
@@ -14,7 +16,6 @@ def _plt():
 
 
 def save(fig, path: Path):
-    from .output import atomic_write
     atomic_write(Path(path), lambda p: fig.savefig(p, format="png", dpi=120, bbox_inches="tight"))
     _plt().close(fig)
 

@@ -11,7 +11,7 @@ import datetime as _dt
 import platform
 from pathlib import Path
 
-from .output import atomic_write  # noqa: F401  (re-export: the one home of writes is spine_ref.output)
+from .files import atomic_write  # noqa: F401  (re-export: the one home of writes is spine_ref.files)
 
 COLUMNS = ["task", "purpose", "reference used", "largest abs error", "tolerance", "verdict",
            "thesis verdict", "thesis error"]

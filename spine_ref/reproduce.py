@@ -31,8 +31,14 @@ from pathlib import Path
 import numpy as np
 
 from .errors import SpineRefInputError
+from .files import atomic_write
+from .optimize import optimize
+from .plots import _plt, save
 from .readings import Readings, get_readings
-from .spine_main import _f   # finite float or its string ("nan", "inf"): JSON-safe
+from .spine_main import (SAME_ALPHA_ABS, SAME_OPTIMUM_REL,  # noqa: F401  (re-export: their old home)
+                         Scenario, _f,   # _f: finite float or its string ("nan", "inf"): JSON-safe
+                         build_problem, optimum_spread, run_scenario, scenario_model)
+from .studies import json_clean, q_critical
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 PUBLISHED_CSV = DATA_DIR / "published_results.csv"
@@ -47,11 +53,6 @@ TOLERANCE_RULE = (
 #: fmincon's OptimalityTolerance (relative, SPEC §8): the objective of a converged fmincon run is
 #: known to about this fraction of its value.
 OPTIMALITY_TOL_REL = 1e-6
-#: starts whose power is within this fraction of the best are taken to have reached the same
-#: optimum (10× the SLSQP ftol 1e−6 of ASSUMPTIONS A-8, so start-to-start round-off is included).
-SAME_OPTIMUM_REL = 1e-5
-#: activations equal to this (max abs) are the same point: τm is not recomputed for them
-SAME_ALPHA_ABS = 1e-6
 #: q grid step of the thesis's critical-stiffness search (SPEC §11)
 Q_STEP = 0.1
 #: unloaded runs of the lordosis study that the thesis published (plus the normal case, which it
@@ -138,14 +139,11 @@ def optimum(case: str, load_N: float, q: float, readings, *, b=2.0, Gp=10.0, Gd=
     muscle_force_N, max_real_eigenvalue, per-start powers, and — over the starts that reach the
     optimum within :data:`SAME_OPTIMUM_REL` — the spread of power, of the delay margin τm (s,
     Chen's method, SPEC §9) and of the rightmost eigenvalue (``optimum_spread``)."""
-    from .spine_main import Scenario, build_problem, delay_parts, scenario_model
-
     rd = get_readings(readings)
     key = _key("optimum", case=case, load_N=float(load_N), q=float(q), b=b, Gp=Gp, Gd=Gd,
                n_starts=n_starts, seed=seed, delay=delay, readings=_readings_key(rd))
     if cache is not None and cache.get(key) is not None:
         return cache.get(key)
-    from .optimize import optimize
     t0 = time.perf_counter()
     sc = Scenario(case=case, load_N=float(load_N), q=float(q), b=b, Gp=Gp, Gd=Gd,
                   n_starts=n_starts, seed=seed, simulate=False, readings=rd)
@@ -168,39 +166,6 @@ def optimum(case: str, load_N: float, q: float, readings, *, b=2.0, Gp=10.0, Gd=
     return out
 
 
-def optimum_spread(opt, problem, pieces, rel: float = SAME_OPTIMUM_REL, best_tau=None) -> dict:
-    """Non-unique optimum (issue 7): over the feasible starts whose power is within ``rel`` of the
-    best, the delay margin τm (s, Chen's method on that start's (Ji, Jd)), the rightmost
-    eigenvalue (1/s) and the activations' spread. A start whose activations equal the best's to
-    :data:`SAME_ALPHA_ABS` reuses the best's τm (``best_tau`` if given) instead of recomputing.
-    Returns {n_same, indices, best_index (position of the chosen start in the lists), power_W,
-    tau_m_s, max_real_eigenvalue, alpha_max_abs_diff, tau_m_range_s, power_range_W}."""
-    from .spine_main import delay_parts
-    from .tdinvest import tdinvest
-
-    best = opt.best
-    same = [s for s in opt.starts if s.feasible and math.isfinite(s.power)
-            and s.power <= best.power * (1 + rel)]
-    if best_tau is None:
-        best_tau = _f(tdinvest(*delay_parts(problem, pieces, best.alpha)).tau_m)
-    taus, eigs = [], []
-    for s in same:
-        if float(np.max(np.abs(s.alpha - best.alpha))) <= SAME_ALPHA_ABS:
-            taus.append(best_tau)
-        else:
-            taus.append(_f(tdinvest(*delay_parts(problem, pieces, s.alpha)).tau_m))
-        eigs.append(_f(s.max_real_eigenvalue))
-    A = np.array([s.alpha for s in same])
-    finite = [t for t in taus if isinstance(t, float)]
-    return {"n_same": len(same), "indices": [s.index for s in same],
-            "best_index": [s.index for s in same].index(best.index),
-            "power_W": [_f(s.power) for s in same], "tau_m_s": taus,
-            "max_real_eigenvalue": eigs,
-            "alpha_max_abs_diff": float(np.max(A.max(0) - A.min(0))) if len(same) else 0.0,
-            "tau_m_range_s": [min(finite), max(finite)] if finite else None,
-            "power_range_W": [min(s.power for s in same), max(s.power for s in same)]}
-
-
 def critical_gain(case: str, load_N: float, readings, *, counts: str | None = None,
                   n_starts: int = 5, seed: int = 0, cache: Cache | None = None,
                   q_hi: float = 40.0, progress=lambda m: None) -> dict:
@@ -213,9 +178,6 @@ def critical_gain(case: str, load_N: float, readings, *, counts: str | None = No
     the "Ji" gain is the "Ji+Jd" gain + Gp whenever that is > 0. A "Ji" search therefore looks
     on 0…Gp first (stable at Gp iff the "Ji+Jd" optimum is stable at q = 0) and only then on
     Gp…q_hi — the same grid points, fewer optimisations."""
-    from .spine_main import Scenario
-    from .studies import q_critical
-
     rd = get_readings(readings)
     if counts is not None:
         rd = rd.with_(name=rd.name + f"+qcrit_counts={counts}", stability_at_zero_delay=counts)
@@ -250,8 +212,6 @@ def simulation_verdict(case: str, load_N: float, readings, *, n_starts=5, seed=0
                        cache: Cache | None = None) -> dict:
     """Nonlinear delay simulation at 0.99·τm (SPEC §10) of one lordosis-study scenario (q = 20):
     the D(t) verdict and, if present, the result's ``verdict`` code."""
-    from .spine_main import Scenario, run_scenario
-
     rd = get_readings(readings)
     key = _key("simulation", case=case, load_N=float(load_N), n_starts=n_starts, seed=seed,
                readings=_readings_key(rd))
@@ -561,7 +521,6 @@ def entries_table(entries: list[Entry], md_links: bool = False) -> str:
 def figures(values: dict, rd: Readings, folder: Path, published: list[dict]) -> list[str]:
     """power vs q, power per lordosis case (unloaded / loaded), critical gain per case — spine_ref
     and the published points. Returns the file names."""
-    from .plots import _plt, save
     plt = _plt()
     pub = {r["id"]: float(r["value"]) for r in published
            if r["quantity"] in ("metabolic power", "critical stiffness gain", "total muscle force")}
@@ -616,7 +575,6 @@ def figures(values: dict, rd: Readings, folder: Path, published: list[dict]) -> 
 def write_report(entries, values, results, rd: Readings, folder: Path, elapsed_s: float,
                  published: list[dict], fig_names: list[str]) -> tuple[Path, Path]:
     """REPRODUCTION.md and reproduction.json in ``folder`` (atomic writes)."""
-    from .report import atomic_write
     n_num = [e for e in entries if e.tolerance is not None]
     n_ok = sum(bool(e.within) for e in n_num)
     q_ok = sum(bool(e.within) for e in entries if e.tolerance is None)
@@ -673,7 +631,6 @@ def write_report(entries, values, results, rd: Readings, folder: Path, elapsed_s
 
 def _clean(o):
     """Strict-JSON form of ``o`` (the one definition: :func:`spine_ref.studies.json_clean`)."""
-    from .studies import json_clean
     return json_clean(o)
 
 

@@ -26,13 +26,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from .dynam import (COND_LIMIT, BodyFrames, bias_and_gravity, body_frames, mass_matrix)
+from .dynam import wrench_to_Q
 from .errors import SpineRefInputError, SpineRefNumericalError
 from .generalized_force import (disc_body_moments, load_wrenches, muscle_Q_per_unit_tension,
                                 muscle_wrenches)
-from .rotate_anatomy import muscle_geometry
-from .dynam import wrench_to_Q
+from .ivd_calcs import ivd_calcs
 from .kinematics import reject_gimbal, split_state
 from .musclemodel import rest_lengths  # noqa: F401  (re-exported: the cached x0)
+from .musclemodel import musclemodel, musclemodel_r
+from .rotate_anatomy import muscle_geometry
 
 #: States per chunk in batched evaluation: the per-state temporaries (~60 kB: 238 path points,
 #: 148 segments, 18×18 matrices) × 64 ≈ 4 MB stay within the L2/L3 cache; measured optimum
@@ -96,7 +98,6 @@ def _passive_and_dyn(model, fr: BodyFrames, discs: bool, loads: bool):
     if loads:
         F, tau = load_wrenches(model, fr)
     if discs and params.IVD:
-        from .ivd_calcs import ivd_calcs
         tau = tau + disc_body_moments(ivd_calcs(params, fr).moments)
     return Mm, Cm, Gm, F, tau
 
@@ -111,7 +112,6 @@ def affine_split(model, x, q: float, b: float, *, x0=None, discs: bool = True,
     Mm, Cm, Gm, F, tau = _passive_and_dyn(model, fr, discs, loads)
     geo = muscle_geometry(model, fr)
     Qu = muscle_Q_per_unit_tension(model, fr, geo)                 # (..., 18, 90)
-    from .musclemodel import musclemodel
     dA = musclemodel(model.fmax_N, 1.0, geo.ML, geo.MV, x0, q, b, validate=False).dA
     rhs = np.concatenate([(wrench_to_Q(fr, F, tau) - Cm - Gm)[..., None], Qu * dA[..., None, :]],
                          axis=-1)
@@ -170,7 +170,6 @@ def state_derivative(model, x, alpha, q: float, b: float, *, x0=None, discs: boo
         raise SpineRefInputError(f"activations must be finite with {model.n_muscles} values in "
                                  f"the last axis, got shape {alpha.shape}", parameter="alpha")
     x0 = rest_lengths(model) if x0 is None else np.asarray(x0, float)
-    from .musclemodel import musclemodel
 
     def tension(geo, xc, ac):
         return musclemodel(model.fmax_N, ac, geo.ML, geo.MV, x0, q, b, validate=False).MF
@@ -205,7 +204,6 @@ def state_derivative_reflex(model, x, x_delayed, alpha0, q: float, b: float, Gp:
     x, xd = np.broadcast_arrays(x, xd)
     alpha0 = np.asarray(alpha0, dtype=float)
     x0 = rest_lengths(model) if x0 is None else np.asarray(x0, float)
-    from .musclemodel import musclemodel_r
 
     def fn(xc, xdc, ac):
         gd = muscle_geometry(model, body_frames(model.params, xdc[..., :18], xdc[..., 18:]))

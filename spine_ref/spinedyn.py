@@ -20,6 +20,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .dde import solve_dde
+from .fast_rhs import reflex_function
+from .scenario import scenario_reference
+from .stability_metrics import distance_from_equilibrium, stability_trend
+
 #: Newton tolerance on the equilibrium accelerations, rad/s² (far below what a 0.01° disturbance
 #: produces: stiffness ~1e2–1e4 1/s² × 1.7e−4 rad ≳ 1e−2 rad/s²).
 EQUILIBRIUM_TOL = 1e-10
@@ -51,9 +56,6 @@ def reflex_rhs(model, alpha0, sc, x0=None, kernel: str = "auto"):
     thesis's rest_lengths when upright); the scenario's stiffness law (if any) is passed on.
     ``kernel``: "auto" (the compiled :mod:`spine_ref.fast_rhs` kernel where it covers the
     scenario, else numpy), "numba", "numpy" (spineacc.state_derivative_reflex)."""
-    from .fast_rhs import reflex_function
-    from .spine_main import scenario_reference
-
     x0 = scenario_reference(model, sc)[1] if x0 is None else x0
     law = getattr(sc, "stiffness_law", None)
     rhs = reflex_function(model, alpha0, sc.q, sc.b, sc.Gp, sc.Gd, x0=x0,
@@ -71,8 +73,6 @@ def delayed_equilibrium(model, alpha0, sc, x_start=None, tol: float = EQUILIBRIU
     """x̄ with θ̇ = 0 and f(x̄, x̄) = 0 (18 accelerations in the 18 angles), by scipy's hybrid
     Newton method. Returns (x̄, residual ‖θ̈‖∞, message)."""
     from scipy.optimize import root
-
-    from .spine_main import scenario_reference
 
     f = reflex_rhs(model, alpha0, sc, kernel=kernel)
     x_start = scenario_reference(model, sc)[0] if x_start is None else np.asarray(x_start, float)
@@ -103,9 +103,6 @@ def spinedyn(model, alpha0, sc, tau: float, *, history: str = "equilibrium",
     instantaneous Jacobian at the optimum, given to the implicit integrator (else it estimates
     one by differences). ``kernel``: the right-hand side's path (:func:`reflex_rhs`). Never raises
     for a diverging or failing integration: the status says so."""
-    from .dde import solve_dde
-    from .stability_metrics import distance_from_equilibrium, stability_trend
-
     alpha0 = np.asarray(alpha0, float)
     xbar, eq_res, eq_msg = delayed_equilibrium(model, alpha0, sc, kernel=kernel)
     if not math.isfinite(eq_res) or eq_res > 1e-6:

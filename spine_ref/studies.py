@@ -25,7 +25,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .spine_main import Scenario, run_scenario
+from .costfun import costfun
+from .files import atomic_write
+from .model import MUSCLE_GROUPS, muscle_group
+from .optimize import optimize
+from .output import write_results
+from .plots import _plt, save
+from .spine_main import Scenario, build_problem, delay_parts, run_scenario, scenario_model
+from .tdinvest import tdinvest
 
 STIFFNESS_GAINS = (0.9, 1, 2, 4, 5, 10, 15, 20, 25, 30, 35, 40)
 LORDOSIS_CASES = ("hypolordosis_10", "hypolordosis_32.1", "normal_58.1", "hyperlordosis_84.1",
@@ -33,26 +40,8 @@ LORDOSIS_CASES = ("hypolordosis_10", "hypolordosis_32.1", "normal_58.1", "hyperl
 QCRIT_CASES = ("hypolordosis_32.1", "normal_58.1", "hyperlordosis_84.1")
 BASE = Scenario(case="normal_58.1", load_N=200.0, q=20.0, b=2.0, Gp=10.0, Gd=0.0, simulate=False)
 
-#: muscle groups of SPEC §11 by name stem (side letter removed)
-MUSCLE_GROUPS = {
-    "external obliques": "ExtOb", "internal obliques": "IntOb", "pars lumborum": "ParsL",
-    "longissimus thoracis": "LongT", "latissimus dorsi": "LatD", "multifidus": "Mult",
-    "quadratus lumborum": "Quad", "iliocostalis lumborum": "IlioLum", "rectus abdominis": "RectAb",
-    "psoas": "Psoa",
-}
-
-
-def muscle_group(name: str) -> str:
-    stem = name[1:]
-    for group, prefix in MUSCLE_GROUPS.items():
-        if stem.startswith(prefix):
-            return group
-    return "other"
-
-
 def power_shares(names, alpha, masses) -> dict[str, float]:
     """Share of metabolic power per muscle group (fractions summing to 1)."""
-    from .costfun import costfun
     per = np.array([costfun(np.array([a]), np.array([m]))[0] for a, m in zip(alpha, masses)])
     total = per.sum()
     out = {g: 0.0 for g in list(MUSCLE_GROUPS) + ["other"]}
@@ -71,14 +60,10 @@ def asymmetry(names, alpha) -> float:
 def stable_optimum_exists(sc: Scenario) -> tuple[bool, object]:
     """Whether the optimisation of ``sc`` finds a stable optimum (no simulation). With the reading
     ``reflex_limit_in_stable`` the optimum must also have a delay margin τm ≥ 60 ms (SPEC §9)."""
-    from .optimize import optimize
-    from .spine_main import build_problem, delay_parts, scenario_model
-
     problem, pieces = build_problem(scenario_model(sc), sc)
     opt = optimize(problem, n_starts=sc.n_starts, seed=sc.seed, margin=sc.margin)
     ok = bool(opt.success)
     if ok and sc.readings.reflex_limit_in_stable:
-        from .tdinvest import tdinvest
         dm = tdinvest(*delay_parts(problem, pieces, opt.alpha))
         ok = bool(dm.stable_at_zero_delay and not dm.below_reflex_limit)
     return ok, opt
@@ -143,7 +128,6 @@ def _row(res) -> dict:
 
 
 def _write_rows(path: Path, rows: list[dict]):
-    from .output import atomic_write
     def w(p):
         with open(p, "w", newline="", encoding="utf-8") as fh:
             wr = csv.DictWriter(fh, fieldnames=list(rows[0]))
@@ -167,44 +151,8 @@ def run_scenarios(scenarios, executor=None, progress=lambda m: None, what: str =
     return executor.map(run_scenario, scenarios)
 
 
-def run_study(name: str, out_dir, *, n_starts: int = 5, simulate: bool = False,
-              progress=print, gains=STIFFNESS_GAINS, cases=LORDOSIS_CASES,
-              qcrit_cases=QCRIT_CASES, loads=(0.0, 200.0), q_step: float = 0.1,
-              readings="spec", executor=None) -> Path:
-    """Run study ``name`` ("stiffness", "lordosis", "qcritical") and write CSV, JSON and plots to
-    ``out_dir/study_<name>/``. The keyword lists default to the thesis's (SPEC §11); smaller ones
-    make quick runs. The destination is checked before anything is computed, and the folder is
-    written to a temporary sibling and renamed when complete (:mod:`spine_ref.output`): an
-    interrupted study leaves no partial folder (and an earlier one of the same name intact).
-    Each CSV row carries the scenario's ``verdict`` and ``verdict_reason``
-    (:data:`spine_ref.spine_main.VERDICTS`). ``executor``: run the scenario lists in parallel
-    (:func:`run_scenarios`)."""
-    from .output import atomic_folder, check_output_dir
-    from .studies_future import FUTURE_STUDIES, run_future_study
-    if name in FUTURE_STUDIES:   # the future-work studies (SPEC §11, spine_ref/studies_future.py)
-        return run_future_study(name, out_dir, n_starts=n_starts, progress=progress,
-                                readings=readings, q_step=q_step)
-    from .readings import get_readings
-
-    if name not in ("stiffness", "lordosis", "qcritical"):
-        from .errors import SpineRefInputError
-        raise SpineRefInputError(f"unknown study {name!r}; one of stiffness, lordosis, qcritical",
-                                 parameter="name")
-    check_output_dir(out_dir)
-    rd_name = get_readings(readings).name
-    final = Path(out_dir) / (f"study_{name}" + ("" if rd_name == "spec" else f"_{rd_name}"))
-    base = replace(BASE, n_starts=n_starts, readings=get_readings(readings))
-    with atomic_folder(final) as folder:
-        _run_study(name, folder, base, simulate, progress, gains, cases, qcrit_cases, loads,
-                   q_step, executor)
-    return final
-
-
 def _run_study(name, folder: Path, base: Scenario, simulate, progress, gains, cases, qcrit_cases,
                loads, q_step, executor=None):
-    from .output import atomic_write
-    from .plots import _plt, save
-
     summary = {"study": name, "base": base.to_dict()}
     if name == "stiffness":
         rows = [_row(r) for r in run_scenarios([replace(base, q=float(q)) for q in gains],
@@ -240,7 +188,6 @@ def _run_study(name, folder: Path, base: Scenario, simulate, progress, gains, ca
             if res.simulation is not None:
                 tr = res.simulation.trend
                 row["D_verdict"] = None if tr is None else tr.verdict
-                from .output import write_results
                 write_results(res, folder / "simulations")
             rows.append(row)
         keys = sorted({k for r in rows for k in r})

@@ -34,8 +34,12 @@ from pathlib import Path
 
 import numpy as np
 
+from .files import atomic_write
 from .musclemodel import StiffnessLaw
-from .spine_main import LoadSpec, Posture, run_scenario
+from .plots import _plt, save
+from .readings import get_readings
+from .scenario import LoadSpec, Posture
+from .spine_main import run_scenario
 from .studies import (BASE, LORDOSIS_CASES, QCRIT_CASES, STIFFNESS_GAINS, _row, _write_rows,
                       asymmetry, json_clean, power_shares, q_critical)
 
@@ -95,10 +99,6 @@ def run_future_study(name: str, out_dir, *, n_starts: int = 5, progress=print, r
     smaller lists make quick runs. ``qcrit_discs_off`` adds the discs-off q_critical searches
     (each unstable probe is a full 5-start failure, ≈ 1–4 min on a loaded 2-core machine, so they
     are off by default). Returns the folder."""
-    from .plots import _plt, save
-    from .readings import get_readings
-    from .output import atomic_write
-
     if name not in FUTURE_STUDIES:
         raise ValueError(f"unknown future-work study {name!r}; known: {FUTURE_STUDIES}")
     rd = get_readings(readings)

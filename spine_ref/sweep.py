@@ -52,6 +52,11 @@ from typing import Callable
 import numpy as np
 
 from .errors import SpineRefInputError
+from .executor import DaskExecutor
+from .files import atomic_write
+from .plots import _plt, save
+from .readings import Readings, get_readings
+from .spine_main import Scenario, run_scenario
 from .sweepstore import canonical_json, code_version, export_rows, open_store, point_key
 
 METHODS = ("grid", "random", "lhs", "morris", "sobol")
@@ -217,7 +222,6 @@ def point_definition(spec: SweepSpec, u) -> dict:
     d = json.loads(json.dumps(spec.base))
     if isinstance(d.get("readings"), str) and any(f.name.startswith("readings.")
                                                   for f in spec.factors):
-        from .readings import get_readings
         d["readings"] = {k: v for k, v in get_readings(d["readings"]).to_dict().items()
                          if k != "name"}   # a changed set is no longer the named one
     for f, x in zip(spec.factors, u):
@@ -243,9 +247,6 @@ class Evaluator:
 
 def canonical_scenario(d: dict) -> dict:
     """``Scenario(**d).to_dict()`` with every float field a float (so 20 and 20.0 hash equal)."""
-    from .readings import Readings
-    from .spine_main import Scenario
-
     d = dict(d)
     rd = d.get("readings")
     if isinstance(rd, dict):
@@ -301,8 +302,6 @@ def evaluate_scenario(definition: dict) -> dict:
     """Worker function: run the scenario of ``definition`` (``Scenario.to_dict()`` form) and
     return its store row. Never raises for solver trouble (run_scenario reports it); an
     unexpected exception becomes an error row with its traceback."""
-    from .spine_main import Scenario, run_scenario
-
     t0 = time.perf_counter()
     try:
         res = run_scenario(Scenario.from_dict({**definition,
@@ -318,7 +317,6 @@ def evaluate_scenario(definition: dict) -> dict:
 
 
 def _readings(d):
-    from .readings import Readings
     return Readings.from_dict(d) if isinstance(d, dict) else d
 
 
@@ -437,7 +435,6 @@ def run_sweep(spec, store, executor=None, *, evaluator: Evaluator = SCENARIO, pr
 
     own = executor is None
     if own:
-        from .executor import DaskExecutor
         executor = DaskExecutor()
     t0 = time.perf_counter()
     try:
@@ -568,8 +565,6 @@ def indices_table(analysis: dict) -> list[dict]:
 def plot_indices(analysis: dict, path) -> Path | None:
     """Morris: μ* (with its confidence interval) against σ per output; Sobol: S1 and ST bars with
     confidence intervals; RBD-FAST: S1 bars. One panel per output."""
-    from .plots import _plt, save
-
     panels = [(o, r) for o, r in analysis.items() if any(c in r for c in ("mu_star", "S1"))]
     if not panels:
         return None
@@ -621,8 +616,6 @@ def write_outputs(run: SweepRun, out_dir, *, plots: bool = True) -> Path:
     """``out_dir``: results.csv (every point of the design's store rows), indices.csv,
     indices.md, indices.png, sweep.json (spec, code version, counts, wall time). Atomic writes."""
     from tabulate import tabulate
-
-    from .output import atomic_write
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -22,6 +22,9 @@ import sqlite3
 from pathlib import Path
 from typing import Iterable, Iterator, Protocol
 
+from . import __version__
+from .files import atomic_write
+
 #: modules that cannot change a result (drivers, output, reporting): left out of the code version,
 #: so editing a progress message does not invalidate every stored row
 _NOT_RESULT_MODULES = frozenset({"cli.py", "sweep.py", "sweepstore.py", "executor.py", "plots.py",
@@ -36,7 +39,6 @@ def code_version() -> str:
     Content-based, so it works without git and changes with any uncommitted edit."""
     global _CODE_VERSION
     if _CODE_VERSION is None:
-        from . import __version__
         root = Path(__file__).resolve().parent
         h = hashlib.sha256()
         files = sorted(p for p in root.rglob("*") if p.is_file() and "__pycache__" not in p.parts
@@ -182,8 +184,6 @@ def export_rows(rows: list[dict], path) -> Path:
     """Write stored rows to ``path`` (``.csv``, or ``.parquet`` through pyarrow). Columns: key,
     code version, status, verdict, the scalar results, then the flattened definition
     (``def.<field>``). Written atomically."""
-    from .output import atomic_write
-
     path = Path(path)
     table = []
     for r in rows:

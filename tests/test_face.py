@@ -129,7 +129,7 @@ def test_study_csv_has_verdict_columns(tmp_path):
     """Issue case 1: the study CSVs had no column for either verdict."""
     import csv
 
-    from spine_ref.studies import run_study
+    from spine_ref.study_runner import run_study
     folder = run_study("stiffness", tmp_path, gains=(20,), q_step=40.0, n_starts=2,
                        progress=lambda m: None)
     with (folder / "stiffness.csv").open(encoding="utf-8", newline="") as fh:
@@ -187,7 +187,7 @@ def test_bad_destination_is_a_clear_error_before_computing(tmp_path, capsys, mon
                                                            command, bad):
     """Issue case 3: an unwritable or wrong ``--out`` was a traceback found after the
     computation, for run, verify, study and oracle export."""
-    for target in ("spine_ref.spine_main.run_scenario", "spine_ref.studies.run_study",
+    for target in ("spine_ref.spine_main.run_scenario", "spine_ref.study_runner.run_study",
                    "verification_tasks.registry.run_all", "spine_ref.oracle.export"):
         monkeypatch.setattr(target, _never)
     f = tmp_path / "afile"

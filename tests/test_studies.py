@@ -5,7 +5,8 @@ from dataclasses import replace
 import pytest
 
 from spine_ref.studies import (BASE, MUSCLE_GROUPS, asymmetry, muscle_group, power_shares,
-                               q_critical, run_study)
+                               q_critical)
+from spine_ref.study_runner import run_study
 
 pytestmark = [pytest.mark.task_12]
 

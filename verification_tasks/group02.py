@@ -23,6 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
+# default_musclefile_path: the checks use spine_ref only to locate the file
+from spine_ref.load_musclefile import default_musclefile_path, load_musclefile
+
 from .references import xlsx_reader
 from .registry import check, check_bool, compare, task
 
@@ -62,8 +65,6 @@ def _same_text(a: Path, b: Path) -> bool:
 
 
 def _musclefile_outputs(ctx) -> dict[str, np.ndarray]:
-    from spine_ref.load_musclefile import load_musclefile
-
     def load():
         mf = load_musclefile()
         pts = np.full((mf.n_muscles, 8), "", dtype=object)
@@ -352,8 +353,6 @@ def outputs_2_5(ctx):
 
 @outputs_2_5.checks
 def checks_2_5(ctx, out):
-    from spine_ref.load_musclefile import default_musclefile_path  # only to locate the file
-
     names, M_ref = xlsx_reader.legacy_M(default_musclefile_path())
     return [
         check_bool("same muscle names in the same order", [str(n) for n in out["muscle_names"]]

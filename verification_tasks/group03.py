@@ -11,6 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
+# default_forcefile_path: the checks use spine_ref only to locate the file
+from spine_ref.load_forcefile import default_forcefile_path, load_forcefile, thesis_load
+
 from .references import xlsx_reader
 from .registry import check, check_bool, compare, task
 
@@ -28,8 +31,6 @@ EXACT = ("same decimal literals parsed by float() on both sides, no arithmetic: 
 
 
 def _outputs(ctx):
-    from spine_ref.load_forcefile import load_forcefile, thesis_load
-
     def load():
         ff = load_forcefile()
         fo = load_forcefile(sheet="LoadLift_follower")
@@ -104,8 +105,6 @@ def outputs_3_2(ctx):
 
 @outputs_3_2.checks
 def checks_3_2(ctx, out):
-    from spine_ref.load_forcefile import default_forcefile_path  # only to locate the file
-
     path = default_forcefile_path()
     names, mags, kinds, E = xlsx_reader.legacy_E(path, "LoadLift")
     _, mags_f, kinds_f, E_f = xlsx_reader.legacy_E(path, "LoadLift_follower")

@@ -15,6 +15,7 @@ from legacy_fixtures import legacy_kinematics as lk
 from spine_ref.kinematics import kinematics
 from spine_ref.rotate_anatomy import muscle_lengths
 
+from .references.opensim_model import opensim_checks_7_1_exported
 from .references.opensim_paths import opensim_checks_7_1
 from .references.text_anatomy import paths
 from .registry import compare, task
@@ -131,7 +132,6 @@ def checks_7_2(ctx, out):
 
 
 # ---- third-party engine on the exported model (issue 11; appended, additive) ------------------
-from .references.opensim_model import opensim_checks_7_1_exported  # noqa: E402
 
 _checks_7_1_without_export = outputs_7_1.checks_fn
 outputs_7_1.reference += ("; the exported spine_ref .osim (spine_ref.export_osim) loaded by "

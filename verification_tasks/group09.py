@@ -15,6 +15,7 @@ from legacy_fixtures import symbolic_lagrange as sl
 from spine_ref.dynam import dynam
 from spine_ref.kinematics import kinematics
 
+from .references.opensim_model import opensim_checks_9_2_exported
 from .registry import compare, task
 
 EPS = np.finfo(float).eps
@@ -170,7 +171,6 @@ def checks_9_4(ctx, out):
 
 
 # ---- third-party engine on the exported model (issue 11; appended, additive) ------------------
-from .references.opensim_model import opensim_checks_9_2_exported  # noqa: E402
 
 _checks_9_2_without_export = outputs_9_2.checks_fn
 outputs_9_2.reference += ("; the exported spine_ref .osim in OpenSim 4.6 (SimbodyMatterSubsystem."

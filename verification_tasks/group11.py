@@ -21,8 +21,10 @@ from legacy_fixtures import legacy_kinematics as lk
 from spine_ref.generalized_force import disc_Q, generalized_force, load_Q, muscle_Q
 from spine_ref.ivd_calcs import ivd_calcs
 from spine_ref.kinematics import kinematics
+from spine_ref.load_forcefile import default_forcefile_path  # the checks: only to locate the file
 
-from .references import spec_constants, trunk_rhs, xlsx_reader
+from .references import spec_constants, text_anatomy, trunk_rhs, xlsx_reader
+from .references.opensim_model import opensim_checks_11_1_exported
 from .registry import compare, task
 
 EPS = np.finfo(float).eps
@@ -37,7 +39,6 @@ def _tensions(ctx):
 
 
 def _ref_muscle(ctx, th, T):
-    from .references import text_anatomy
     p = ctx.params
     lam, L, Lp = p.lordosis_rad, p.spacings, p.Lp
     text = text_anatomy.paths()
@@ -49,7 +50,6 @@ def _ref_muscle(ctx, th, T):
 
 
 def _ref_load(ctx, th):
-    from spine_ref.load_forcefile import default_forcefile_path  # only to locate the file
     _, mags, kinds, E = xlsx_reader.legacy_E(default_forcefile_path(), "LoadLift")
     return trunk_rhs.load_Q(ctx.params, th, E, mags, kinds)
 
@@ -78,7 +78,6 @@ def checks_11_1(ctx, out):
     Qm, Ql, Qd = _ref_muscle(ctx, th, T), _ref_load(ctx, th), _ref_disc(ctx, th, M)
     # round-off: ≈ 150 segment terms of |T|·|moment arm| (≤ 0.6 m), each a few rounded products
     tol_m = 64 * EPS * float(np.sum(np.abs(T))) * 0.6
-    from spine_ref.load_forcefile import default_forcefile_path
     tol_l = 64 * EPS * float(np.sum(xlsx_reader.legacy_E(default_forcefile_path())[1])) * 0.8
     tol_d = 64 * EPS * float(np.sum(np.abs(M)))
     return [
@@ -94,7 +93,6 @@ def checks_11_1(ctx, out):
 
 
 # ---- third-party engine on the exported model (issue 11; appended, additive) ------------------
-from .references.opensim_model import opensim_checks_11_1_exported  # noqa: E402
 
 _checks_11_1_without_export = outputs_11_1.checks_fn
 outputs_11_1.reference += ("; the exported spine_ref .osim in OpenSim 4.6: inverse dynamics of "

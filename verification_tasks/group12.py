@@ -9,10 +9,15 @@ from __future__ import annotations
 import numpy as np
 
 from legacy_fixtures import pinocchio_chain as pc
+from spine_ref.costfun import costfun
 from spine_ref.jacobians import jacobian_pieces
+from spine_ref.optimize import optimize
+from spine_ref.spine_main import Scenario, build_problem
 from spine_ref.spineacc import affine_split, constraints, state_derivative
 
-from .references import spec_constants
+from .group03 import HAND_ROW
+from .references import spec_constants, trunk_rhs
+from .references.hand_costfun import HAND_ALPHA, HAND_MASSES, HAND_POWER
 from .references.spec_constants import FD_STEP_RAD
 from .registry import check, check_bool, compare, task
 
@@ -31,15 +36,12 @@ def _thesis(ctx):
 def _cs_dML(model):
     """∂ML/∂θ (90, 18) at θ = 0 by complex step of the independent legacy chain along the text
     paths (by muscle name)."""
-    from .references import trunk_rhs
     return trunk_rhs.muscle_lengths_and_arms(model.params, model.names, np.zeros(18))[1]
 
 
 def _cs_load_Q(model, load_N=THESIS_LOAD_N):
     """Generalised force of the thesis load at θ = 0: the hand-typed T4 row of task 3.1
     (group03.HAND_ROW), a ``load_N`` dead load (SPEC §4, §11), by complex step."""
-    from .group03 import HAND_ROW
-    from .references import trunk_rhs
     return trunk_rhs.load_Q(model.params, np.zeros(18), [HAND_ROW], [load_N], ["dead"])
 
 
@@ -231,9 +233,6 @@ def thesis_optimum(ctx, case: str = "normal_58.1", load_N: float = 200.0) -> dic
     seed 0) for a lordosis case and load, shared across tasks through
     ``ctx.memo(("thesis_optimum", case, load_N))``. Returns a dict: model, scenario, problem,
     pieces (forward-difference JacobianPieces the optimiser saw), result (OptimizationResult)."""
-    from spine_ref.optimize import optimize
-    from spine_ref.spine_main import Scenario, build_problem
-
     def build():
         model = ctx.thesis_model(case, load_N)
         sc = Scenario(case=case, load_N=load_N)
@@ -429,9 +428,6 @@ def _hand_power(alpha, masses) -> float:
       "ρ·PCSA·x0 from the text PCSA and legacy kinematics; hand case of hand_costfun; the same "
       "optimum from a second stability formulation (spectral abscissa)", kind="hand calculation")
 def outputs_12_6(ctx):
-    from spine_ref.costfun import costfun
-
-    from .references.hand_costfun import HAND_ALPHA, HAND_MASSES
     opt = thesis_optimum(ctx)
     r, prob = opt["result"], opt["problem"]
     return {"P_hand_case": np.array(costfun(HAND_ALPHA, HAND_MASSES)[0]),
@@ -444,7 +440,6 @@ def _kkt_multipliers(problem, alpha):
     """Least-squares Lagrange multipliers at α of: row-scaled equilibrium (ν) and the critical
     eigenvalue (μ), from stationarity on the free activations (0 < α < 1):
     ∇P + Asᵀν + μ∇Re λ₁ = 0. Returns ν, μ, the stationarity residual, As, scale s."""
-    from spine_ref.costfun import costfun
     J = problem.jacobian(alpha)
     _, _, vl, vr = _eig_condition(J)
     w, v = vl[:, 0], vr[:, 0]
@@ -460,9 +455,6 @@ def _kkt_multipliers(problem, alpha):
 
 @outputs_12_6.checks
 def checks_12_6(ctx, out):
-    from spine_ref.optimize import optimize
-
-    from .references.hand_costfun import HAND_POWER
     opt = thesis_optimum(ctx)
     model, problem = opt["model"], opt["problem"]
     res = [compare("P of the 3-muscle hand case (hand_costfun.py)", out["P_hand_case"],

@@ -27,12 +27,17 @@ import math
 
 import numpy as np
 
+from spine_ref.spine_main import Scenario
+from spine_ref.spinedyn import spinedyn
 from spine_ref.tdinvest import tdinvest
 from verification_tasks.references.closed_form_delay import (BLOCKS, block_diagonal, scalar_margin,
                                                          second_order, second_order_crossings)
 from verification_tasks.references.linear_dde_exact import trunk_like_delay_system
 from verification_tasks.references.pseudospectral import rightmost_roots, spectral_abscissa
 
+from .group03 import HAND_ROW
+from .group12 import thesis_optimum as _g12
+from .references.trunk_rhs import resting_acceleration
 from .registry import check, check_bool, compare, task
 
 SCALAR = [(-1.0, -2.0), (0.0, -1.0), (0.5, -1.0), (-3.0, -3.5), (2.0, -10.0)]
@@ -59,7 +64,6 @@ def thesis_problem(ctx, case=THESIS_CASE, load_N=THESIS_LOAD):
 def _shared_optimum(ctx, case, load_N) -> dict:
     # one record for all tasks: group12.thesis_optimum memoises ("thesis_optimum", case, load_N)
     # as a dict {model, scenario, problem, pieces, result}
-    from .group12 import thesis_optimum as _g12
 
     return _g12(ctx, case, load_N)
 
@@ -124,9 +128,6 @@ def thesis_sim(ctx, factor, case=THESIS_CASE, load_N=THESIS_LOAD, **scenario):
     """spinedyn at factor·τm (Scenario defaults: 5 s, dde23 tolerances, no clipping) (memoised).
     Raises :class:`DelayInputsRejected` when τm fails the sanity check (never a long run on a
     wrong τm)."""
-    from spine_ref.spine_main import Scenario
-    from spine_ref.spinedyn import spinedyn
-
     ok, why = thesis_delay_sanity(ctx, case, load_N)
     if not ok:
         raise DelayInputsRejected(f"{case}: delay-margin inputs rejected before simulating: {why}")
@@ -150,11 +151,6 @@ def xbar_check(ctx, case, load_N, xbar):
     """The simulation's delayed equilibrium x̄ (36,) against the FULL nonlinear delay model
     evaluated on the reference side (references.trunk_rhs: Pinocchio, legacy chain, SPEC §7
     formulas typed, swing–twist discs, hand-typed load) with x(t − τ) = x̄: θ̇̄ = 0 and θ̈ = 0."""
-    from spine_ref.spine_main import Scenario
-
-    from .group03 import HAND_ROW
-    from .references.trunk_rhs import resting_acceleration
-
     name = (f"{case}: delayed equilibrium x̄ of the simulation: |θ̈(x̄, x(t−τ) = x̄)| of the full "
             f"nonlinear model, evaluated independently (Pinocchio, legacy chain, SPEC §7)")
     xbar = np.asarray(xbar, float)
@@ -203,8 +199,6 @@ def model_checks_15_1(ctx, out: dict) -> list:
     """Reference side: the Chebyshev pseudospectral rightmost root of each case's (Ji, Jd)
     (no Chen sweep involved), its sign at 0.99/1.01·τm, the Newton-polished root at τm on the
     axis at ω_c; and the simulation verdict at 0.99·τm."""
-    from verification_tasks.references.pseudospectral import rightmost_roots
-
     res = []
     for i, case in enumerate(CASES_15):
         opt = thesis_optimum(ctx, case)

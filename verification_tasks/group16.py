@@ -24,11 +24,15 @@ import math
 import numpy as np
 
 from spine_ref.dde import solve_dde
+from spine_ref.jacobians import jacobian_pieces
+from spine_ref.spine_main import Scenario
+from spine_ref.spinedyn import spinedyn
 from spine_ref.stability_metrics import distance_from_equilibrium, stability_trend
 from spine_ref.tdinvest import tdinvest
 from verification_tasks.references.linear_dde_exact import (linear_exact, scalar_exact,
                                                             trunk_like_delay_system,
                                                             unit_delay_decay)
+from verification_tasks.references.pseudospectral import rightmost_roots
 
 from .group15 import (PS_N, THESIS_CASE, THESIS_LOAD, thesis_delay, thesis_delay_sanity,
                       thesis_optimum, thesis_sim, xbar_check)
@@ -86,9 +90,6 @@ def _linear_dde(Ji, Jd, xbar, tau, deg, t_end, te, rtol=LIN_RTOL, atol=LIN_ATOL)
 
 
 def _accurate_parts(ctx, xbar):
-    from spine_ref.jacobians import jacobian_pieces
-    from spine_ref.spine_main import Scenario
-
     def run():
         sc = Scenario()
         p = jacobian_pieces(ctx.thesis_model(THESIS_CASE, THESIS_LOAD), q=sc.q, b=sc.b,
@@ -128,9 +129,6 @@ def model_outputs_16_1(ctx) -> dict[str, np.ndarray]:
 
 
 def _nl_small(ctx, deg, te):
-    from spine_ref.spine_main import Scenario
-    from spine_ref.spinedyn import spinedyn
-
     Ji, _, dm = thesis_delay(ctx)
     sc = Scenario(t_end=LIN_T, clip_activation=False, rtol=LIN_RTOL, atol=LIN_ATOL,
                   disturbance_deg=deg)
@@ -142,8 +140,6 @@ def model_checks_16_1(ctx, out: dict) -> list:
     """Reference side: the thesis's verdicts (D falls below τm, grows above); growth rates against
     the pseudospectral rightmost root (no simulation involved); the nonlinear response against
     the linear delay system simulated from the same initial condition."""
-    from verification_tasks.references.pseudospectral import rightmost_roots
-
     res = []
     sane, why = thesis_delay_sanity(ctx)
     res.append(check_bool("trunk: delay-margin inputs sane before simulating (τm finite, ≥ 10 ms, "

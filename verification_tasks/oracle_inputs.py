@@ -22,6 +22,25 @@ from typing import Callable
 
 import numpy as np
 
+from spine_ref.model_parameters import lordosis_cases
+
+from . import group14 as g14
+from . import group15 as g15
+from . import group16 as g16
+from .group01 import SPEC_VALUES
+from .group04 import _angles
+from .group07 import HAND_PATHS, _HAND_STATE, _sagittal_state
+from .group08 import _Q
+from .group09 import _states
+from .group10 import SMALL_EPS, _pango_state, _random_states, _small_states
+from .group11 import _tensions
+from .group12 import CASES_12_2, _states_12_3
+from .group13 import HAND, _activations
+from .group15 import SECOND
+from .references.closed_form_delay import BLOCKS, block_diagonal, second_order
+from .references.hand_costfun import HAND_ALPHA, HAND_MASSES
+from .references.linear_dde_exact import trunk_like_delay_system
+
 #: the frame/axis convention every array uses (SPEC §1)
 FRAME = ("N: axis 1 right, 2 anterior, 3 up (inertial, pelvis-fixed); bodies 0 = thorax/cervical, "
          "1..5 = L1..L5, 6 = pelvis")
@@ -70,7 +89,6 @@ def _thesis_lengths(ctx):
 
 # ---- input builders (each calls the group module's own helper) -------------------------------
 def _in_1_1(ctx):
-    from .group01 import SPEC_VALUES
     return {"thesis_value_names": np.array(list(SPEC_VALUES)),
             "franklin_value_names": np.array(["la", "lb", "m0"] + [f"Lord_Angs[{i}]" for i in range(7)])}
 
@@ -80,37 +98,29 @@ def _in_stateo(ctx):
 
 
 def _in_4_1(ctx):
-    from .group04 import _angles
     th, thd = _angles(ctx)
     return {"x": np.concatenate([th, thd])}
 
 
 def _in_7_1(ctx):
-    from .group07 import _sagittal_state
     return {"x": ctx.stateo, "x_sagittal": _sagittal_state(ctx)}
 
 
 def _in_7_2(ctx):
-    from .group07 import _HAND_STATE, HAND_PATHS
     return {"x": _HAND_STATE, "muscles": np.array(list(HAND_PATHS)), **_thesis_lengths(ctx)}
 
 
 def _in_8_2(ctx):
-    from .group08 import _Q
     x = np.zeros(36)
     x[0] = _Q
     return {"x": x, "load_N": np.array(200.0), **_thesis_lengths(ctx)}
 
 
 def _in_9(ctx):
-    from .group09 import _states
     return {"X": _states(ctx)}
 
 
 def _in_10(ctx, small=True):
-    from spine_ref.model_parameters import lordosis_cases
-
-    from .group10 import SMALL_EPS, _pango_state, _random_states, _small_states
     out = {"x_stateo": ctx.stateo, "x_pango": _pango_state(ctx), "X_random": _random_states()}
     if small:
         out.update({"X_small": _small_states(), "small_eps": np.array(SMALL_EPS),
@@ -119,7 +129,6 @@ def _in_10(ctx, small=True):
 
 
 def _in_11_1(ctx):
-    from .group11 import _tensions
     return {"x": ctx.stateo, "T": _tensions(ctx)}
 
 
@@ -136,26 +145,22 @@ def _in_12_1(ctx):
 
 
 def _in_12_2(ctx):
-    from .group12 import CASES_12_2
     return {"cases": np.array([c for c, _ in CASES_12_2]),
             "loads_N": np.array([ld for _, ld in CASES_12_2]), **_gains(),
             "n_starts": np.array(5), "seed": np.array(0)}
 
 
 def _in_12_3(ctx):
-    from .group12 import _states_12_3
     return {**_thesis_case(), "X": _states_12_3(ctx), **_gains()}
 
 
 def _in_12_6(ctx):
-    from .references.hand_costfun import HAND_ALPHA, HAND_MASSES
     return {**_thesis_case(), **_gains(), "hand_alpha": np.asarray(HAND_ALPHA, float),
             "hand_masses_kg": np.asarray(HAND_MASSES, float), "n_starts": np.array(5),
             "seed": np.array(0)}
 
 
 def _in_13_1(ctx):
-    from .group13 import HAND, _activations
     a1, a2 = _activations(ctx.model.n_muscles)
     return {"x": ctx.stateo, "alpha1": a1, "alpha2": a2, "alpha_mix": 0.3 * a1 + 0.7 * a2,
             "q": np.array(20.0), "b_s": np.array(2.0), "x0_for_mass_at_0p1m": np.full(90, 0.1),
@@ -164,22 +169,18 @@ def _in_13_1(ctx):
 
 
 def _in_14_1(ctx):
-    from . import group14 as g
-    _, _, _, _, _, _, a1, a2 = g._model_inputs(ctx)
-    s = np.random.default_rng(g.SEED + 1).uniform(-1, 1, ctx.model.n_muscles)
-    cases = np.array([g.CASES[c] for c in sorted(g.CASES)])
+    _, _, _, _, _, _, a1, a2 = g14._model_inputs(ctx)
+    s = np.random.default_rng(g14.SEED + 1).uniform(-1, 1, ctx.model.n_muscles)
+    cases = np.array([g14.CASES[c] for c in sorted(g14.CASES)])
     return {"x": ctx.stateo, "x_delayed": np.concatenate([0.01 * ctx.pango, 0.1 * ctx.stateo[18:]]),
             "alpha1": a1, "alpha2": a2, "alpha_mix": 0.25 * a1 + 0.75 * a2, "s": s,
-            "eps": np.array([1e-2, 1e-3]), "q": np.array(g.Q), "b_s": np.array(g.B),
-            "Gp": np.array(g.GP), "Gd": np.array(g.GD), "hand_fmax_N": np.array(g.FMAX),
-            "hand_x0_m": np.array(g.X0), "hand_cases_a0_x_xd_xdel_xddel": cases}
+            "eps": np.array([1e-2, 1e-3]), "q": np.array(g14.Q), "b_s": np.array(g14.B),
+            "Gp": np.array(g14.GP), "Gd": np.array(g14.GD), "hand_fmax_N": np.array(g14.FMAX),
+            "hand_x0_m": np.array(g14.X0), "hand_cases_a0_x_xd_xdel_xddel": cases}
 
 
 def _delay_systems():
     """The linear delay systems x_dot = Ji x(t) + Jd x(t - tau) as explicit matrices."""
-    from .group15 import SECOND
-    from .references.closed_form_delay import BLOCKS, block_diagonal, second_order
-    from .references.linear_dde_exact import trunk_like_delay_system
     out = {}
     for i, prm in enumerate(SECOND):
         out[f"second_{i}_Ji"], out[f"second_{i}_Jd"] = (np.asarray(m, float) for m in second_order(*prm))
@@ -189,19 +190,17 @@ def _delay_systems():
 
 
 def _in_15_1(ctx):
-    from . import group15 as g
-    return {**_delay_systems(), "scalar_a_b": np.array(g.SCALAR), "second_order_params": np.array(g.SECOND),
+    return {**_delay_systems(), "scalar_a_b": np.array(g15.SCALAR), "second_order_params": np.array(g15.SECOND),
             "delay_independent_a_b": np.array([(-1.0, -1.0), (-2.0, 1.0)]),
-            "cases": np.array(list(g.CASES_15)), "load_N": np.array(200.0), **_gains()}
+            "cases": np.array(list(g15.CASES_15)), "load_N": np.array(200.0), **_gains()}
 
 
 def _in_16_1(ctx):
-    from . import group16 as g
-    A, B, h = g._sys36()
+    A, B, h = g16._sys36()
     ds = _delay_systems()
-    return {"pipeline_Ji": ds["sys36_Ji"], "pipeline_Jd": ds["sys36_Jd"], "t_unit": g.T_UNIT, "t_scalar": g.T_SCAL, "t_sys36": g.T_36, "sys36_A": A,
-            "sys36_B": B, "sys36_history": h, "factors": np.array(g.FACTORS),
-            "t_long_s": np.array(g.T_LONG), "t_lin_s": np.array(g.LIN_T),
+    return {"pipeline_Ji": ds["sys36_Ji"], "pipeline_Jd": ds["sys36_Jd"], "t_unit": g16.T_UNIT, "t_scalar": g16.T_SCAL, "t_sys36": g16.T_36, "sys36_A": A,
+            "sys36_B": B, "sys36_history": h, "factors": np.array(g16.FACTORS),
+            "t_long_s": np.array(g16.T_LONG), "t_lin_s": np.array(g16.LIN_T),
             "disturbances_deg": np.array([0.0, 0.01, -0.01]), **_thesis_case(), **_gains()}
 
 

@@ -28,6 +28,12 @@ from typing import Callable
 
 import numpy as np
 
+from spine_ref.dde import deadline
+from spine_ref.model import build_model
+from spine_ref.model_parameters import lordosis_case, verification
+from spine_ref.optimize import _BlasThreads
+from verification_tasks.inputs import load_verification_inputs
+
 KINDS = ("hand calculation", "closed form", "identity/property", "independent implementation",
          "independent derivation", "third-party engine", "golden array", "legacy data")
 
@@ -127,17 +133,14 @@ class Context:
 
     @cached_property
     def params(self):
-        from spine_ref.model_parameters import verification
         return verification()
 
     @cached_property
     def model(self):
-        from spine_ref.model import build_model
         return build_model(self.params)
 
     @cached_property
     def _inputs(self):
-        from verification_tasks.inputs import load_verification_inputs
         return load_verification_inputs()
 
     @property
@@ -149,8 +152,6 @@ class Context:
         return self._inputs["Pango"]
 
     def thesis_model(self, case: str = "normal_58.1", load_N: float = 200.0):
-        from spine_ref.model import build_model
-        from spine_ref.model_parameters import lordosis_case
         return self.memo(("thesis_model", case, load_N),
                          lambda: build_model(lordosis_case(case), load_N=load_N))
 
@@ -261,8 +262,6 @@ def time_limit(seconds: float):
     alone, else it is re-armed with its remaining time afterwards. Outside the main thread (no
     signals there) the cooperative deadline of :func:`spine_ref.dde.deadline` — checked at every
     step of the DDE solver, where the runaway cases spend their time — is used instead."""
-    from spine_ref.dde import deadline
-
     if seconds is None or not math.isfinite(seconds) or seconds <= 0:
         yield
         return
@@ -413,8 +412,6 @@ def run_all(ctx: Context | None = None, *, only: list[str] | None = None,
     alone). The tasks' dense references (pseudospectral generators of 468 and 900 states,
     eigvals, Radau's LU) are 6–9× slower in CPU with 2 OpenBLAS threads than with 1 on the loaded
     2-core machine (measured with np.linalg.eigvals, docs/performance.md "Speed (issue 10)")."""
-    from spine_ref.optimize import _BlasThreads
-
     ctx = ctx or Context(progress=progress)
     results = []
     tasks = [t for t in all_tasks() if only is None or t.id in only]

@@ -36,7 +36,18 @@ from pathlib import Path
 
 import numpy as np
 
-from .opensim_paths import BODY_NAMES, EPS, joint_coordinates
+from spine_ref.dynam import dynam
+from spine_ref.export_osim import export_osim
+from spine_ref.generalized_force import disc_Q, generalized_force, load_Q
+from spine_ref.ivd_calcs import ivd_calcs
+from spine_ref.kinematics import kinematics
+from spine_ref.optimize import optimize
+from spine_ref.spine_main import Scenario, build_problem, scenario_model
+from spine_ref.spineacc import state_derivative
+
+from ..registry import check_bool, compare
+from .opensim_paths import (BODY_NAMES, EPS, TOL_ML, TOL_ML_REASON, TOL_MV, TOL_MV_REASON,
+                            joint_coordinates)
 
 _AXES = "xyz"
 
@@ -264,8 +275,6 @@ def evaluate(source, params, requests, *, isolated: bool | None = None) -> dict:
 def exported(model, alpha=None, folder=None) -> Path:
     """Export ``model`` (spine_ref.export_osim.export_osim) into ``folder`` (default: a fresh
     temporary folder, removed when the process exits) and return the .osim path."""
-    from spine_ref.export_osim import export_osim
-
     if folder is None:
         import atexit
         import shutil
@@ -305,9 +314,6 @@ def _mp(ctx):
 def opensim_checks_7_1_exported(ctx, out) -> list:
     """Task 7.1, third-party engine on the exported model: the port's ML, MV at ctx.stateo vs
     OpenSim's GeometryPath of the spine_ref.export_osim file."""
-    from .opensim_paths import TOL_ML, TOL_ML_REASON, TOL_MV, TOL_MV_REASON
-    from ..registry import compare
-
     x = np.asarray(ctx.stateo, float)
     res = evaluate(_mp(ctx), ctx.params, [("lengths", (x[:18], x[18:]))])
     ML, MV = res["results"][0]
@@ -322,8 +328,6 @@ def opensim_checks_9_2_exported(ctx, out, states, port_tol) -> list:
     """Task 9.2, third-party engine on the exported model: the port's Mm, Gm at ``states``
     (k, 36) vs Tᵀ·M_osim·T (SimbodyMatterSubsystem.calcM) and Tᵀ·G_osim (inverse dynamics at rest,
     forces off). ``port_tol(ref)`` the group's own round-off tolerance, added."""
-    from ..registry import compare
-
     X = np.asarray(states, float)
     req = [("mass_matrix", (x[:18],)) for x in X] + [("gravity", (x[:18],)) for x in X]
     r = evaluate(_mp(ctx), ctx.params, req)["results"]
@@ -345,10 +349,6 @@ def _follower(model):
 
 def _disc_stiffness_port(model, h=FD_H):
     """The port's ∂Q_disc/∂θ at θ = 0 (18, 18) by central differences, step h."""
-    from spine_ref.generalized_force import disc_Q
-    from spine_ref.ivd_calcs import ivd_calcs
-    from spine_ref.kinematics import kinematics
-
     def q(th):
         kin = kinematics(model.params, np.r_[th, np.zeros(18)])
         return disc_Q(model, kin, ivd_calcs(model.params, kin).moments)
@@ -370,16 +370,6 @@ def opensim_checks_11_1_exported(ctx, out, tensions) -> list:
     * the thesis scenario's optimum (normal_58.1, 200 N, q = 20, b = 2, Gp = 10, one seeded start):
       OpenSim's Q − Gm with the exported PrescribedController vs the port's, and OpenSim's θ̈ at
       rest vs the port's (equilibrium holds in OpenSim)."""
-    from spine_ref.dynam import dynam
-    from spine_ref.generalized_force import disc_Q, generalized_force, load_Q
-    from spine_ref.ivd_calcs import ivd_calcs
-    from spine_ref.kinematics import kinematics
-    from spine_ref.optimize import optimize
-    from spine_ref.spine_main import Scenario, build_problem, scenario_model
-    from spine_ref.spineacc import state_derivative
-
-    from ..registry import check_bool, compare
-
     x = np.asarray(ctx.stateo, float)
     th, thd = x[:18], x[18:]
     T = np.asarray(tensions, float)
@@ -451,55 +441,11 @@ def opensim_checks_11_1_exported(ctx, out, tensions) -> list:
     return res
 
 
-# ---- the agreement figures of docs/opensim.md ---------------------------------------------------
-def agreement_report() -> str:
-    """Markdown: every OpenSim check of tasks 7.1, 9.2, 11.1 on the exported model (error,
-    tolerance), and the disc laws' difference at the postures ε·Stateo (second order in ε)."""
-    from spine_ref.generalized_force import disc_Q
-    from spine_ref.ivd_calcs import ivd_calcs
-    from spine_ref.kinematics import kinematics
-
-    from .. import group07, group09, group11
-    from ..registry import Context
-
-    ctx = Context()
-    rows = []
-    for tid, fn in (("7.1", lambda o: opensim_checks_7_1_exported(ctx, o)),
-                    ("9.2", lambda o: opensim_checks_9_2_exported(ctx, o, group09._states(ctx),
-                                                                  group09._tol)),
-                    ("11.1", lambda o: opensim_checks_11_1_exported(ctx, o, group11._tensions(ctx)))):
-        t = {"7.1": group07.outputs_7_1, "9.2": group09.outputs_9_2, "11.1": group11.outputs_11_1}[tid]
-        for c in fn(t.outputs_fn(ctx)):
-            rows.append(f"| {tid} | {c.name} | {c.error:.2g} | {c.tol:.2g} | "
-                        f"{'pass' if c.passed else 'FAIL'} |")
-    out = ["| task | check (exported .osim in OpenSim vs the port) | largest abs. error | tolerance | |",
-           "|---|---|---|---|---|", *rows, "",
-           "| ε | max abs. θ (rad) | max abs. Q_disc, port (N·m) | max abs. (OpenSim − port) (N·m) | ratio to ε² |",
-           "|---|---|---|---|---|"]
-    x = np.asarray(ctx.stateo, float)
-    path = _mp(ctx)
-    eps_list = (1e-3, 1e-2, 1e-1, 1.0)
-    r = evaluate(path, ctx.params, [("Q", ("discs", e * x[:18])) for e in eps_list])["results"]
-    for e, (Qo, _) in zip(eps_list, r):
-        kin = kinematics(ctx.params, np.r_[e * x[:18], np.zeros(18)])
-        Qp = disc_Q(ctx.model, kin, ivd_calcs(ctx.params, kin).moments)
-        d = float(np.abs(Qo - Qp).max())
-        out.append(f"| {e:g} | {e * x[:18].max():.3g} | {np.abs(Qp).max():.3g} | {d:.3g} | "
-                   f"{d / e ** 2:.3g} |")
-    out += ["", "| simulated time (s) | max abs. OpenSim coordinate (rad) |", "|---|---|"]
-    for t, q in forward_drift():
-        out.append(f"| {t:g} | {q:.2g} |")
-    return "\n".join(out)
-
-
 def forward_drift(times=(0.5, 1.0, 2.0)):
     """[(t, max |q_osim|)]: OpenSim forward simulation (Manager, accuracy 1e-8) of the exported
     thesis scenario (normal lordosis, 200 N, one-start optimum as PrescribedController) from the
     reference posture — in equilibrium, but without the muscles' short-range stiffness."""
     import opensim as osim
-
-    from spine_ref.optimize import optimize
-    from spine_ref.spine_main import Scenario, build_problem, scenario_model
 
     sc = Scenario(n_starts=1)
     m = scenario_model(sc)
@@ -518,6 +464,3 @@ def forward_drift(times=(0.5, 1.0, 2.0)):
             out.append((t, max(abs(s.getQ().get(i)) for i in range(s.getNQ()))))
     return out
 
-
-if __name__ == "__main__":      # python -m verification_tasks.references.opensim_model
-    print(agreement_report())

@@ -31,6 +31,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from ..registry import compare
 from .text_anatomy import paths as text_paths
 
 EPS = np.finfo(float).eps
@@ -235,8 +236,6 @@ TOL_MV_REASON = ("length round-off budget × |ω| ≲ 3 rad/s × cond(Euler-rate
 
 def opensim_checks_7_1(ctx, out) -> list:
     """Task 7.1, third-party engine: the port's ``out["ML"], out["MV"]`` at ctx.stateo vs OpenSim."""
-    from ..registry import compare
-
     om = _cached(ctx.params)
     names = tuple(getattr(ctx.model, "names", om.names))
     x = np.asarray(ctx.stateo, dtype=float)

@@ -15,6 +15,8 @@ from importlib import resources
 
 import numpy as np
 
+from . import text_anatomy
+
 #: SPEC §7: fmax = 46 N/cm² × PCSA.
 SPECIFIC_TENSION_N_PER_CM2 = 46.0
 #: SPEC §8: forward-difference step of the legacy Jacobian, 1e−5 degree in rad.
@@ -51,8 +53,6 @@ def rest_lengths(params, names) -> np.ndarray:
     """x0 (m) per muscle name: the text-transcription path measured at θ = 0 with the
     independent legacy kinematics (SPEC §3: the length at the reference posture of the case)."""
     from legacy_fixtures import legacy_kinematics as lk
-
-    from . import text_anatomy
 
     paths = text_anatomy.paths()
     th = np.zeros(18)

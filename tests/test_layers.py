@@ -1,0 +1,128 @@
+"""The layers of docs/architecture.md, enforced (issue 18).
+
+* import-linter (``lint-imports``, contracts in pyproject.toml) keeps every contract; a broken one
+  fails here with import-linter's report, which names the offending import chain.
+* The contract can fail, and it sees function-local imports: a throwaway package with an upward
+  import inside a function breaks a layers contract, and the report names the chain.
+* A second, independent graph builder (tools/import_graph.py, ``ast`` over every import
+  statement, function-local ones included) finds no import cycle, and agrees edge for edge with
+  import-linter's graph (grimp).
+* Function-local imports of the package's own modules remain only in the CLI (start-up time),
+  with the reason written next to them; every module of spine_ref has a layer.
+"""
+import importlib
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import grimp
+import pytest
+
+try:
+    import tomllib
+except ImportError:   # Python 3.10
+    import tomli as tomllib
+
+from tools import import_graph as ig
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _lint(cwd: Path, env_path: Path) -> subprocess.CompletedProcess:
+    code = ("import sys; from importlinter.cli import lint_imports; "
+            "sys.exit(lint_imports(no_cache=True, no_logo=True))")
+    return subprocess.run([sys.executable, "-c", code], cwd=cwd, capture_output=True, text=True,
+                          env={**os.environ, "PYTHONPATH": str(env_path)})
+
+
+def test_lint_imports_keeps_every_contract():
+    r = _lint(ROOT, ROOT)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "0 broken" in r.stdout
+
+
+def test_a_function_local_upward_import_breaks_the_contract(tmp_path):
+    """import-linter (grimp) counts imports inside functions: an upward import hidden in a
+    function is reported with its chain."""
+    pkg = tmp_path / "layered"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "high.py").write_text("from layered import low\n")
+    (pkg / "low.py").write_text(textwrap.dedent("""\
+        def f():
+            from layered import high   # the dodge: a cycle hidden in a function
+            return high
+        """))
+    (tmp_path / ".importlinter").write_text(textwrap.dedent("""\
+        [importlinter]
+        root_package = layered
+
+        [importlinter:contract:layers]
+        name = layered layers
+        type = layers
+        layers =
+            layered.high
+            layered.low
+        """))
+    r = _lint(tmp_path, tmp_path)
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "BROKEN" in r.stdout
+    assert "layered.low -> layered.high" in r.stdout
+
+
+def test_no_import_cycle_counting_function_local_imports():
+    g = ig.graph(ig.imports())
+    assert ig.strongly_connected(g) == []
+    assert ig.elementary_cycles(g) == []
+
+
+def test_the_cycle_counter_finds_a_cycle():
+    """The counter itself can fail: a → b → c → a and a self-contained pair are found."""
+    g = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"e"}, "e": {"d"}, "f": {"a"}}
+    assert sorted(ig.strongly_connected(g)) == [["a", "b", "c"], ["d", "e"]]
+    assert sorted(ig.elementary_cycles(g)) == [["a", "b", "c", "a"], ["d", "e", "d"]]
+
+
+def test_two_graph_builders_agree():
+    """tools/import_graph.py (ast, ours) and grimp (import-linter's) see the same imports between
+    modules of the two packages."""
+    ours = {(i.importer, i.imported) for i in ig.imports()}
+    g = grimp.build_graph("spine_ref", "verification_tasks", cache_dir=None)
+    theirs = {(m, t) for m in g.modules for t in g.find_modules_directly_imported_by(m)}
+    assert ours == theirs, (sorted(ours - theirs), sorted(theirs - ours))
+
+
+def test_function_local_own_imports_only_in_the_cli():
+    local = [i for i in ig.imports() if i.local]
+    assert {i.importer for i in local} <= {"spine_ref.cli"}, sorted(
+        f"{i.importer}:{i.line}: {i.text}" for i in local if i.importer != "spine_ref.cli")
+    cli = (ROOT / "spine_ref" / "cli.py").read_text(encoding="utf-8")
+    assert "# Start-up:" in cli   # the one-line reason, stated once for every command
+
+
+def test_every_module_has_a_layer():
+    cfg = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
+    contract = next(c for c in cfg["tool"]["importlinter"]["contracts"] if c["id"] == "layers")
+    named = {m.strip() for layer in contract["layers"] for m in layer.split("|")}
+    modules = {m for m in ig.module_files() if m.startswith("spine_ref.")}
+    assert modules - named == set(), "modules without a layer"
+    assert named - modules - {"verification_tasks"} == set(), "layers naming no module"
+
+
+@pytest.mark.parametrize("old, new, name", [
+    ("spine_ref.spine_main", "spine_ref.scenario", "Scenario"),
+    ("spine_ref.spine_main", "spine_ref.scenario", "LoadSpec"),
+    ("spine_ref.spine_main", "spine_ref.scenario", "VERDICTS"),
+    ("spine_ref.spine_main", "spine_ref.scenario", "scenario_reference"),
+    ("spine_ref.spine_main", "spine_ref.output", "write_results"),
+    ("spine_ref.reproduce", "spine_ref.spine_main", "optimum_spread"),
+    ("spine_ref.reproduce", "spine_ref.spine_main", "SAME_OPTIMUM_REL"),
+    ("spine_ref.studies", "spine_ref.model", "MUSCLE_GROUPS"),
+    ("spine_ref.oracle", "spine_ref.files", "sha256"),
+    ("spine_ref.oracle", "spine_ref.taskfiles", "load_arrays"),
+    ("spine_ref.output", "spine_ref.files", "atomic_write")])
+def test_old_import_paths_still_work(old, new, name):
+    """Names moved down a layer stay importable from their old home (the very same object)."""
+    assert getattr(importlib.import_module(old), name) is getattr(importlib.import_module(new), name)
