@@ -210,14 +210,14 @@ def test_interrupted_results_folder_leaves_nothing(tmp_path, monkeypatch):
 
     def boom(*a, **k):
         raise OSError(28, "No space left on device (simulated)")
-    monkeypatch.setattr("spine_ref.plots.scenario_plots", boom)
+    monkeypatch.setattr("spine_ref.output.scenario_plots", boom)   # where write_results looks it up
     with pytest.raises(OSError):
         output.write_results(res, tmp_path)
     assert _entries(tmp_path) == []               # no folder, no temporary sibling
     monkeypatch.undo()
     folder = output.write_results(res, tmp_path, plots=False)
     before = (folder / "results.json").read_bytes()
-    monkeypatch.setattr("spine_ref.plots.scenario_plots", boom)
+    monkeypatch.setattr("spine_ref.output.scenario_plots", boom)   # where write_results looks it up
     with pytest.raises(OSError):                  # a failed rewrite keeps the complete folder
         output.write_results(res, tmp_path)
     assert _entries(tmp_path) == [folder.name]
