@@ -249,3 +249,127 @@ def test_constants_table_against_the_code():
     assert consts["GIMBAL_MARGIN_RAD"] == pytest.approx(np.pi / 180, rel=1e-15)
     assert consts["SLOW_W_PER_KG"] == 74 * 0.5 and consts["FAST_W_PER_KG"] == 111 * 0.5
     assert consts["T4_HEIGHT_M"] == pytest.approx(8.5 / 12 * 0.325, abs=5e-5)
+
+
+# ---------------------------------------------------------------------------------------------
+# 3. the doc's formulas are what the code computes (§1.2, §2.3, §5.1, §5.2, §6), written here
+#    from docs/model.md alone, one state at a time in plain numpy
+EPS = np.finfo(float).eps
+
+
+def _R1(t):
+    c, s = np.cos(t), np.sin(t)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def _R2(t):
+    c, s = np.cos(t), np.sin(t)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+
+def _R3(t):
+    c, s = np.cos(t), np.sin(t)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+def _doc_frames(p, x):
+    th, thd = x[:18], x[18:]
+    lam = np.deg2rad(p.Lord_Angs)
+    R = [_R1(lam[b] + th[3 * b]) @ _R2(th[3 * b + 1]) @ _R3(th[3 * b + 2]) for b in range(6)]
+    R.append(_R1(lam[6]))
+    W = []
+    for b in range(6):
+        a, q2 = lam[b] + th[3 * b], th[3 * b + 1]
+        W.append(np.array([[1, 0, np.sin(q2)], [0, np.cos(a), -np.sin(a) * np.cos(q2)],
+                           [0, np.sin(a), np.cos(a) * np.cos(q2)]]))
+    om = [W[b] @ thd[3 * b:3 * b + 3] for b in range(6)] + [np.zeros(3)]
+    L = [p.L0, p.L1, p.L2, p.L3, p.L4, p.L5]
+    O = [None] * 7
+    O[6] = np.zeros(3)
+    O[5] = p.Lp * R[6][:, 2]
+    for b in range(5, 0, -1):
+        O[b - 1] = O[b] + L[b] * R[b][:, 2]
+    return R, W, om, O, L
+
+
+def test_doc_formulas_reproduce_the_code_at_stateo():
+    from spine_ref.dynam import dynam
+    from spine_ref.ivd_calcs import ivd_calcs
+    from spine_ref.kinematics import kinematics
+
+    p, x = mp.verification(), Context().stateo
+    R, W, om, O, L = _doc_frames(p, x)
+    kin = kinematics(p, x)
+    # tolerances: products of ≤ 3 rotations and sums of ≤ 6 links, entries ≤ 1 (m): a few eps
+    np.testing.assert_allclose(np.array(R), kin.R, rtol=0, atol=16 * EPS)
+    np.testing.assert_allclose(np.array(O), kin.O, rtol=0, atol=16 * EPS)
+    np.testing.assert_allclose(np.array(om[:6]), kin.omega, rtol=0, atol=16 * EPS)
+    # §6: dummy plane, planar/twist angles, alignment, moments
+    lam = np.deg2rad(p.Lord_Angs)
+    M_doc, mis = [], []
+    for d in range(6):
+        P0 = R[d + 1] @ _R1(lam[d] - lam[d + 1])
+        Q = P0.T @ R[d]
+        c = np.array([-Q[1, 2], Q[0, 2], 0.0])
+        cphi, sphi = Q[2, 2], np.linalg.norm(c)
+        phi = np.arctan2(sphi, cphi)
+        S = cphi * np.eye(3) + np.array([[0, -c[2], c[1]], [c[2], 0, -c[0]], [-c[1], c[0], 0]]) \
+            + np.outer(c, c) / (1 + cphi)
+        T = S.T @ Q
+        psi = np.arctan2(T[1, 0], T[0, 0])
+        mis.append(np.abs(P0 @ S @ _R3(psi) - R[d]).max())
+        n, zB, wr = P0 @ c / sphi, R[d][:, 2], om[d] - om[d + 1]
+        tw = wr @ zB
+        M_doc.append(-(p.IKp * phi * n + p.IKt * psi * zB + p.IDp * (wr - tw * zB)
+                       + p.IDt * tw * zB))
+    r = ivd_calcs(p, kin)
+    tol = EPS * (128 + 32 / (1 + np.cos(r.planar_angle)))
+    assert np.all(np.array(mis) <= tol) and np.all(r.misalignment <= tol)
+    # moments ≤ 50 N·m/rad × angles ≤ π: round-off of a few eps × 100 N·m
+    np.testing.assert_allclose(np.array(M_doc), r.moments, rtol=0, atol=1e3 * EPS)
+    # §5.1, §5.2: partial velocities, Mm, Gm, Cm
+    dy = dynam(p, kin)
+    m, g = p.masses, p.g
+    c = [L[j] * R[j][:, 2] for j in range(6)]
+    rc = [R[b] @ p.com_body[b] for b in range(6)]
+    IN = [R[b] @ np.diag(p.inertia_body[b]) @ R[b].T for b in range(6)]
+
+    def e(i):
+        return W[i // 3][:, i % 3]
+
+    def dv(b, i):
+        j = i // 3
+        return np.cross(e(i), c[j]) if j > b else (np.cross(e(i), rc[b]) if j == b else np.zeros(3))
+
+    def dw(b, i):
+        return e(i) if i // 3 == b else np.zeros(3)
+
+    Gl = np.array([np.cross(e(i), c[i // 3]) if i // 3 > b else np.zeros(3)
+                   for b in range(6) for i in range(18)])
+    Gr = np.array([dw(b, i) for b in range(6) for i in range(18)])
+    np.testing.assert_allclose(Gl, dy.Gl, rtol=0, atol=16 * EPS)
+    np.testing.assert_allclose(Gr, dy.Gr, rtol=0, atol=16 * EPS)
+    Mm = np.array([[sum(m[b] * dv(b, i) @ dv(b, k) + dw(b, i) @ IN[b] @ dw(b, k) for b in range(6))
+                    for k in range(18)] for i in range(18)])
+    mu = [sum(m[:j]) for j in range(6)]
+    Gm = np.array([g * np.cross(e(i), mu[i // 3] * c[i // 3] + m[i // 3] * rc[i // 3])[2]
+                   for i in range(18)])
+    thd = x[18:]
+    alpha = []
+    for b in range(6):
+        q1, q2, q3 = thd[3 * b:3 * b + 3]
+        u2, u3, e1 = W[b][:, 1], W[b][:, 2], np.array([1.0, 0, 0])
+        alpha.append(q2 * np.cross(q1 * e1, u2) + q3 * np.cross(q1 * e1 + q2 * u2, u3))
+    cdd = [np.cross(alpha[j], c[j]) + np.cross(om[j], np.cross(om[j], c[j])) for j in range(6)]
+    F, tau = [], []
+    for b in range(6):
+        a = sum((cdd[j] for j in range(b + 1, 6)), np.zeros(3)) + np.cross(alpha[b], rc[b]) \
+            + np.cross(om[b], np.cross(om[b], rc[b]))
+        F.append(m[b] * a)
+        tau.append(IN[b] @ alpha[b] + np.cross(om[b], IN[b] @ om[b]) + np.cross(rc[b], F[-1]))
+    Cm = np.array([e(i) @ (np.cross(c[i // 3], sum((F[b] for b in range(i // 3)), np.zeros(3)))
+                           + tau[i // 3]) for i in range(18)])
+    # |Mm| ≤ 3 kg·m², |Gm| ≤ 60 N·m, |Cm| ≤ 1 N·m: sums of ≤ 6 bodies' products, a few eps each
+    np.testing.assert_allclose(Mm, dy.Mm, rtol=0, atol=64 * EPS)
+    np.testing.assert_allclose(Gm, dy.Gm, rtol=0, atol=64 * 60 * EPS)
+    np.testing.assert_allclose(Cm, dy.Cm, rtol=0, atol=64 * EPS)
