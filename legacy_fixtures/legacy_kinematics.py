@@ -1,6 +1,6 @@
 """Franklin's kinematic conventions, re-implemented independently (stands in for ``analys1``).
 
-Written from SPEC.md §1–§4 and §12 only, sharing no code with ``spine_ref``: one state at a time,
+Written from docs/model.md §1–§4 and §12 only, sharing no code with ``spine_ref``: one state at a time,
 plain loops, its own elementary matrices. Franklin stored rotation matrices in the transposed
 (clockwise) form R3cw·R2cw·R1cw, where Rkcw(t) = Rk(t)ᵀ; so his matrix is (R1·R2·R3)ᵀ = R_bᵀ
 (the N → body map) and a comparison with spine_ref transposes first (task 4.1).

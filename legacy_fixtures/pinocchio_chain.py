@@ -1,9 +1,9 @@
-"""The trunk as a Pinocchio chain of spherical joints — a third-party-engine reference (SPEC §1, §2, §5).
+"""The trunk as a Pinocchio chain of spherical joints — a third-party-engine reference (docs/model.md §1, §2, §5).
 
 Independent of ``spine_ref`` (imports only :mod:`spine_ref.model_parameters`-style parameter
 objects, read by attribute name) and of :mod:`legacy_fixtures.symbolic_lagrange`.
 
-Chain (SPEC §1, §2): universe (= the fixed pelvis, frame N) → L5 → L4 → L3 → L2 → L1 → body 0, each a
+Chain (docs/model.md §1, §2): universe (= the fixed pelvis, frame N) → L5 → L4 → L3 → L2 → L1 → body 0, each a
 ``JointModelSpherical`` (configuration: unit quaternion ``[x, y, z, w]``; velocity: the joint's
 angular velocity expressed in the *child* frame).  Pinocchio's joint transform maps child
 coordinates into the parent frame (``oMi = oMparent · placement · M_J(q)``), so with
@@ -13,7 +13,7 @@ coordinates into the parent frame (``oMi = oMparent · placement · M_J(q)``), s
 * joint rotation of body b: ``R_parentᵀ·R_b`` (for L5, ``R_6ᵀ·R_5``),
 
 the world orientation of pinocchio's body b is exactly ``R_b`` and its joint origin is the body
-origin ``O_b`` of SPEC §2.  Body inertia: mass ``m_b``, COM ``(cent1, cent2, cent3·L_b)``, rotational
+origin ``O_b`` of docs/model.md §2.  Body inertia: mass ``m_b``, COM ``(cent1, cent2, cent3·L_b)``, rotational
 inertia about the COM ``diag(m(3lb²+L²)/12, m(3la²+L²)/12, m(la²+lb²)/4)`` in body axes; gravity
 ``[0, 0, −g]`` in N.
 
@@ -91,7 +91,7 @@ def _R3(t):
 
 
 def _rotations(q, lam):
-    """R_b (6, 3, 3), body → N, SPEC §1; plus u2, u3 (6, 3) (axes of q̇2, q̇3 in N)."""
+    """R_b (6, 3, 3), body → N, docs/model.md §1; plus u2, u3 (6, 3) (axes of q̇2, q̇3 in N)."""
     R = np.empty((6, 3, 3))
     u2 = np.empty((6, 3))
     u3 = np.empty((6, 3))
@@ -178,7 +178,7 @@ def _build_no_gravity(key: tuple):
 
 def build_pinocchio_model(params) -> "pin.Model":
     """Pinocchio model of the 6 moving bodies for ``params`` (cached per parameter values).
-    SPEC §1, §2.  nq = 24 (6 quaternions), nv = 18; joint id of body b is ``6 − b``."""
+    docs/model.md §1, §2.  nq = 24 (6 quaternions), nv = 18; joint id of body b is ``6 − b``."""
     return _build(_key(params))
 
 
@@ -243,18 +243,18 @@ def _cg_1(q, qd, params, with_gravity=True):
 
 
 def mass_matrix(q, params) -> np.ndarray:
-    """Mm(θ) = Tᵀ·crba·T, shape (..., 18, 18), kg·m² (SPEC §5)."""
+    """Mm(θ) = Tᵀ·crba·T, shape (..., 18, 18), kg·m² (docs/model.md §5)."""
     return _batched(lambda qq: _mass_matrix_1(qq, params), [q], (NDOF, NDOF))
 
 
 def gravity(q, params) -> np.ndarray:
-    """Gm(θ) = Tᵀ·computeGeneralizedGravity, shape (..., 18), N·m (SPEC §5)."""
+    """Gm(θ) = Tᵀ·computeGeneralizedGravity, shape (..., 18), N·m (docs/model.md §5)."""
     return _batched(lambda qq: _gravity_1(qq, params), [q], (NDOF,))
 
 
 def coriolis(q, qd, params) -> np.ndarray:
     """Cm(θ, θ̇) = Tᵀ·rnea(q, T θ̇, Ṫ θ̇) on a copy of the model with zero gravity (so Cm is not
-    the small difference of two gravity-dominated numbers), shape (..., 18), N·m (SPEC §5)."""
+    the small difference of two gravity-dominated numbers), shape (..., 18), N·m (docs/model.md §5)."""
     return _batched(lambda qq, vv: _cg_1(qq, vv, params, with_gravity=False), [q, qd], (NDOF,))
 
 
@@ -266,7 +266,7 @@ def dynamics_terms(q, qd, params):
 
 
 def kinetic_energy(q, qd, params) -> float:
-    """KE from pinocchio (``computeKineticEnergy``), J (SPEC §5)."""
+    """KE from pinocchio (``computeKineticEnergy``), J (docs/model.md §5)."""
     model = build_pinocchio_model(params)
     data = model.createData()
     qp, vp, _ = to_pinocchio(q, qd, params)
@@ -274,7 +274,7 @@ def kinetic_energy(q, qd, params) -> float:
 
 
 def potential_energy(q, params) -> float:
-    """PE = Σ m g z_com from pinocchio (``computePotentialEnergy``, gravity [0, 0, −g]), J (SPEC §2)."""
+    """PE = Σ m g z_com from pinocchio (``computePotentialEnergy``, gravity [0, 0, −g]), J (docs/model.md §2)."""
     model = build_pinocchio_model(params)
     data = model.createData()
     qp, _, _ = to_pinocchio(q, None, params)
@@ -282,17 +282,17 @@ def potential_energy(q, params) -> float:
 
 
 def qdd(q, qd, params, Q=0.0) -> np.ndarray:
-    """θ̈ = Mm⁻¹(Q − Cm − Gm) (SPEC §5), single state."""
+    """θ̈ = Mm⁻¹(Q − Cm − Gm) (docs/model.md §5), single state."""
     Mm = _mass_matrix_1(q, params)
     return np.linalg.solve(Mm, np.asarray(Q, dtype=float) - _cg_1(q, qd, params))
 
 
 # --------------------------------------------------------------------------------------------
-# kinematics for cross-checks (SPEC §5 helper variables Gl, Gr)
+# kinematics for cross-checks (docs/model.md §5 helper variables Gl, Gr)
 # --------------------------------------------------------------------------------------------
 def body_velocities(q, qd, params):
     """From pinocchio forward kinematics: body origins O_b (6, 3) m, origin velocities v_b (6, 3) m/s
-    and angular velocities ω_b (6, 3) rad/s, all in N, body order 0..5 (SPEC §2, §5)."""
+    and angular velocities ω_b (6, 3) rad/s, all in N, body order 0..5 (docs/model.md §2, §5)."""
     model = build_pinocchio_model(params)
     data = model.createData()
     qp, vp, _ = to_pinocchio(q, qd, params)
@@ -309,7 +309,7 @@ def body_velocities(q, qd, params):
 
 def partial_velocities(q, params):
     """Partial velocities ``Gl[b, i] = ∂v_b/∂θ̇_i`` (body-origin velocity) and ``Gr[b, i] = ∂ω_b/∂θ̇_i``,
-    shapes (6, 18, 3), in N, from pinocchio's joint Jacobians (LOCAL_WORLD_ALIGNED) times T (SPEC §5).
+    shapes (6, 18, 3), in N, from pinocchio's joint Jacobians (LOCAL_WORLD_ALIGNED) times T (docs/model.md §5).
     Use :func:`legacy_108x3` for the legacy 108 × 3 layout (row 18·b + i)."""
     model = build_pinocchio_model(params)
     data = model.createData()
@@ -324,7 +324,7 @@ def partial_velocities(q, params):
 
 
 def legacy_108x3(a) -> np.ndarray:
-    """(6, 18, 3) → legacy 108 × 3 layout, row 18·b + i (SPEC §5)."""
+    """(6, 18, 3) → legacy 108 × 3 layout, row 18·b + i (docs/model.md §5)."""
     return np.asarray(a).reshape(6 * NDOF, 3)
 
 

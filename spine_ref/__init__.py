@@ -1,7 +1,7 @@
 """spine_ref — reference port of the 18-DOF stability-based trunk model.
 
 Franklin et al. (Virginia Tech, 2006–2008), rebuilt and verified in MATLAB R2021b in a later
-master's thesis (University of Kansas, "Modeling of the human trunk"). See SPEC.md (shared),
+master's thesis (University of Kansas, "Modeling of the human trunk"). See docs/model.md,
 ASSUMPTIONS.md and VERIFICATION.md.
 
 Public API (imported lazily on first use, so ``import spine_ref`` stays fast):
@@ -12,14 +12,14 @@ Public API (imported lazily on first use, so ``import spine_ref`` stays fast):
   give the parameters.
 * :func:`state_derivative` (``model, x, alpha, q, b``) → ẋ = [θ̇; θ̈] (…, 36) at states x (…, 36):
   x = [θ (18 rad: three Cardan angles per moving body 0–5, relative to the *reference state*
-  θ = 0 — the posture of the lordosis case, SPEC §1); θ̇ (18 rad/s)], activations α (90,) in
-  [0, 1], stiffness/damping gains q, b (dimensionless, SPEC §5).
+  θ = 0 — the posture of the lordosis case, docs/model.md §1); θ̇ (18 rad/s)], activations α (90,) in
+  [0, 1], stiffness/damping gains q, b (dimensionless, docs/model.md §7).
 * :class:`Scenario` (plain frozen value: case, load_N in N at T4, q, b, Gp, Gd, n_starts, seed,
   t_end in s, readings, musclefile/forcefile …) and :func:`run_scenario` → :class:`ScenarioResult`
   with ``verdict`` (a code of :data:`VERDICTS`) and ``verdict_reason``; optimum at the
   reference state θ = 0, θ̇ = 0 (metabolic power W, forces N), eigenvalues (1/s), delay margin τm
   (s), D(t) of the nonlinear delay simulation. :func:`write_results` writes its folder.
-* :func:`run_study` (``"stiffness"``, ``"lordosis"``, ``"qcritical"``; SPEC §11) and
+* :func:`run_study` (``"stiffness"``, ``"lordosis"``, ``"qcritical"``; docs/model.md §11) and
   :func:`q_critical`.
 * :func:`run_verification` (the 33 thesis tasks → task results; ``only=[...]``) and
   :func:`write_markdown` / :func:`write_xlsx` (the report).

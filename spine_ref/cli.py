@@ -190,7 +190,7 @@ def _exit_codes_help() -> str:
 #: what each study does and how long it takes: wall times of `time spine-ref study NAME` with the
 #: defaults (--starts 5, no --simulate), measured on the shared 2-core machine at load average ~15
 #: (issue 9): qcritical 50 s, stiffness 245 s, lordosis 300 s; an idle machine is faster
-STUDY_HELP = """studies (SPEC §11; results in OUT/study_NAME/: CSV with a verdict per scenario, summary.json, plots):
+STUDY_HELP = """studies (docs/model.md §11; results in OUT/study_NAME/: CSV with a verdict per scenario, summary.json, plots):
   stiffness  q ∈ {0.9, 1, 2, 4, 5, 10, 15, 20, 25, 30, 35, 40} with 200 N at T4, Gp 10, Gd 0,
              b 2, normal lordosis → metabolic power and muscle force per q, and q_critical
              (12 optimisations + the q_critical search: about 4 minutes)
@@ -205,7 +205,7 @@ STUDY_HELP = """studies (SPEC §11; results in OUT/study_NAME/: CSV with a verdi
              200 N; every case with and without latissimus dorsi; constant vs series
              (activation-dependent) q over the stiffness study's q (5–25 minutes each)
 Times: 2-core machine under load, default --starts 5; fewer starts are faster.
-q_critical is the smallest q with a stable optimum; with SPEC's discs it is 0 (the discs alone
+q_critical is the smallest q with a stable optimum; with the discs of docs/model.md §6 it is 0 (the discs alone
 stabilise; ASSUMPTIONS.md A-11.2). The study exits 0 when it completed; each scenario's verdict
 is a column of the CSV."""
 

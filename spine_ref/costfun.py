@@ -1,6 +1,6 @@
 """Metabolic-power cost of the muscle-activation optimisation (port of ``costfun.m``).
 
-SPEC §8 ("Cost, metabolic power"): maintenance heat with equal slow/fast fibre shares,
+docs/model.md §8 ("Cost, metabolic power"): maintenance heat with equal slow/fast fibre shares,
 
     P(α) = Σ_m mass_m · ( 74 · 0.5 · sin(α_m·π/2) + 111 · 0.5 · (1 − cos(α_m·π/2)) )   [W]
 
@@ -14,15 +14,15 @@ import numpy as np
 
 from spine_ref.errors import SpineRefInputError
 
-#: Slow-twitch (sin) maintenance-heat coefficient, W/kg, times the fibre share 0.5 (SPEC §8).
+#: Slow-twitch (sin) maintenance-heat coefficient, W/kg, times the fibre share 0.5 (docs/model.md §8).
 SLOW_W_PER_KG = 74.0 * 0.5
-#: Fast-twitch (1 − cos) maintenance-heat coefficient, W/kg, times the fibre share 0.5 (SPEC §8).
+#: Fast-twitch (1 − cos) maintenance-heat coefficient, W/kg, times the fibre share 0.5 (docs/model.md §8).
 FAST_W_PER_KG = 111.0 * 0.5
 _HALF_PI = 0.5 * np.pi
 
 
 def costfun(alpha, masses) -> tuple[np.ndarray, np.ndarray]:
-    """Metabolic power P(α) and its gradient (SPEC §8; MATLAB ``costfun.m``).
+    """Metabolic power P(α) and its gradient (docs/model.md §8; MATLAB ``costfun.m``).
 
     Parameters
     ----------
@@ -30,7 +30,7 @@ def costfun(alpha, masses) -> tuple[np.ndarray, np.ndarray]:
         Muscle activations, dimensionless (the optimisation keeps them in [0, 1]; the formula
         itself is evaluated for any real value so that solvers may probe slightly outside).
     masses : array_like, shape (n,)
-        Muscle masses in kg (an input: SPEC §8 leaves how they are obtained OPEN).
+        Muscle masses in kg (an input: docs/model.md §8 leaves how they are obtained OPEN).
 
     Returns
     -------
@@ -62,7 +62,7 @@ def costfun(alpha, masses) -> tuple[np.ndarray, np.ndarray]:
 def power_per_muscle(alpha, masses) -> np.ndarray:
     """Per-muscle metabolic power in W, shape (..., n) (the summand of :func:`costfun`).
 
-    Used for reporting the share of metabolic power per muscle group (SPEC §11).
+    Used for reporting the share of metabolic power per muscle group (docs/model.md §11).
     """
     a = np.asarray(alpha, dtype=float)
     m = np.asarray(masses, dtype=float)

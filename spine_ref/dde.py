@@ -1,6 +1,6 @@
 """Delay-differential-equation solver (method of steps over scipy's Runge–Kutta steppers).
 
-Stands in for MATLAB's ``dde23`` as used by ``spinedyn.mlx`` (SPEC §10): one constant delay τ,
+Stands in for MATLAB's ``dde23`` as used by ``spinedyn.mlx`` (docs/model.md §10): one constant delay τ,
 
     ẋ(t) = fun(t, x(t), x(t − τ)),   t ∈ [t0, t1];   x(t) = history(t) for t ≤ t0.
 
@@ -160,7 +160,7 @@ def solve_dde(fun: Callable, t_span, history, tau: float, rtol: float = 1e-3,
               jac=None) -> DDESolution:
     """Integrate ẋ = fun(t, x(t), x(t − τ)) over ``t_span`` by the method of steps.
 
-    Replaces ``dde23`` in ``spinedyn.mlx`` (SPEC §10).
+    Replaces ``dde23`` in ``spinedyn.mlx`` (docs/model.md §10).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""Numeric rigid-body dynamics of the six moving bodies — port of ``dynam.mlx`` (SPEC §5;
+"""Numeric rigid-body dynamics of the six moving bodies — port of ``dynam.mlx`` (docs/model.md §5;
 verification group 9).
 
 Lagrange's equations with KE = Σ_b ½ m_b |v_com,b|² + ½ ω_bᵀ (R_b I_b R_bᵀ) ω_b and
@@ -7,7 +7,7 @@ PE = Σ_b m_b g z_com,b give
     Mm(θ)·θ̈ + Cm(θ, θ̇) + Gm(θ) = Q.
 
 No symbolic work: everything is evaluated numerically from the body frames, vectorised over any
-leading batch dimensions. The structure used (SPEC §1 absolute angles):
+leading batch dimensions. The structure used (docs/model.md §1 absolute angles):
 
 * ω_b = W_b·θ̇_b depends on body b's own rates only (``W`` from :mod:`spine_ref.kinematics`);
 * rotating body j about its own angle k moves every point of body j by W_jk × r (r from O_j) and
@@ -45,7 +45,7 @@ from .kinematics import kinematics
 
 #: Mm is reported ill-conditioned beyond this 2-norm condition number. A solve then loses about
 #: log10(cond) digits: 1e10 leaves ≈ 1e10·eps ≈ 2e−6 relative accuracy in θ̈, the least we accept
-#: for Jacobians taken by differences of θ̈ (SPEC §8). At the reference posture cond(Mm) ≈ 1e4–1e5
+#: for Jacobians taken by differences of θ̈ (docs/model.md §8). At the reference posture cond(Mm) ≈ 1e4–1e5
 #: (16 kg thorax on a 0.42 m lever against 4e−4 kg·m² lumbar twist inertia); near-gimbal postures
 #: (the only mechanism that could make it singular, cond(W) → ∞) are rejected by kinematics().
 COND_LIMIT = 1e10
@@ -130,7 +130,7 @@ def frames_from_kinematics(params, kin) -> BodyFrames:
 
 
 def body_frames(params, theta, thetad) -> BodyFrames:
-    """BodyFrames of θ (..., 18) rad, θ̇ (..., 18) rad/s (SPEC §1, §2): the one kinematics
+    """BodyFrames of θ (..., 18) rad, θ̇ (..., 18) rad/s (docs/model.md §1, §2): the one kinematics
     evaluation (:func:`spine_ref.kinematics.kinematics`, fast path without angle partials,
     complex-step safe) plus the link vectors and rotation axes the dynamics uses. No gimbal
     check here (callers validate states)."""
@@ -149,7 +149,7 @@ def _expand(fr, a):
 
 def wrench_to_Q(fr: BodyFrames, F, tau):
     """Generalised force (..., 18) of forces F (..., 6, 3) N and moments τ (..., 6, 3) N·m about
-    the body origins, on bodies 0..5, all in N (SPEC §5, generalizedForce.mlx):
+    the body origins, on bodies 0..5, all in N (docs/model.md §5, generalizedForce.mlx):
 
         Q_I = (e_I × c_j)·Σ_{b<j} F_b + e_I·τ_j,   I = 3j + k,
 
@@ -183,7 +183,7 @@ _PROPS: dict = {}
 
 
 def mass_matrix(params, fr: BodyFrames):
-    """Mm (..., 18, 18) kg·m² (SPEC §5) and the COM vectors r (..., 6, 3) from the body origins (m).
+    """Mm (..., 18, 18) kg·m² (docs/model.md §5) and the COM vectors r (..., 6, 3) from the body origins (m).
 
     With e_I the rotation axes, Xc_I = e_I × c_j, Xr_I = e_I × r_j and Xh = μ Xc + m Xr
     (Binet–Cauchy on K(a, b) = [a]×ᵀ[b]×):  Mm_IJ = Xh_I·Xc_J for body(I) < body(J) (and the
@@ -203,7 +203,7 @@ def mass_matrix(params, fr: BodyFrames):
 
 
 def bias_and_gravity(params, fr: BodyFrames, aux):
-    """Cm (..., 18) and Gm (..., 18), N·m (SPEC §5). ``aux`` from :func:`mass_matrix`.
+    """Cm (..., 18) and Gm (..., 18), N·m (docs/model.md §5). ``aux`` from :func:`mass_matrix`.
 
     Cm = Σ_b m_b J_vcᵀ a_c^bias + J_ωᵀ (I α^bias + ω × I ω) (Newton–Euler bias at θ̈ = 0);
     Gm = g·(Xh)_3 (= ∂PE/∂θ: e_I·(h_j × g e3))."""
@@ -239,7 +239,7 @@ def bias_and_gravity(params, fr: BodyFrames, aux):
 # the public result
 @dataclass(frozen=True)
 class Dynamics:
-    """Dynamics terms of a state (leading dims ``...``), SPEC §5, dynam.mlx.
+    """Dynamics terms of a state (leading dims ``...``), docs/model.md §5, dynam.mlx.
 
     Mm (..., 18, 18) kg·m²; Cm, Gm (..., 18) N·m; Gl, Gr (..., 108, 3) legacy layout, row
     18·b + i = ∂v_b/∂θ̇_i (origin of body b, m/rad) resp. ∂ω_b/∂θ̇_i (1), in N.
@@ -278,7 +278,7 @@ class Dynamics:
 
 
 def partial_velocities(fr: BodyFrames):
-    """Gl, Gr (..., 108, 3) legacy layout (SPEC §5): row 18·b + i = ∂v_Ob/∂θ̇_i (body-origin
+    """Gl, Gr (..., 108, 3) legacy layout (docs/model.md §5): row 18·b + i = ∂v_Ob/∂θ̇_i (body-origin
     velocity, m per rad) and ∂ω_b/∂θ̇_i. ∂v_Ob/∂θ̇_{jk} = W_jk × c_j for j > b, else 0;
     ∂ω_b/∂θ̇_{jk} = W_jk if j = b."""
     batch = fr.batch_shape
@@ -290,7 +290,7 @@ def partial_velocities(fr: BodyFrames):
 
 
 def dynam(params, kin) -> Dynamics:
-    """Mm, Cm, Gm (and Gl, Gr on demand) at the state(s) of ``kin`` (SPEC §5; dynam.mlx).
+    """Mm, Cm, Gm (and Gl, Gr on demand) at the state(s) of ``kin`` (docs/model.md §5; dynam.mlx).
 
     params : ModelParameters or Model. kin : :class:`~spine_ref.kinematics.Kinematics` (any
     leading batch dims) or :class:`BodyFrames`. Non-finite input raises SpineRefInputError; an
@@ -307,7 +307,7 @@ def dynam(params, kin) -> Dynamics:
 
 def kinetic_energy(params, kin):
     """KE (...) J from the body velocities directly: Σ ½ m |v_com|² + ½ ωᵀ R I Rᵀ ω, with
-    v_com = Ȯ_b + ω_b × r_b (SPEC §5). Used by the property tests (½ θ̇ᵀ Mm θ̇ = KE)."""
+    v_com = Ȯ_b + ω_b × r_b (docs/model.md §5). Used by the property tests (½ θ̇ᵀ Mm θ̇ = KE)."""
     params = getattr(params, "params", params)
     fr = kin if isinstance(kin, BodyFrames) else frames_from_kinematics(params, kin)
     m, _, com, Ib = _mass_props(params)[:4]
@@ -319,7 +319,7 @@ def kinetic_energy(params, kin):
 
 
 def potential_energy(params, kin):
-    """PE (...) J = Σ m_b g z_com,b (SPEC §2)."""
+    """PE (...) J = Σ m_b g z_com,b (docs/model.md §2)."""
     params = getattr(params, "params", params)
     fr = kin if isinstance(kin, BodyFrames) else frames_from_kinematics(params, kin)
     m, _, com, _, g = _mass_props(params)[:5]

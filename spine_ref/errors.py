@@ -53,5 +53,5 @@ def require_finite(name: str, value) -> "np.ndarray":
 
 class SpineRefNumericalError(RuntimeError):
     """An internal consistency check failed (e.g. the intervertebral-disc dummy plane not aligned
-    with its body after the planar and twist rotations, SPEC §6 / task 10.2). The message names
+    with its body after the planar and twist rotations, docs/model.md §6 / task 10.2). The message names
     where (disc, body) and by how much."""

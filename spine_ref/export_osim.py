@@ -4,16 +4,16 @@ Reads a :class:`~spine_ref.model.Model` (and optionally the optimal activations 
 writes a ``.osim`` file with, in OpenSim's own classes:
 
 * **ground and pelvis** — OpenSim's ground is y-up (x anterior, y up, z right); the port's N is
-  axis 1 right, 2 anterior, 3 up (SPEC §1). A point p_N is ``A·p_N`` in ground with the proper
+  axis 1 right, 2 anterior, 3 up (docs/model.md §1). A point p_N is ``A·p_N`` in ground with the proper
   rotation ``A`` = :data:`N_TO_GROUND` (rows e2, e3, e1). The pelvis is welded to ground with the
   orientation ``A·R1(λ_pelvis)``.
 * **six moving bodies** (``body0``, ``L1`` … ``L5``), body frame = the port's body frame (origin
   at the inferior connection point, axes with the lordosis turned in), mass m_b, centre of mass
-  ``com_body`` and the principal inertias about the COM of SPEC §2 (``Body`` stores the inertia
+  ``com_body`` and the principal inertias about the COM of docs/model.md §2 (``Body`` stores the inertia
   about the COM in body axes).
 * **joints** — body b hangs from the body below (b + 1) on a ``CustomJoint`` whose parent frame
   sits at (0, 0, L_{b+1}) of the body below (pelvis: Lp) *turned by R1(λ_b − λ_{b+1})* — the disc's
-  dummy plane P0 of SPEC §6 — and whose child frame is body b's origin. Its three rotation axes X,
+  dummy plane P0 of docs/model.md §6 — and whose child frame is body b's origin. Its three rotation axes X,
   Y, Z with identity functions give the joint rotation R1(a)·R2(b)·R3(c) (successive, body-fixed).
 
   Mapping (port → OpenSim), for every posture:  (a, b, c)_b = XYZ angles of
@@ -27,7 +27,7 @@ writes a ``.osim`` file with, in OpenSim's own classes:
   fmax = 46 N/cm²·PCSA, controls in [0, 1], one ``PathPoint`` per path point (origin → nodes →
   terminal) on that point's own body with its body-fixed coordinates. Force law: tension =
   fmax·u (u the control = activation). This is the port's F = fmax·α·[1 + q(x − x0)/x0 + b·ẋ/x0]
-  (SPEC §7) at x = x0, ẋ = 0, i.e. exactly at the reference posture where the optimum is taken;
+  (docs/model.md §7) at x = x0, ẋ = 0, i.e. exactly at the reference posture where the optimum is taken;
   the short-range stiffness and damping terms and the reflexes are not represented.
 * **discs** — one ``BushingForce`` per disc between the joint's two frames (the dummy plane and
   body b), rotational stiffness (IKp, IKp, IKt) and damping (IDp, IDp, IDt), no translational
@@ -86,7 +86,7 @@ def coordinate_names(b: int) -> tuple:
 
 
 def _Rx(t):
-    """R1(t) (SPEC §1)."""
+    """R1(t) (docs/model.md §1)."""
     return elementary(1, t)
 
 
@@ -186,7 +186,7 @@ def build_osim_model(model, alpha=None, *, name: str = "spine_ref_trunk"):
         Ib = p.inertia_body[b]
         body = osim.Body(BODY_NAMES[b], float(p.masses[b]), osim.Vec3(*map(float, p.com_body[b])),
                          osim.Inertia(float(Ib[0]), float(Ib[1]), float(Ib[2])))
-        # display: the elliptic cylinder of SPEC §2 as an ellipsoid (la, lb, L/2) at the COM
+        # display: the elliptic cylinder of docs/model.md §2 as an ellipsoid (la, lb, L/2) at the COM
         f = osim.PhysicalOffsetFrame(f"{BODY_NAMES[b]}_com", body,
                                      osim.Transform(osim.Vec3(*map(float, p.com_body[b]))))
         body.addComponent(f)

@@ -1,5 +1,5 @@
 """Compiled state derivative f(x) — numba kernels of :func:`spine_ref.spineacc.state_derivative`
-and :func:`spine_ref.spineacc.state_derivative_reflex` (SPEC §1–§7, §10; issue 10).
+and :func:`spine_ref.spineacc.state_derivative_reflex` (docs/model.md §1–§7, §10; issue 10).
 
 The numpy path (spineacc, dynam, rotate_anatomy, generalized_force, ivd_calcs, musclemodel)
 stays the reference: this module computes exactly the same quantities, in the same order of
@@ -7,16 +7,16 @@ operations where it matters, for ONE state (36,) (and a batch loop of the plain 
 explicit loops and no temporaries beyond a few small arrays:
 
 1. kinematics (rotationmatrices, origin_body): R_b = R1(λ_b + q1)·R2(q2)·R3(q3), ω_b = W_b·θ̇_b,
-   O_{b−1} = O_b + L_b·R_b·e3, Ȯ_{b−1} = Ȯ_b + L_b·ω_b × R_b·e3 (SPEC §1, §2);
+   O_{b−1} = O_b + L_b·R_b·e3, Ȯ_{b−1} = Ȯ_b + L_b·ω_b × R_b·e3 (docs/model.md §1, §2);
 2. muscle paths (rotate_anatomy.muscle_geometry): every path point R_b·p + O_b, its velocity
-   ω_b × R_b·p + Ȯ_b, segment lengths, unit vectors, ML, MV (SPEC §3);
+   ω_b × R_b·p + Ȯ_b, segment lengths, unit vectors, ML, MV (docs/model.md §3);
 3. tensions: musclemodel (plain) or musclemodel_r (reflex, on the delayed state's ML, MV; both
-   stiffness scalings, clipping, pushing, constant or series stiffness law) (SPEC §7);
+   stiffness scalings, clipping, pushing, constant or series stiffness law) (docs/model.md §7);
 4. body wrenches of muscles (generalized_force.muscle_wrenches), the load (load_wrenches: dead
    and follower kinds) and the discs (ivd_calcs: planar/twist decomposition, alignment check of
-   task 10.2, moments) (SPEC §4, §6);
+   task 10.2, moments) (docs/model.md §4, §6);
 5. dynamics (dynam.mass_matrix, bias_and_gravity, wrench_to_Q): the closed-form Mm, the
-   Newton–Euler bias Cm, Gm, and Q (SPEC §5);
+   Newton–Euler bias Cm, Gm, and Q (docs/model.md §5);
 6. θ̈ = Mm⁻¹(Q − Cm − Gm) by an in-kernel Cholesky factorisation (Mm is symmetric positive
    definite: it is Σ JᵀMJ of the six rigid bodies with positive masses and inertias).
 
@@ -172,7 +172,7 @@ def _check_state(x):
 @_jit
 def _kinematics(fp, x, R, W, om, O, dO):
     """R (7,3,3), W (6,3,3), ω (6,3), O (7,3), Ȯ (7,3) of state x (rotationmatrices,
-    origin_body; SPEC §1, §2)."""
+    origin_body; docs/model.md §1, §2)."""
     for bdy in range(6):
         a = x[3 * bdy] + fp[_LAM + bdy]
         ca, sa = math.cos(a), math.sin(a)
@@ -221,7 +221,7 @@ def _kinematics(fp, x, R, W, om, O, dO):
 
 @_jit
 def _geometry(pts, pbody, seg, n, R, om, O, dO, pos, vel, ML, MV, u, pa):
-    """Muscle path geometry (rotate_anatomy.muscle_geometry; SPEC §3): point positions/velocities
+    """Muscle path geometry (rotate_anatomy.muscle_geometry; docs/model.md §3): point positions/velocities
     (P, 3), per segment unit vector u (S, 3) and start point pa (S, 3); ML, MV (n,). Returns
     False if a segment has zero length (the numpy path gives NaN there)."""
     P = pts.shape[0]
@@ -270,7 +270,7 @@ def _geometry(pts, pbody, seg, n, R, om, O, dO, pos, vel, ML, MV, u, pa):
 
 @_jit
 def _discs(fp, R, om, tau):
-    """Add the disc moments (ivd_calcs, disc_body_moments; SPEC §6) to τ (6, 3). Returns False
+    """Add the disc moments (ivd_calcs, disc_body_moments; docs/model.md §6) to τ (6, 3). Returns False
     if a dummy plane is misaligned beyond the task-10.2 tolerance."""
     P0 = np.empty((3, 3))
     Q = np.empty((3, 3))
@@ -349,7 +349,7 @@ def _discs(fp, R, om, tau):
 
 @_jit
 def _loads(loadf, loadi, R, O, F, tau):
-    """Add the load wrenches (generalized_force.load_wrenches; SPEC §4) to F, τ (6, 3)."""
+    """Add the load wrenches (generalized_force.load_wrenches; docs/model.md §4) to F, τ (6, 3)."""
     for ld in range(loadf.shape[0]):
         b0, b1 = loadi[ld, 0], loadi[ld, 1]
         r = np.empty(3)
@@ -435,7 +435,7 @@ def _cross(a0, a1, a2, b0, b1, b2):
 @_jit
 def _dynamics_solve(fp, x, R, W, om, F, tau, out):
     """θ̈ = Mm⁻¹(Q(F, τ) − Cm − Gm) into out[18:] (dynam.mass_matrix, bias_and_gravity,
-    wrench_to_Q; SPEC §5), Cholesky solve. Returns a status."""
+    wrench_to_Q; docs/model.md §5), Cholesky solve. Returns a status."""
     c = np.empty((6, 3))
     r = np.empty((6, 3))
     E = np.empty((18, 3))
@@ -632,7 +632,7 @@ def plain_kernel(fp, pts, pbody, seg, loadf, loadi, fmax, x0, X, A, q, b, discs,
 def reflex_kernel(fp, pts, pbody, seg, loadf, loadi, fmax, x0, x, xd, alpha0, q, b, Gp, Gd,
                   scale_alpha_t, clip, allow_pushing, law_series, kappa, discs, loads, out):
     """f(x(t), x(t−τ)) of spineacc.state_derivative_reflex for one state into out (36,)
-    (musclemodel_r: reflex activation from the delayed ML, MV; SPEC §7). Returns a status."""
+    (musclemodel_r: reflex activation from the delayed ML, MV; docs/model.md §7). Returns a status."""
     st = _check_state(x)
     if st != OK:
         return st

@@ -1,4 +1,4 @@
-"""Generalised forces — port of ``generalizedForce.mlx`` (SPEC §5; verification task 11.1).
+"""Generalised forces — port of ``generalizedForce.mlx`` (docs/model.md §5; verification task 11.1).
 
     Q_i = Σ_b [ (Σ_e F_be)·∂v_b/∂θ̇_i + (Σ_e r_be × F_be)·∂ω_b/∂θ̇_i ]
 
@@ -10,7 +10,7 @@ the sources (all in N axes):
   receives both neighbouring segments. Equivalently (virtual work) Q = −T·∂ML/∂θ; the tests and
   task 11.1 check one against the other;
 * the external load (points, bodies and force vectors of :mod:`spine_ref.rotateforce`);
-* the disc moments: +M_d on body d, −M_d on body d + 1 (SPEC §6; the pelvis takes no part).
+* the disc moments: +M_d on body d, −M_d on body d + 1 (docs/model.md §6; the pelvis takes no part).
 
 The per-body wrench → Q map is :func:`spine_ref.dynam.wrench_to_Q`. Every function takes a
 :class:`~spine_ref.kinematics.Kinematics` or :class:`~spine_ref.dynam.BodyFrames` of one state or a
@@ -131,7 +131,7 @@ def muscle_Q_per_unit_tension(model, kin, geo: MuscleGeometry | None = None):
 # ---------------------------------------------------------------------------------------------
 # external load
 def load_wrenches(model, kin):
-    """Net load force and moment on bodies 0..5, (..., 6, 3) each (SPEC §4, rotateforce.mlx):
+    """Net load force and moment on bodies 0..5, (..., 6, 3) each (docs/model.md §4, rotateforce.mlx):
     the force acts at the origin point of each E row; "dead" loads keep the reference-posture
     direction (:func:`spine_ref.rotateforce.dead_directions`), "follower" loads the current
     origin → terminal direction. Loads on the pelvis are dropped (it does not move)."""
@@ -169,7 +169,7 @@ def load_Q(model, kin):
 # discs
 def disc_body_moments(disc_moments):
     """Net disc moment on bodies 0..5, (..., 6, 3): +M_d from the disc under body d, −M_{d−1}
-    from the disc above it (SPEC §6). ``disc_moments`` (..., 6, 3) (moment ON body d) or an
+    from the disc above it (docs/model.md §6). ``disc_moments`` (..., 6, 3) (moment ON body d) or an
     :class:`~spine_ref.ivd_calcs.IVDResult`."""
     M = getattr(disc_moments, "moments", disc_moments)
     M = np.asarray(M)
@@ -190,7 +190,7 @@ def disc_Q(model, kin, disc_moments):
 # ---------------------------------------------------------------------------------------------
 # the legacy entry point
 def generalized_force(model, kin, muscle_tension=None, disc_moments=None, loads: bool = True):
-    """Generalised force Q (..., 18), N·m (SPEC §5; generalizedForce.mlx).
+    """Generalised force Q (..., 18), N·m (docs/model.md §5; generalizedForce.mlx).
 
     model : Model. kin : Kinematics or BodyFrames (one state or a batch).
     muscle_tension : (..., 90) N or None (no muscles). disc_moments : (..., 6, 3) N·m moment of

@@ -1,4 +1,4 @@
-"""Intervertebral discs — port of ``IVD_calcs.mlx`` (SPEC §6; verification tasks 10.1, 10.2).
+"""Intervertebral discs — port of ``IVD_calcs.mlx`` (docs/model.md §6; verification tasks 10.1, 10.2).
 
 Six lumped discs. Disc ``d`` (d = 0..5) sits under moving body ``d``; the body below is ``d + 1``
 (6 = pelvis): disc 0 = L1–body 0, …, disc 5 = pelvis–L5.
@@ -24,7 +24,7 @@ about the plane's axis 3 applied first in the plane frame, swing ``S' = P0ᵀ·S
 task 10.1 checks it against an independent quaternion swing–twist (verification_tasks/references/
 swing_twist.py).
 
-Moments (SPEC §6: M = K·θ + B·θ̇, equal and opposite on the two bodies)
+Moments (docs/model.md §6: M = K·θ + B·θ̇, equal and opposite on the two bodies)
 ----------------------------------------------------------------------
 The moment exerted by disc d ON body d, in N axes (body d + 1 receives the negative)::
 
@@ -33,14 +33,14 @@ The moment exerted by disc d ON body d, in N axes (body d + 1 receives the negat
 with ω_r = ω_d − ω_{d+1} the angular velocity of body d relative to body d + 1 (in N; the pelvis
 has ω = 0) and ω_⊥ = ω_r − (ω_r·z_B)·z_B its part perpendicular to the twist axis.
 
-θ̇ (SPEC §6 OPEN, decision A-10.1 in docs/assumptions_discs_muscles.md): the relative angular
+θ̇ (docs/model.md §6 OPEN, decision A-10.1 in docs/assumptions_discs_muscles.md): the relative angular
 velocity resolved on the disc's own axes — the plane ⊥ z_B for the two planar axes, z_B for the
 twist. Properties: (i) its component on n is *exactly* dφ/dt (ż_B = ω_d × z_B, ż_P = ω_{d+1} × z_P
 give d(cosφ)/dt = −sinφ·(ω_r·n)); (ii) ω_r·z_B equals dψ/dt up to β·(1 − cosφ) = O(φ²) (β the
 rate at which the swing axis turns); (iii) the damping is a symmetric positive semi-definite
 viscous law, M·ω_r = −IDp|ω_⊥|² − IDt(ω_r·z_B)² ≤ 0, so the discs never add energy; (iv) it is
 smooth at φ = 0, where n — and so the exact dφ/dt — is undefined, and the reference posture, where
-the Jacobians of SPEC §8 are taken, is exactly φ = 0; there it coincides with the exact rate of the
+the Jacobians of docs/model.md §8 are taken, is exactly φ = 0; there it coincides with the exact rate of the
 angle vector d(φn + ψz)/dt.
 """
 from __future__ import annotations
@@ -97,7 +97,7 @@ class PlanarTwist:
 
 
 def planar_twist(Q: np.ndarray) -> PlanarTwist:
-    """The thesis's two Rodrigues rotations (SPEC §6; IVD_calcs.mlx), in plane coordinates.
+    """The thesis's two Rodrigues rotations (docs/model.md §6; IVD_calcs.mlx), in plane coordinates.
 
     Q (..., 3, 3) = P0ᵀ·R_d. Planar: the angle φ between the plane's axis 3 (e3) and the body's
     axis 3 (z' = Q·e3) about their common normal c/|c|, c = e3 × z' = (−Q₁₂, Q₀₂, 0) = sinφ·n;
@@ -149,7 +149,7 @@ def _lordosis_turn(lord_deg: tuple) -> np.ndarray:
 
 def dummy_planes(params, R: np.ndarray) -> np.ndarray:
     """P0 (..., 6, 3, 3): the frame of the body below each disc turned about its own axis 1 by the
-    lordosis difference λ_d − λ_{d+1} (SPEC §6). R (..., 7, 3, 3) are R_N_b of bodies 0..6."""
+    lordosis difference λ_d − λ_{d+1} (docs/model.md §6). R (..., 7, 3, 3) are R_N_b of bodies 0..6."""
     return R[..., 1:7, :, :] @ _lordosis_turn(tuple(params.Lord_Angs))
 
 
@@ -162,7 +162,7 @@ def alignment_tolerance(cos_phi) -> np.ndarray:
 
 @dataclass(frozen=True)
 class IVDResult:
-    """Disc angles, rates and moments of a state or batch (leading dims ``...``), SPEC §6.
+    """Disc angles, rates and moments of a state or batch (leading dims ``...``), docs/model.md §6.
 
     Fields
     ------
@@ -234,12 +234,12 @@ def _misalignment_message(resid, tol, pt) -> str:
                          f"tolerance {float(tol[i]):.3e} (planar angle {float(pt.phi[i]):.6g} rad, "
                          f"twist {float(pt.psi[i]):.6g} rad)")
     return (f"dummy plane not aligned with its body after the planar and twist rotations"
-            f"{where} (SPEC §6, task 10.2) — " + "; ".join(parts))
+            f"{where} (docs/model.md §6, task 10.2) — " + "; ".join(parts))
 
 
 def ivd_calcs(params, kin, *, on_misalignment: str = "raise",
               decompose: Callable[[np.ndarray], PlanarTwist] = planar_twist) -> IVDResult:
-    """Disc angles, rates and moments (SPEC §6; port of IVD_calcs.mlx).
+    """Disc angles, rates and moments (docs/model.md §6; port of IVD_calcs.mlx).
 
     Parameters
     ----------

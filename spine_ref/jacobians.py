@@ -1,5 +1,5 @@
 """State Jacobians at the reference state, kept in pieces that are affine in the activations
-(SPEC §8; the finite-difference Jacobians of ``optimize.m`` / ``spineaccP.m`` / ``spineaccA.m``;
+(docs/model.md §8; the finite-difference Jacobians of ``optimize.m`` / ``spineaccP.m`` / ``spineaccA.m``;
 task 12.4).
 
 f(x) = [θ̇; θ̈], θ̈ = qddP(x) + Σ_m α_m qddA_m(x) exactly (the tension is linear in α), so
@@ -8,7 +8,7 @@ f(x) = [θ̇; θ̈], θ̈ = qddP(x) + Σ_m α_m qddA_m(x) exactly (the tension i
     Jd(α) = Σ_m α_m Jda[m]                                          (delayed reflex part)
 
 with J0 = [[0, I], [∂qddP/∂x]], Ja[m] = [[0, 0], [∂qddA_m/∂x]] (unit activation; the stiffness q
-and damping b terms of SPEC §7 included), and, for the reflex α_m(t) = α0_m[1 + Gp(ML_m(t−τ) −
+and damping b terms of docs/model.md §7 included), and, for the reflex α_m(t) = α0_m[1 + Gp(ML_m(t−τ) −
 x0)/x0 + Gd·MV_m(t−τ)/x0] linearised at x̄ (ML = x0, MV = 0, ∂MV/∂θ̇ = ∂ML/∂θ, ∂MV/∂θ = 0 at θ̇ = 0):
 
     Jda[m] = [[0, 0], [qddA_m(x̄) ⊗ (Gp/x0_m ∂ML_m/∂θ, Gd/x0_m ∂ML_m/∂θ)]]   (exact, analytic)
@@ -48,7 +48,7 @@ from .errors import SpineRefInputError
 from .nlcon import StabilityProblem
 from .spineacc import affine_split, rest_lengths
 
-#: Legacy forward-difference step, SPEC §8: 1e−5 degree in rad.
+#: Legacy forward-difference step, docs/model.md §8: 1e−5 degree in rad.
 LEGACY_STEP = 1e-5 * np.pi / 180.0
 #: Step of the accurate central4 method (rad, rad/s): balances h⁴·|f⁽⁵⁾| against eps·|f|/h
 #: (optimum ≈ eps^(1/5) ≈ 7e−4 for O(1) derivatives).
@@ -63,7 +63,7 @@ def _freeze(a):
 
 @dataclass(frozen=True, eq=False)
 class JacobianPieces:
-    """Pieces of the state Jacobian at x̄ (SPEC §8). Shapes: J0, Jd0 (36, 36); Ja, Jda (90, 36, 36)
+    """Pieces of the state Jacobian at x̄ (docs/model.md §8). Shapes: J0, Jd0 (36, 36); Ja, Jda (90, 36, 36)
     per unit activation; qddP (18,), qddA (18, 90) at x̄; dMLdq (90, 18); x0 (90,).
     ``Ji(α) = J0 + Σα Ja``, ``Jd(α) = Jd0 + Σα Jda``, ``J(α) = Ji + Jd`` (τ = 0)."""
 
@@ -146,7 +146,7 @@ def jacobian_pieces(model, q: float, b: float, Gp: float = 0.0, Gd: float = 0.0,
                     method: str = "forward", step: float | None = None, x_ref=None,
                     x0=None) -> JacobianPieces:
     """Build :class:`JacobianPieces` at x̄ (default θ = 0, θ̇ = 0) for stiffness gain q, damping
-    gain b and reflex gains Gp, Gd (SPEC §7, §8). ``method`` "forward" (legacy, step 1e−5°) or
+    gain b and reflex gains Gp, Gd (docs/model.md §7, §8). ``method`` "forward" (legacy, step 1e−5°) or
     "central4" (accurate). One batched affine_split over all perturbed states."""
     x_ref = np.zeros(36) if x_ref is None else np.asarray(x_ref, float)
     step = (LEGACY_STEP if method == "forward" else CENTRAL_STEP) if step is None else float(step)

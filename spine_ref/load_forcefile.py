@@ -1,4 +1,4 @@
-"""Load the external-force spreadsheet (port of ``load_forcefile.mlx``; SPEC §4, tasks 3.1, 3.2).
+"""Load the external-force spreadsheet (port of ``load_forcefile.mlx``; docs/model.md §4, tasks 3.1, 3.2).
 
 ``LoadLift.xlsx`` (shipped in ``spine_ref/data``, built by ``tools/build_spreadsheets.py`` from
 ``LoadLift.csv`` and ``LoadLift_follower.csv``). Sheet ``LoadLift`` (the thesis scenario) and sheet
@@ -16,11 +16,11 @@ The force of ``magnitude_N`` acts on the **origin** point along the line origin 
 * ``"follower"`` — origin and terminal rotate with their bodies; the direction follows them.
 
 Legacy matrix ``E`` (nforces, 9) = [number of points (2), origin x, y, z, origin body,
-terminal x, y, z, terminal body] (SPEC §4). The magnitude is a scenario parameter: it is read from
+terminal x, y, z, terminal body] (docs/model.md §4). The magnitude is a scenario parameter: it is read from
 the sheet but :meth:`ForceFile.with_magnitudes` (or ``thesis_load(magnitude_N)``) overrides it
 (the thesis runs 0 N and 200 N with the same attachment).
 
-Thesis scenario (SPEC §4 OPEN, decision in docs/assumptions_data.md): a vertical load on body 0 at
+Thesis scenario (docs/model.md §4 OPEN, decision in docs/assumptions_data.md): a vertical load on body 0 at
 the level of T4, 20 cm anterior to the trunk → :func:`thesis_load` defaults
 ``t4_height_m = 0.2302`` (T4 centre = 8.5/12 of body 0's 12 thoracic levels between its origin at
 T12/L1, z = 0, and its C7 connection RIB2, z = 0.325 m; rounded to 0.1 mm like Table A-3) and
@@ -65,7 +65,7 @@ def default_forcefile_path() -> Path:
 
 @dataclass(frozen=True)
 class ForceFile:
-    """External forces (SPEC §4). Arrays are read-only.
+    """External forces (docs/model.md §4). Arrays are read-only.
 
     E            (n, 9) legacy layout (see module docstring), metres / body index.
     names        (n,) force names.
@@ -165,7 +165,7 @@ def load_forcefile(path: str | Path | None = None, sheet: str = "LoadLift") -> F
 def thesis_load(magnitude_N: float = THESIS_LOAD_N, *, t4_height_m: float = T4_HEIGHT_M,
                 anterior_m: float = ANTERIOR_M, kind: str = "dead",
                 name: str = "T4_anterior_load") -> ForceFile:
-    """The thesis scenario built in code (SPEC §4, §11): one vertical (downward) load on body 0
+    """The thesis scenario built in code (docs/model.md §4, §11): one vertical (downward) load on body 0
     at (0, ``anterior_m``, ``t4_height_m``) body-fixed, terminal ``_DIRECTION_SEGMENT_M`` below.
 
     ``magnitude_N`` ≥ 0 (the thesis uses 0 and 200 N). Equal to sheet ``LoadLift`` of the shipped

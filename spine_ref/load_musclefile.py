@@ -1,4 +1,4 @@
-"""Load the muscle anatomy spreadsheet (port of ``load_musclefile.m``; SPEC §3, tasks 2.1–2.5).
+"""Load the muscle anatomy spreadsheet (port of ``load_musclefile.m``; docs/model.md §3, tasks 2.1–2.5).
 
 ``musclefile_Cholewicki.xlsx`` (shipped in ``spine_ref/data``, built by
 ``tools/build_spreadsheets.py`` from ``muscle_paths.csv`` and ``skeletal_coordinates.csv``, thesis
@@ -6,7 +6,7 @@ Tables A-4 and A-3) has two sheets:
 
 * sheet 1 ``paths``: ``muscle, pcsa_cm2, origin, terminal, node1 … node6`` — point *names*;
 * sheet 2 ``coordinates``: ``point, side, body, x_m, y_m, z_m[, note]`` — body-fixed coordinates
-  in metres (already aligned, no lordosis; SPEC §2).
+  in metres (already aligned, no lordosis; docs/model.md §2).
 
 Row 1 of each sheet is the header; columns are found by header name (order free, extra columns
 ignored, except ``node7``… which would exceed the 8-point limit). The loader substitutes
@@ -16,7 +16,7 @@ coordinates for names and returns the legacy anatomy matrix ``M`` (90 × 35):
     columns 1+4s…4+4s  (x, y, z [m], body) of point slot s = 0 … 7, slots in the order
                        origin, terminal, node1 … node6, zero-padded
     column 33          PCSA (cm²)
-    column 34          tendon length — not given anywhere (SPEC §3 OPEN); stored as 0.0 (not NaN,
+    column 34          tendon length — not given anywhere (docs/model.md §3 OPEN); stored as 0.0 (not NaN,
                        so M stays finite and comparisons of M stay exact), never used.
 
 **Slot order ≠ geometric order.** The path runs origin → node1 → … → node_k → terminal, i.e. slots
@@ -76,7 +76,7 @@ def default_musclefile_path() -> Path:
 
 
 def body_from_point_name(name: str) -> tuple[str, int] | None:
-    """(side, body) implied by a conventional point name (SPEC §1: RIB → 0, L1x…L5x → 1…5,
+    """(side, body) implied by a conventional point name (docs/model.md §1: RIB → 0, L1x…L5x → 1…5,
     PEL → 6; first letter R/L = side), or None for a name outside the convention."""
     m = _NAME_RE.match(name)
     if not m:
@@ -127,7 +127,7 @@ def slot_body_column(slot: int) -> int:
 # ------------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class MuscleFile:
-    """The loaded anatomy (SPEC §3). Arrays are read-only.
+    """The loaded anatomy (docs/model.md §3). Arrays are read-only.
 
     M           (n, 35) legacy anatomy matrix (see module docstring); metres, body index, cm².
     names       (n,) muscle names in sheet order (thesis: 90, right side first).
@@ -496,7 +496,7 @@ def check_coordinate_scale(xyz, names, *, file=None, sheet=None, what="point"):
 
 
 def check_plausible(mf: MuscleFile, params) -> None:
-    """Plausibility of a (user's) anatomy against the model's bodies (SPEC §2, §3): coordinate
+    """Plausibility of a (user's) anatomy against the model's bodies (docs/model.md §2, §3): coordinate
     scale (:func:`check_coordinate_scale`) and the height of each point on its body compared with
     the body's spacing ``params.spacings`` (bodies 0–5) / ``params.Lp`` (pelvis) — a point more
     than :data:`MAX_HEIGHT_SPACINGS` spacings from its body's origin is on the wrong body or in

@@ -2,7 +2,7 @@
 
 :func:`build_model` reads the shipped spreadsheets (or given ones) and precomputes the flat
 arrays every per-state computation uses: all muscle path points in geometric order
-(origin → node1 … node_k → terminal, SPEC §3), the segments between them, and the loads.
+(origin → node1 … node_k → terminal, docs/model.md §3), the segments between them, and the loads.
 Nothing here depends on a state.
 """
 from __future__ import annotations
@@ -18,7 +18,7 @@ from .load_forcefile import load_forcefile
 from .load_musclefile import geometric_slot_order, load_musclefile
 from .model_parameters import ModelParameters, thesis_2022
 
-#: Specific tension, N/cm² (SPEC §7): fmax = 46 N/cm² × PCSA.
+#: Specific tension, N/cm² (docs/model.md §7): fmax = 46 N/cm² × PCSA.
 SPECIFIC_TENSION_N_PER_CM2 = 46.0
 
 
@@ -26,7 +26,7 @@ SPECIFIC_TENSION_N_PER_CM2 = 46.0
 class Model:
     """Fixed model data.
 
-    params : ModelParameters. M : (90, 35) legacy anatomy, body-fixed (SPEC §3).
+    params : ModelParameters. M : (90, 35) legacy anatomy, body-fixed (docs/model.md §3).
     names : muscle names. pcsa_cm2, fmax_N : (90,). Path arrays: ``path_points`` (P, 3) body-fixed,
     ``path_bodies`` (P,), segments ``seg_a``/``seg_b`` (S,) indices into the path points,
     ``seg_muscle`` (S,). Loads: ``E`` (nf, 9) legacy layout, ``load_magnitudes_N`` (nf,),
@@ -54,7 +54,7 @@ class Model:
 
     @cached_property
     def fmax_N(self) -> np.ndarray:
-        """Maximum isometric force, N: 46 N/cm² × PCSA (SPEC §7)."""
+        """Maximum isometric force, N: 46 N/cm² × PCSA (docs/model.md §7)."""
         return SPECIFIC_TENSION_N_PER_CM2 * self.pcsa_cm2
 
     @cached_property
@@ -140,7 +140,7 @@ def _path_arrays(M: np.ndarray):
             np.array(mus, int))
 
 
-#: muscle groups of SPEC §11 by name stem (side letter removed)
+#: muscle groups of docs/model.md §11 by name stem (side letter removed)
 MUSCLE_GROUPS = {
     "external obliques": "ExtOb", "internal obliques": "IntOb", "pars lumborum": "ParsL",
     "longissimus thoracis": "LongT", "latissimus dorsi": "LatD", "multifidus": "Mult",

@@ -1,4 +1,4 @@
-"""Model parameters — port of ``model_parameters.m`` (SPEC.md §1, §2, §6; verification task 1.1).
+"""Model parameters — port of ``model_parameters.m`` (docs/model.md §1, §2, §6; verification task 1.1).
 
 The legacy names are kept as field names so that task 1.1 can check them one by one:
 ``L0..L5`` vertebral spacing (m), ``la``/``lb`` elliptic-cylinder semi-axes (m), ``m0..m5`` masses
@@ -8,7 +8,7 @@ damping (N·m·s/rad), ``IKt/IDt`` twist stiffness/damping, ``IVD`` discs on (1)
 stated in the thesis; stored, unused — ASSUMPTIONS.md A-1.5).
 
 Presets (named constructors, DESIGN.md): :func:`thesis_2022` (normal lordosis),
-:func:`lordosis_case` (the five cases of SPEC §11 and Franklin's angles),
+:func:`lordosis_case` (the five cases of docs/model.md §11 and Franklin's angles),
 :func:`franklin_legacy`, :func:`verification`.
 """
 from __future__ import annotations
@@ -23,16 +23,16 @@ import numpy as np
 
 from .errors import SpineRefInputError
 
-#: Normal segmental lordosis (deg), body 0, L1..L5, pelvis — SPEC §1, Table 2-1.
+#: Normal segmental lordosis (deg), body 0, L1..L5, pelvis — docs/model.md §1, Table 2-1.
 NORMAL_LORDOSIS_DEG = (0.0, 20.1, 17.5, 9.6, -2.0, -17.8, -38.0)
 
 
 @dataclass(frozen=True)
 class ModelParameters:
-    """Parameters of the trunk model, by legacy name (SPEC §2).
+    """Parameters of the trunk model, by legacy name (docs/model.md §2).
 
     ``cent3`` is the centre-of-mass height as a *fraction* of the body's spacing (default 0.5 =
-    middle of the spacing, SPEC §2); ``cent1``/``cent2`` are metres in body axes 1/2
+    middle of the spacing, docs/model.md §2); ``cent1``/``cent2`` are metres in body axes 1/2
     (ASSUMPTIONS.md A-1.3). ``Lp`` is the height of the pelvis connection point PEL2 (0.1065 m),
     the "spacing below" L5.
     """
@@ -114,7 +114,7 @@ class ModelParameters:
 
     @cached_property
     def com_body(self) -> np.ndarray:
-        """Centre of mass of each moving body in its own axes, shape (6, 3), m (SPEC §2)."""
+        """Centre of mass of each moving body in its own axes, shape (6, 3), m (docs/model.md §2)."""
         c = np.zeros((6, 3))
         c[:, 0] = self.cent1
         c[:, 1] = self.cent2
@@ -124,7 +124,7 @@ class ModelParameters:
 
     @cached_property
     def inertia_body(self) -> np.ndarray:
-        """Principal moments about the COM, body axes, shape (6, 3), kg·m² (SPEC §2):
+        """Principal moments about the COM, body axes, shape (6, 3), kg·m² (docs/model.md §2):
         I11 = m(3·lb² + L²)/12, I22 = m(3·la² + L²)/12, I33 = m(la² + lb²)/4."""
         m, L = self.masses, self.spacings
         i = np.stack([m * (3 * self.lb**2 + L**2) / 12,
@@ -142,7 +142,7 @@ class ModelParameters:
 
     @property
     def total_lordosis_deg(self) -> float:
-        """λ_L1 − λ_pelvis (SPEC §1), deg."""
+        """λ_L1 − λ_pelvis (docs/model.md §1), deg."""
         return self.Lord_Angs[1] - self.Lord_Angs[6]
 
     def replace(self, **changes) -> "ModelParameters":
@@ -166,12 +166,12 @@ def _lordosis_table() -> dict[str, tuple]:
 
 
 def lordosis_cases() -> tuple[str, ...]:
-    """Names of the lordosis cases (SPEC §11)."""
+    """Names of the lordosis cases (docs/model.md §11)."""
     return tuple(_lordosis_table())
 
 
 def thesis_2022() -> ModelParameters:
-    """The thesis model with normal lordosis (58.1° total), SPEC §2."""
+    """The thesis model with normal lordosis (58.1° total), docs/model.md §2."""
     return ModelParameters(name="thesis_2022")
 
 
@@ -199,7 +199,7 @@ def _is_number(x) -> bool:
 
 
 def franklin_legacy() -> ModelParameters:
-    """Franklin's original values (SPEC §2): radii 0.12 m (ML) and 0.06 m (AP), body 0 mass 20 kg,
+    """Franklin's original values (docs/model.md §2): radii 0.12 m (ML) and 0.06 m (AP), body 0 mass 20 kg,
     lordosis L1..L5 = 10, 15, 18, 8, −14 and pelvis −20 deg. His body heights came from a different
     source that the thesis does not give; the thesis spacings are kept (ASSUMPTIONS.md A-1.6)."""
     return ModelParameters(la=0.12, lb=0.06, m0=20.0, Lord_Angs=_lordosis_table()["franklin_legacy"],
@@ -207,7 +207,7 @@ def franklin_legacy() -> ModelParameters:
 
 
 def verification() -> ModelParameters:
-    """Verification parameter set (SPEC §12): every parameter non-zero except cent1 = cent2 = 0.
+    """Verification parameter set (docs/model.md §12): every parameter non-zero except cent1 = cent2 = 0.
 
     Values are the thesis's, made pairwise distinct where the thesis repeats a value (masses,
     disc constants, lordosis of body 0) so that an index mix-up cannot hide behind equal numbers.

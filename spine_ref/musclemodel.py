@@ -1,18 +1,18 @@
-"""Muscle and reflex models — port of ``musclemodel.mlx`` and ``musclemodelR.mlx`` (SPEC §7;
-verification tasks 13.1, 14.1), with the rest lengths (SPEC §3) and muscle masses (SPEC §8).
+"""Muscle and reflex models — port of ``musclemodel.mlx`` and ``musclemodelR.mlx`` (docs/model.md §7;
+verification tasks 13.1, 14.1), with the rest lengths (docs/model.md §3) and muscle masses (docs/model.md §8).
 
 Hill-type fascicle: contractile element + parallel spring (Bergmark's short-range stiffness
 K = q·F/x0) + damper, all proportional to activation::
 
     F = fmax·α·[1 + q·(x − x0)/x0 + b·ẋ/x0],      fmax = 46 N/cm² × PCSA
 
-Reflex (PD feedback on the delayed length and velocity, SPEC §7)::
+Reflex (PD feedback on the delayed length and velocity, docs/model.md §7)::
 
     α(t) = α0·[1 + Gp·(x(t−τ) − x0)/x0 + Gd·ẋ(t−τ)/x0]
 
 Legacy outputs: ``MF`` / ``MFR`` the muscle forces (N) and ``dA`` / ``dAr`` the force per unit
 activation ∂F/∂α (∂F/∂α0 for the reflex model), N — the plain model is F = α·dA exactly, which is
-the affine-in-activation structure the optimisation uses (SPEC §8: q̈ = qddP + Σ α_m·qddA_m).
+the affine-in-activation structure the optimisation uses (docs/model.md §8: q̈ = qddP + Σ α_m·qddA_m).
 Decision A-13.1 in docs/assumptions_discs_muscles.md.
 
 All functions broadcast over leading batch dims: per-muscle arrays have the muscle axis last
@@ -31,7 +31,7 @@ from .kinematics import kinematics
 from .rotate_anatomy import muscle_lengths
 
 #: Muscle density, kg/m³ — the value OpenSim's Bhargava et al. (2004) metabolic model uses
-#: (Umberger/Bhargava: 1059.7 kg/m³), SPEC §8.
+#: (Umberger/Bhargava: 1059.7 kg/m³), docs/model.md §8.
 MUSCLE_DENSITY_KG_PER_M3 = 1059.7
 
 
@@ -86,9 +86,9 @@ class MuscleForceResult:
     """Output of :func:`musclemodel` (shapes = broadcast of the inputs, muscles last).
 
     MF : muscle (fascicle) tension, N (positive pulls; not clipped — may be negative when the
-        length/velocity terms are below −1, the model is kept affine in α as SPEC §8 needs).
+        length/velocity terms are below −1, the model is kept affine in α as docs/model.md §8 needs).
     dA : ∂MF/∂α = fmax·[1 + q(x − x0)/x0 + b·ẋ/x0], N per unit activation; MF = α·dA.
-    F_active : fmax·α, N — the "muscle force for reporting" of SPEC §7 (46 × PCSA × α).
+    F_active : fmax·α, N — the "muscle force for reporting" of docs/model.md §7 (46 × PCSA × α).
     """
 
     MF: np.ndarray
@@ -97,12 +97,12 @@ class MuscleForceResult:
 
 
 def musclemodel(fmax_N, alpha, ML, MV, x0, q, b, *, validate: bool = True) -> MuscleForceResult:
-    """Hill-type muscle force (SPEC §7; port of musclemodel.mlx).
+    """Hill-type muscle force (docs/model.md §7; port of musclemodel.mlx).
 
     F = fmax·α + (q·fmax·α/x0)·(x − x0) + (b·fmax·α/x0)·ẋ.
 
     fmax_N : (..., 90) N. alpha : (..., 90) activation (not restricted to [0, 1] here — the
-    optimiser's bounds do that, SPEC §8). ML, MV : (..., 90) length x (m) and rate ẋ (m/s).
+    optimiser's bounds do that, docs/model.md §8). ML, MV : (..., 90) length x (m) and rate ẋ (m/s).
     x0 : (..., 90) rest length, m (> 0). q : stiffness gain (dimensionless), b : damping gain (s),
     scalars or broadcastable. ``validate=False`` skips the input checks (hot path).
     """
@@ -117,7 +117,7 @@ def musclemodel(fmax_N, alpha, ML, MV, x0, q, b, *, validate: bool = True) -> Mu
 
 
 # ---------------------------------------------------------------------------------------------
-# stiffness law (issue 12, SPEC §11 "a stiffness gain that varies with activation")
+# stiffness law (issue 12, docs/model.md §11 "a stiffness gain that varies with activation")
 STIFFNESS_LAWS = ("constant", "series")
 
 #: Dimensionless series stiffness κ = K_s·x0/fmax of the ``series`` law: a tendon/aponeurosis as
@@ -128,9 +128,9 @@ SERIES_KAPPA = 30.0
 
 @dataclass(frozen=True)
 class StiffnessLaw:
-    """How the stiffness gain depends on activation (SPEC §7, §11; ASSUMPTIONS.md A-12.4).
+    """How the stiffness gain depends on activation (docs/model.md §7, §11; ASSUMPTIONS.md A-12.4).
 
-    * ``"constant"`` — q(α) = q (the thesis, SPEC §7: Bergmark's K = q·F/x0 with one q).
+    * ``"constant"`` — q(α) = q (the thesis, docs/model.md §7: Bergmark's K = q·F/x0 with one q).
     * ``"series"`` — Bergmark's active short-range stiffness K_a = q·F/x0 (F = fmax·α) in series
       with a constant passive (tendon/aponeurosis) stiffness K_s = κ·fmax/x0, the short-range
       stiffness model of Cui, Perreault, Maas & Sandercock (2008, J Biomech 41:1945–1952:
@@ -208,7 +208,7 @@ def musclemodel_r(fmax_N, alpha0, ML, MV, x0, ML_delayed, MV_delayed, q, b, Gp, 
                   stiffness_scales_with: str = "alpha_t", clip: bool = True,
                   allow_pushing: bool = False, validate: bool = True,
                   stiffness_law: StiffnessLaw | None = None) -> ReflexForceResult:
-    """Hill-type muscle with delayed PD reflex (SPEC §7; port of musclemodelR.mlx).
+    """Hill-type muscle with delayed PD reflex (docs/model.md §7; port of musclemodelR.mlx).
 
     α(t) = α0 + α0·(Gp·(x(t−τ) − x0)/x0 + Gd·ẋ(t−τ)/x0), then
 
@@ -219,12 +219,12 @@ def musclemodel_r(fmax_N, alpha0, ML, MV, x0, ML_delayed, MV_delayed, q, b, Gp, 
       is reflex-modulated.
 
     Both agree to first order about an equilibrium (x = x0 + O(ε)); they differ at O(ε²) in the
-    nonlinear simulation (SPEC §7 OPEN, decision A-14.1).
+    nonlinear simulation (docs/model.md §7 OPEN, decision A-14.1).
 
     clip : α(t) clipped to [0, 1] (default True: activation is a fraction of maximal activation).
     allow_pushing : if False (default) a negative (pushing) force is set to 0 — muscles only pull.
     Neither clip is active near an equilibrium with 0 < α0 < 1 and small reflex terms, where the
-    model equals its unclipped, linearised form used by the delay-margin analysis (SPEC §9).
+    model equals its unclipped, linearised form used by the delay-margin analysis (docs/model.md §9).
 
     Inputs: fmax_N, alpha0, ML, MV, x0, ML_delayed, MV_delayed (..., 90) (N, –, m, m/s, m, m,
     m/s); q, b, Gp (dimensionless), Gd (s) scalars or broadcastable.
@@ -286,7 +286,7 @@ def musclemodel_r(fmax_N, alpha0, ML, MV, x0, ML_delayed, MV_delayed, q, b, Gp, 
 # rest lengths and masses
 def rest_lengths(model) -> np.ndarray:
     """x0 (90,), m: muscle lengths at the reference posture θ = 0, θ̇ = 0 of ``model.params``
-    (its lordosis case), SPEC §3 "rest length = length at the reference posture of the case".
+    (its lordosis case), docs/model.md §3 "rest length = length at the reference posture of the case".
     Computed once per Model (immutable) and returned read-only."""
     x0 = _X0.get(model)
     if x0 is None:
@@ -300,7 +300,7 @@ _X0: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
 def muscle_masses(model, density: float = MUSCLE_DENSITY_KG_PER_M3, x0=None) -> np.ndarray:
-    """Muscle masses m_m = density × PCSA × x0 (90,), kg (SPEC §8 OPEN, decision A-13.2).
+    """Muscle masses m_m = density × PCSA × x0 (90,), kg (docs/model.md §8 OPEN, decision A-13.2).
 
     density : kg/m³ (default 1059.7, Bhargava et al. 2004 as in OpenSim's metabolics probe).
     PCSA from the model in cm² (× 1e-4 → m²). x0 : length used (default :func:`rest_lengths`,

@@ -1,6 +1,6 @@
 """Stability constraint of the muscle-activation optimisation (port of ``nlcon.mlx``).
 
-SPEC §8: at the reference state the state Jacobian is affine in the activations,
+docs/model.md §8: at the reference state the state Jacobian is affine in the activations,
 
     J(α) = J0 + Σ_m α_m · Ja[m]                      (instantaneous part Ji)
          + Jd0 + Σ_m α_m · Jda[m]                    (delayed reflex part Jd, optional)
@@ -54,7 +54,7 @@ def _freeze(a: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class StabilityProblem:
-    """One activation-optimisation problem (SPEC §8; MATLAB ``optimize.m`` / ``run_fmincon.mlx``).
+    """One activation-optimisation problem (docs/model.md §8; MATLAB ``optimize.m`` / ``run_fmincon.mlx``).
 
     Parameters (all arrays are copied, converted to float and made read-only)
     ----------
@@ -180,7 +180,7 @@ class StabilityProblem:
         return a
 
     def jacobian(self, alpha) -> np.ndarray:
-        """J(α) = (J0 + Jd0) + Σ_m α_m (Ja[m] + Jda[m]) for τ = 0 (SPEC §8), shape (..., N, N).
+        """J(α) = (J0 + Jd0) + Σ_m α_m (Ja[m] + Jda[m]) for τ = 0 (docs/model.md §8), shape (..., N, N).
 
         One matrix product with the precomputed (n, N²) stack; ``alpha`` may carry batch dims.
         """
@@ -189,7 +189,7 @@ class StabilityProblem:
         return (self._Jc.reshape(-1) + a @ self._Ja_flat).reshape(a.shape[:-1] + (N, N))
 
     def jacobian_parts(self, alpha) -> tuple[np.ndarray, np.ndarray]:
-        """(Ji, Jd) kept apart for the delay analysis (SPEC §8/§9): ẋ = Ji·x(t) + Jd·x(t − τ).
+        """(Ji, Jd) kept apart for the delay analysis (docs/model.md §8/§9): ẋ = Ji·x(t) + Jd·x(t − τ).
 
         Jd is zeros when the problem has no delayed part.
         """
@@ -200,7 +200,7 @@ class StabilityProblem:
         return Ji, self.Jd0 + np.tensordot(a, self.Jda, axes=([-1], [0]))
 
     def forces(self, alpha) -> np.ndarray | None:
-        """Muscle forces fmax·α in N (SPEC §7 'for reporting'), or None without fmax."""
+        """Muscle forces fmax·α in N (docs/model.md §7 'for reporting'), or None without fmax."""
         if self.fmax is None:
             return None
         return self.fmax * self._alpha(alpha)
@@ -352,7 +352,7 @@ def _lse_weights(re, smoothing):
 def nlcon(alpha, problem: StabilityProblem, margin: float = DEFAULT_MARGIN,
           formulation: str = "all",
           smoothing: float = DEFAULT_SMOOTHING) -> tuple[np.ndarray, np.ndarray]:
-    """Stability inequality c(α) ≤ 0 and its gradient (SPEC §8; MATLAB ``nlcon.mlx``).
+    """Stability inequality c(α) ≤ 0 and its gradient (docs/model.md §8; MATLAB ``nlcon.mlx``).
 
     Parameters
     ----------

@@ -1,6 +1,6 @@
 """Muscle-activation optimisation (port of ``optimize.m`` and ``run_fmincon.mlx``).
 
-SPEC §8: minimise the metabolic power P(α) (:func:`spine_ref.costfun.costfun`, ``costfun.m``)
+docs/model.md §8: minimise the metabolic power P(α) (:func:`spine_ref.costfun.costfun`, ``costfun.m``)
 over the activations α ∈ [0, 1]^n subject to
 
 * equilibrium at the reference state, Aeq·α = beq (Aeq = qddA, beq = −qddP; ``optimize.m``),
@@ -38,7 +38,7 @@ __all__ = ["StabilityProblem", "StartResult", "OptimizationResult", "Confirmatio
            "synthetic_problem", "FMINCON_DEFAULTS", "STATUS_OPTIMAL", "STATUS_NOT_CONVERGED",
            "STATUS_INFEASIBLE_EQUILIBRIUM", "STATUS_NO_STABLE", "STATUS_SOLVER_FAILED"]
 
-#: MATLAB fmincon defaults the thesis relied on (SPEC §8; R2021b documentation).
+#: MATLAB fmincon defaults the thesis relied on (docs/model.md §8; R2021b documentation).
 FMINCON_DEFAULTS = {
     "ConstraintTolerance": 1e-6,
     "OptimalityTolerance": 1e-6,
@@ -214,7 +214,7 @@ class _BlasThreads:
 
 
 def solver_options(method: str, options: dict | None = None) -> dict:
-    """scipy options equivalent to fmincon's defaults (SPEC §8), updated by ``options``.
+    """scipy options equivalent to fmincon's defaults (docs/model.md §8), updated by ``options``.
 
     SLSQP has a single accuracy ``ftol`` that its stopping test applies to |ΔP|, to the
     step norm and to the *sum* of constraint violations together; it is set to
@@ -283,7 +283,7 @@ def _scaled_residual(problem, s, alpha):
 
 
 def check_equilibrium(problem: StabilityProblem, ctol: float = 1e-6) -> dict:
-    """Feasibility of the equilibrium alone: ∃ α ∈ [0,1]^n with Aeq·α = beq? (SPEC §8).
+    """Feasibility of the equilibrium alone: ∃ α ∈ [0,1]^n with Aeq·α = beq? (docs/model.md §8).
 
     Solved as an LP with zero cost by scipy.optimize.linprog (HiGHS) on the row-scaled system.
     Returns a dict: feasible (bool or None when the LP itself failed), status, message,
@@ -384,7 +384,7 @@ def evaluate_point(problem: StabilityProblem, alpha, margin: float = DEFAULT_MAR
     """Acceptance tests of a candidate α, independent of any solver's own verdict.
 
     bounds_ok: −ctol ≤ α ≤ 1 + ctol. equilibrium_ok: row-scaled residual ≤ ctol.
-    stable: max Re λ(J(α)) ≤ −margin + ctol AND < 0 (SPEC §8 asks for negative real parts;
+    stable: max Re λ(J(α)) ≤ −margin + ctol AND < 0 (docs/model.md §8 asks for negative real parts;
     with the default margin = ctol = 1e−6 the first test already implies ≤ 0).
     """
     a = np.asarray(alpha, dtype=float)
@@ -493,14 +493,14 @@ def optimize(problem: StabilityProblem, n_starts: int = 5, seed: int | None = 0,
              formulation: str = "all", smoothing: float = DEFAULT_SMOOTHING,
              start_points=None, precheck: bool = True,
              blas_threads: int | None = 1) -> OptimizationResult:
-    """Minimise metabolic power subject to equilibrium, bounds and stability (SPEC §8).
+    """Minimise metabolic power subject to equilibrium, bounds and stability (docs/model.md §8).
 
     Ports ``optimize.m`` (problem set-up) and ``run_fmincon.mlx`` (multi-start fmincon).
 
     Parameters
     ----------
     problem : :class:`StabilityProblem` (n muscles, N states).
-    n_starts : number of random starts (SPEC §8 asks for at least five; fewer is allowed for
+    n_starts : number of random starts (docs/model.md §8 asks for at least five; fewer is allowed for
         experiments but the default is 5).
     seed : seed of ``np.random.default_rng``; starts are ``rng.uniform(0, 1, (n_starts, n))``.
     margin : stability margin in 1/s, constraint Re λ ≤ −margin (default 1e−6, see nlcon).
@@ -640,7 +640,7 @@ def synthetic_problem(seed: int = 0, n: int = 90, dof: int = 18, q: float = 10.0
     State x = [θ; θ̇] (2·dof); J(α) = [[0, I], [K(α), C(α)]] with
     K(α) = −M⁻¹(K_disc − K_grav + Σ α_m k_m g_m g_mᵀ), C(α) = −M⁻¹(D_disc + Σ α_m d_m g_m g_mᵀ),
     M SPD inertia (kg·m²), g_m (dof,) moment arms (m) of muscle m on 3 random DOFs,
-    k_m = q·fmax_m/x0_m and d_m = b·fmax_m/x0_m (SPEC §7's Hill stiffness/damping), K_grav a
+    k_m = q·fmax_m/x0_m and d_m = b·fmax_m/x0_m (docs/model.md §7's Hill stiffness/damping), K_grav a
     destabilising SPD matrix of size ``gravity`` N·m/rad (so α = 0 is unstable), masses from
     density 1059.7 kg/m³ × fmax/46 N/cm² × x0. Aeq = M⁻¹·G·diag(fmax) (rad/s² per unit
     activation), beq = Aeq·α_true with α_true ~ U(0.05, 0.3), so the equilibrium is feasible.

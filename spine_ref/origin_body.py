@@ -1,4 +1,4 @@
-"""Body origins and their rates — port of ``origin_body.mlx`` (SPEC §2; task 5.1).
+"""Body origins and their rates — port of ``origin_body.mlx`` (docs/model.md §2; task 5.1).
 
 Each body's origin is its inferior connection point. O_6 = 0 (pelvis), O_5 = R_6·[0, 0, Lp],
 O_{b-1} = O_b + R_b·[0, 0, L_b] for b = 5..1 (spacings, not the connection-point heights:

@@ -1,4 +1,4 @@
-"""Readings of the OPEN points (SPEC: every point marked **OPEN**; ASSUMPTIONS.md "Readings").
+"""Readings of the OPEN points (docs/model.md: every point marked **OPEN**; ASSUMPTIONS.md "Readings").
 
 A :class:`Readings` is one frozen value naming how the port reads every OPEN point that can change a
 result. It is part of :class:`spine_ref.spine_main.Scenario` (serialised with it) and is read where
@@ -32,13 +32,13 @@ is the one counted with Ji + Jd plus Gp (= 10). Chapter 4 (0.9) and Table 5-2 (1
 case are the same boundary under the two counts (docs/reproduction.md). It is read only by the
 reproduction of Table 5-2; the optimisation follows ``stability_at_zero_delay``.
 
-``load_anterior_from`` — where "20 cm anterior to the trunk" (SPEC §4) is measured from:
+``load_anterior_from`` — where "20 cm anterior to the trunk" (docs/model.md §4) is measured from:
 
 * ``"body0_axis"`` — from body 0's vertebral-body line y = 0 (its connection points); the point is
   fixed on body 0 at (0, a, h) and so moves with body 0's origin from case to case;
 * ``"source_frame"`` — from the origin of Cholewicki & McGill's source frame (the pelvis origin of the
   normal posture), i.e. the load written in the source coordinates as every anatomical point was and
-  then transformed into body 0 like them (RIB1 source y = 0.072 m, SPEC D4): body-fixed y = a − 0.072
+  then transformed into body 0 like them (RIB1 source y = 0.072 m, ASSUMPTIONS.md D4): body-fixed y = a − 0.072
   (the 0.53° alignment rotation moves it by < 0.2 mm, below the data's rounding, and is left out);
 * ``"global"`` — from the global vertical through the pelvis origin in *each* case: the point is
   placed at global y = a (at height h along body 0) and attached to body 0 there, so its moment arm
@@ -46,7 +46,7 @@ reproduction of Table 5-2; the optimisation follows ``stability_at_zero_delay``.
 * ``"chest_wall"`` — from the most anterior body-0 point of the anatomy (the sternal rib points
   RIB3, y = 0.118 m): body-fixed y = 0.118 + a.
 * ``"body0_surface"`` — from the anterior surface of body 0 as the model itself shapes it: an
-  elliptic cylinder of semi-axis lb (0.017 m, SPEC §2) along axis 2 about the vertebral-body line:
+  elliptic cylinder of semi-axis lb (0.017 m, docs/model.md §2) along axis 2 about the vertebral-body line:
   body-fixed y = lb + a (0.217 m for a = 0.20).
 
 ``lordosis_form`` "post" (R1(q1)R2(q2)R3(q3)·R1(λ)) is a change of coordinates only: the posture at
@@ -55,7 +55,7 @@ invariant under a smooth change of coordinates, so no result of the thesis can d
 therefore recorded (ASSUMPTIONS.md A-1.1) but not implemented as a switch; asking for it is an
 error that says so.
 
-Named sets are in :data:`READING_SETS`; ``spec`` is SPEC.md + ASSUMPTIONS.md as decided before the
+Named sets are in :data:`READING_SETS`; ``spec`` is docs/model.md + ASSUMPTIONS.md as decided before the
 reproduction study and gives today's results bit for bit.
 """
 from __future__ import annotations
@@ -68,7 +68,7 @@ from .load_forcefile import ANTERIOR_M, T4_HEIGHT_M
 from .musclemodel import MUSCLE_DENSITY_KG_PER_M3
 from .transform_cholewicki import RIB1_SOURCE_ORIGIN_M
 
-#: Cholewicki & McGill source-frame y of RIB1, body 0's origin (m; SPEC D4: (0, 7.2, 35.5) cm).
+#: Cholewicki & McGill source-frame y of RIB1, body 0's origin (m; ASSUMPTIONS.md D4: (0, 7.2, 35.5) cm).
 RIB1_SOURCE_Y_M = float(RIB1_SOURCE_ORIGIN_M[1])
 
 _CHOICES = {

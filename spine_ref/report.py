@@ -98,7 +98,7 @@ def markdown(results, tasks, *, title="Verification report", candidate="spine_re
               "* 16.1: over the thesis's 5 s, D(t) at 1.25·τm still falls — the unstable mode "
               "(growth +0.47 1/s) starts at ~1e−5 of the disturbance; the task shows it dominating "
               "over 30 s, at the rate of the pseudospectral root (ASSUMPTIONS.md A-9/10.10).",
-              "* Not a task, from the studies: with SPEC §6's discs the thesis scenario is stable "
+              "* Not a task, from the studies: with docs/model.md §6's discs the thesis scenario is stable "
               "at q = 0, so q_critical = 0; with the discs off it is 9.9 (ASSUMPTIONS.md A-11.2).",
               "* Not a task: the minimum-power optimum sits on the stability boundary (a mode at "
               "≈ −1e−6 1/s); unloaded at 0.99·τm the linear system is stable but grows ×10 "

@@ -5,7 +5,7 @@ Every row of the project's copy of ``published_results.csv`` (``spine_ref/data/`
 (:mod:`spine_ref.readings`) and compared with the published value:
 
 * *metabolic power* / *total muscle force* rows — the minimum-power optimum of the scenario of the
-  row (SPEC §8; 5 seeded starts as the thesis), ``power_W`` / ``muscle_force_N``;
+  row (docs/model.md §8; 5 seeded starts as the thesis), ``power_W`` / ``muscle_force_N``;
 * *critical stiffness gain* rows — the smallest q on the thesis's 0.1 grid with a stable optimum
   (:func:`spine_ref.studies.q_critical`). What counts as "stable" is the readings'
   (``stability_at_zero_delay``, ``reflex_limit_in_stable``); chapter 5's Table 5-2 may count the
@@ -46,14 +46,14 @@ PUBLISHED_CSV = DATA_DIR / "published_results.csv"
 TOLERANCE_RULE = (
     "the published rounding (half a unit of the last printed digit) plus the optimiser's "
     "tolerance — for powers and forces the larger of fmincon's relative optimality tolerance 1e−6 "
-    "(SPEC §8) times the value and the spread of the objective over the starts that reached the "
+    "(docs/model.md §8) times the value and the spread of the objective over the starts that reached the "
     "optimum (starts within 1e−5 of the best); for a critical gain one grid step (0.1: two "
     "bisections on the same grid can bracket the boundary one step apart when the optimiser's "
     "feasibility verdict flips at the boundary). Qualitative claims: the rule stated per row.")
-#: fmincon's OptimalityTolerance (relative, SPEC §8): the objective of a converged fmincon run is
+#: fmincon's OptimalityTolerance (relative, docs/model.md §8): the objective of a converged fmincon run is
 #: known to about this fraction of its value.
 OPTIMALITY_TOL_REL = 1e-6
-#: q grid step of the thesis's critical-stiffness search (SPEC §11)
+#: q grid step of the thesis's critical-stiffness search (docs/model.md §11)
 Q_STEP = 0.1
 #: unloaded runs of the lordosis study that the thesis published (plus the normal case, which it
 #: plots but does not give a number for)
@@ -135,10 +135,10 @@ def _readings_key(rd: Readings) -> dict:
 def optimum(case: str, load_N: float, q: float, readings, *, b=2.0, Gp=10.0, Gd=0.0,
             n_starts: int = 5, seed: int = 0, delay: bool = True, cache: Cache | None = None
             ) -> dict:
-    """The minimum-power optimum of one scenario (SPEC §8) as a plain dict: status, power_W,
+    """The minimum-power optimum of one scenario (docs/model.md §8) as a plain dict: status, power_W,
     muscle_force_N, max_real_eigenvalue, per-start powers, and — over the starts that reach the
     optimum within :data:`SAME_OPTIMUM_REL` — the spread of power, of the delay margin τm (s,
-    Chen's method, SPEC §9) and of the rightmost eigenvalue (``optimum_spread``)."""
+    Chen's method, docs/model.md §9) and of the rightmost eigenvalue (``optimum_spread``)."""
     rd = get_readings(readings)
     key = _key("optimum", case=case, load_N=float(load_N), q=float(q), b=b, Gp=Gp, Gd=Gd,
                n_starts=n_starts, seed=seed, delay=delay, readings=_readings_key(rd))
@@ -169,7 +169,7 @@ def optimum(case: str, load_N: float, q: float, readings, *, b=2.0, Gp=10.0, Gd=
 def critical_gain(case: str, load_N: float, readings, *, counts: str | None = None,
                   n_starts: int = 5, seed: int = 0, cache: Cache | None = None,
                   q_hi: float = 40.0, progress=lambda m: None) -> dict:
-    """Critical stiffness gain (SPEC §11, :func:`spine_ref.studies.q_critical`) of one case.
+    """Critical stiffness gain (docs/model.md §11, :func:`spine_ref.studies.q_critical`) of one case.
 
     ``counts``: what counts as stable at τ = 0 in the search — None: the readings' own
     ``stability_at_zero_delay``; "Ji": the reflex left out (Jd not counted). At τ = 0 the reflex
@@ -210,7 +210,7 @@ def critical_gain(case: str, load_N: float, readings, *, counts: str | None = No
 
 def simulation_verdict(case: str, load_N: float, readings, *, n_starts=5, seed=0,
                        cache: Cache | None = None) -> dict:
-    """Nonlinear delay simulation at 0.99·τm (SPEC §10) of one lordosis-study scenario (q = 20):
+    """Nonlinear delay simulation at 0.99·τm (docs/model.md §10) of one lordosis-study scenario (q = 20):
     the D(t) verdict and, if present, the result's ``verdict`` code."""
     rd = get_readings(readings)
     key = _key("simulation", case=case, load_N=float(load_N), n_starts=n_starts, seed=seed,
@@ -488,7 +488,7 @@ def gather(rows: list[dict], results: dict, rd: Readings) -> tuple[list[Entry], 
 
 
 def _case(text: str) -> str:
-    """The lordosis-case name of a published row (the rows use the case names of SPEC §11)."""
+    """The lordosis-case name of a published row (the rows use the case names of docs/model.md §11)."""
     if text not in CASES:
         raise SpineRefInputError(f"unknown case {text!r} in the published table; known: "
                                  f"{', '.join(CASES)}", parameter="case")

@@ -1,5 +1,5 @@
 """Rotated muscle anatomy, lengths and velocities — port of ``rotate_anatomy_sym.mlx``
-(SPEC §3; tasks 6.1, 7.1, 7.2).
+(docs/model.md §3; tasks 6.1, 7.1, 7.2).
 
 Ma: each point p on body b → R_b·p + O_b (same 90 × 35 layout as M, body and PCSA/tendon columns
 kept). ML = Σ segment lengths along the geometric path; MV = dML/dt = Σ (v_end − v_start)·u over
@@ -32,7 +32,7 @@ def rotate_anatomy(model, kin: Kinematics) -> np.ndarray:
 
 @dataclass(frozen=True)
 class MuscleGeometry:
-    """Muscle path geometry of a state (leading dims ``...``), SPEC §3.
+    """Muscle path geometry of a state (leading dims ``...``), docs/model.md §3.
 
     ML, MV (..., 90) m, m/s; u (..., 3, S) unit segment vectors (start → end); pa (..., 3, S)
     segment start points in N, m; O (..., 6, 3) body origins (for moments about them); ell

@@ -1,5 +1,5 @@
 """Rotated external-force attachment points and the load vectors — port of ``rotateforce.mlx``
-(SPEC §4; tasks 8.1, 8.2).
+(docs/model.md §4; tasks 8.1, 8.2).
 
 E row (legacy 1 × 9): [number of points, origin x, y, z, origin body, terminal x, y, z,
 terminal body]. The force acts on the origin point along the line towards the terminal point.

@@ -1,4 +1,4 @@
-"""Rotation matrices of the bodies — port of ``rotationmatrices.mlx`` (SPEC §1; task 4.1).
+"""Rotation matrices of the bodies — port of ``rotationmatrices.mlx`` (docs/model.md §1; task 4.1).
 
 ``R_N_b`` maps body-b coordinates into N:  R_b = R1(λ_b + q1_b)·R2(q2_b)·R3(q3_b)  for the moving
 bodies b = 0..5 (absolute angles against N, counter-clockwise positive), R_6 = R1(λ_pelvis) for
@@ -121,7 +121,7 @@ def _omega_columns(ca, sa, cb, sb) -> np.ndarray:
 
 def angular_velocity_map(theta: np.ndarray, lordosis_rad: np.ndarray) -> np.ndarray:
     """W_b, shape (..., 6, 3, 3): ω_b (in N) = W_b · q̇_b, columns e1, R1(λ+q1)·e2, R1·R2·e3
-    (SPEC §1 angle order). Also the partial velocities ∂ω_b/∂q̇_{b,k} (task 9.4)."""
+    (docs/model.md §1 angle order). Also the partial velocities ∂ω_b/∂q̇_{b,k} (task 9.4)."""
     theta = _as_num(theta)
     q = theta.reshape(theta.shape[:-1] + (6, 3))
     a = q[..., 0] + np.asarray(lordosis_rad, dtype=float)[:6]

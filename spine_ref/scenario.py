@@ -1,5 +1,5 @@
 """The scenario's values — what one run of :func:`spine_ref.spine_main.run_scenario` is asked to do
-(SPEC §11; future-work fields issue 12, ASSUMPTIONS.md A-12.x) — and the verdict vocabulary of its
+(docs/model.md §11; future-work fields issue 12, ASSUMPTIONS.md A-12.x) — and the verdict vocabulary of its
 answer.
 
 * :class:`Scenario` (frozen, hashable, JSON-serialisable; its validation, :attr:`Scenario.label`,
@@ -35,7 +35,7 @@ from .rotate_anatomy import muscle_lengths
 from .stability_metrics import APPROACHING, DIVERGING
 
 # ---------------------------------------------------------------------------------------------
-# future-work scenario values (SPEC §11 "Future work"; issue 12; ASSUMPTIONS.md A-12.x)
+# future-work scenario values (docs/model.md §11 "Future work"; issue 12; ASSUMPTIONS.md A-12.x)
 LOAD_FRAMES = ("body", "global")
 LOAD_KINDS = ("dead", "follower")
 
@@ -71,11 +71,11 @@ def _vec3(name, v):
 
 @dataclass(frozen=True)
 class LoadSpec:
-    """One external load (SPEC §4; issue 12). Frozen, hashable, JSON-serialisable.
+    """One external load (docs/model.md §4; issue 12). Frozen, hashable, JSON-serialisable.
 
     magnitude_N : N (≥ 0). body : 0..5 the body it acts on (the pelvis, 6, does not move).
     point : (3,) m, point of application — body-fixed coordinates of ``body`` (``frame="body"``,
-    as the anatomy, SPEC §3) or global N coordinates at the reference posture (``"global"``:
+    as the anatomy, docs/model.md §3) or global N coordinates at the reference posture (``"global"``:
     attached to ``body`` at that place). kind : ``"dead"`` (fixed direction in N, a weight) or
     ``"follower"`` (direction fixed in ``body``). direction : (3,) direction of the force in N
     at the reference posture (default straight down). A lateral offset d is
@@ -122,7 +122,7 @@ class Posture:
     q2 = +angle). twist_deg : axial rotation to the left, counter-clockwise seen from above
     (q3 = +angle). rule : how each total is shared among the six discs — ``"rom"`` in proportion
     to White & Panjabi's representative segmental ranges (:data:`ROM_WHITE_PANJABI_DEG`),
-    ``"equal"`` one sixth per disc. The absolute angle of body b (SPEC §1: angles are absolute)
+    ``"equal"`` one sixth per disc. The absolute angle of body b (docs/model.md §1: angles are absolute)
     is the sum of the shares of the discs at and below it (disc b … disc 5).
     per_body_deg : optional 18 absolute angles (q1, q2, q3 of bodies 0..5, deg) given directly
     (then the three totals must be 0)."""
@@ -213,9 +213,9 @@ VERDICTS = {
                                 "Jacobian at τ = 0 (or the optimiser failed); nothing further "
                                 "was computed", 8),
     "unstable_at_zero_delay": ("the optimum's linearisation Ji + Jd has an eigenvalue with Re λ "
-                               "> 0 at τ = 0 (SPEC §9)", 4),
+                               "> 0 at τ = 0 (docs/model.md §9)", 4),
     "below_reflex_limit": ("delay margin τm < 60 ms: reflexes cannot act this fast, the posture "
-                           "counts as unstable (SPEC §9)", 3),
+                           "counts as unstable (docs/model.md §9)", 3),
     "simulation_diverging": ("the nonlinear delay simulation at tau_factor·τm diverges (D(t) "
                              "grows, or the state blew up)", 5),
     "simulation_refused": ("the nonlinear delay simulation could not be run or was stopped by "
@@ -233,7 +233,7 @@ STABLE = "stable"
 HARD_LIMITS = {"load_N": 1e6, "q": 1e6, "b": 1e6, "Gp": 1e6, "Gd": 1e6, "t_end": 600.0,
                "tau_factor": 100.0, "disturbance_deg": 45.0, "margin": 1e3}
 #: beyond these a scenario runs but carries a warning (far outside the thesis's ranges:
-#: load 0–200 N, q 0.9–40, b 2, Gp 10, Gd 0; SPEC §11)
+#: load 0–200 N, q 0.9–40, b 2, Gp 10, Gd 0; docs/model.md §11)
 PLAUSIBLE = {"load_N": 2000.0, "q": 1000.0, "b": 100.0, "Gp": 1000.0, "Gd": 100.0}
 MAX_STARTS = 1000
 
@@ -245,7 +245,7 @@ def exit_code(verdict: str) -> int:
 
 @dataclass(frozen=True)
 class Scenario:
-    """Inputs of one run (SPEC §11 defaults: normal lordosis, 200 N at T4, q = 20, b = 2,
+    """Inputs of one run (docs/model.md §11 defaults: normal lordosis, 200 N at T4, q = 20, b = 2,
     Gp = 10, Gd = 0).
 
     case : lordosis case name or total lordosis; load_N : N, the magnitude of every load (None:
@@ -257,13 +257,13 @@ class Scenario:
     skips it (large sweeps: the best start's results are unchanged).
     rtol, atol : DDE tolerances (dde23 defaults); clip_activation : clip α(t) to [0, 1] in the
     simulation (ASSUMPTIONS.md A-9/10.9); margin : stability margin of the optimisation, 1/s;
-    disc_stiffness_scale : factor on the disc stiffnesses IKp and IKt of the case (SPEC §6;
+    disc_stiffness_scale : factor on the disc stiffnesses IKp and IKt of the case (docs/model.md §6;
     1 = the case's values, bit for bit; a sensitivity factor for sweeps);
     readings : how the OPEN points are read (:class:`spine_ref.readings.Readings`; a set name such
     as ``"spec"``, a dict, or a Readings) — muscle mass, load kind and attachment, what counts as
     stable, disc model, reflex scaling.
 
-    Future-work fields (SPEC §11, issue 12; defaults = the thesis, bit for bit):
+    Future-work fields (docs/model.md §11, issue 12; defaults = the thesis, bit for bit):
     loads : None (the thesis load of the readings at ``load_N``, :func:`scenario_load`) or a tuple
     of :class:`LoadSpec` (then ``load_N`` is not used). posture : None (upright, θ = 0) or a
     :class:`Posture` — equilibrium, Jacobians, optimisation, delay margin and simulation run about
@@ -473,7 +473,7 @@ def scenario_x_ref(sc: Scenario) -> np.ndarray:
 
 def scenario_reference(model, sc) -> tuple:
     """(x̄ (36,), x0 (n,) m) of a scenario: the reference state and the rest lengths, i.e. the
-    muscle lengths AT the reference posture (SPEC §3; ASSUMPTIONS.md A-12.2). Upright: zeros and
+    muscle lengths AT the reference posture (docs/model.md §3; ASSUMPTIONS.md A-12.2). Upright: zeros and
     the cached :func:`spine_ref.musclemodel.rest_lengths` (the thesis, unchanged)."""
     posture = getattr(sc, "posture", None)
     if posture is None or posture.is_upright:
@@ -502,7 +502,7 @@ def scenario_verdict(res) -> tuple[str, str]:
         if s is not None and s.trend is not None:
             extra = f"; D(t) at {res.scenario.tau_factor:g}·τm: {s.trend.verdict}"
         return "below_reflex_limit", (f"τm = {d.tau_m:.4g} s < {d.tau_min_reflex:g} s: reflexes "
-                                      f"cannot act this fast (SPEC §9){extra}")
+                                      f"cannot act this fast (docs/model.md §9){extra}")
     margin = ("delay-independent stable" if not math.isfinite(d.tau_m)
               else f"τm = {d.tau_m:.4g} s ≥ {d.tau_min_reflex:g} s")
     if s is None:

@@ -1,4 +1,4 @@
-"""One scenario end to end — port of ``spine_main`` (SPEC §8–§11).
+"""One scenario end to end — port of ``spine_main`` (docs/model.md §8–§11).
 
 A :class:`Scenario` is a plain value (frozen, hashable, JSON-serialisable); :func:`run_scenario`
 is a pure function of it: build the model (lordosis case, load) → Jacobian pieces and equilibrium
@@ -230,7 +230,7 @@ def without_muscles(model, names):
 
 def loads_E(model, loads, x_ref) -> tuple:
     """Legacy E rows (nf, 9) and kinds of ``loads`` (:class:`LoadSpec`) at the reference state
-    ``x_ref`` (SPEC §4 layout: the force acts on the origin point towards the terminal point).
+    ``x_ref`` (docs/model.md §4 layout: the force acts on the origin point towards the terminal point).
 
     The origin point is the body-fixed point (``frame="body"``) or the global point mapped into
     the body at x̄ (``"global"``). The terminal is 0.1 m along ``direction`` — for a dead load
@@ -259,7 +259,7 @@ _SPEC_LOAD = tuple(getattr(Readings(), f) for f in _LOAD_FIELDS)
 
 
 def scenario_load(model, rd: Readings):
-    """The thesis load of readings ``rd`` (SPEC §4 OPEN; module docstring of spine_ref.readings):
+    """The thesis load of readings ``rd`` (docs/model.md §4 OPEN; module docstring of spine_ref.readings):
     (E (1, 9) legacy row, Model load kind), or (None, None) when it is the shipped sheet's load.
 
     The point of application is on body 0 at height ``load_height_m`` along its axis 3; its
@@ -298,10 +298,10 @@ def scenario_load(model, rd: Readings):
 
 def build_problem(model, sc: Scenario):
     """The optimisation problem of a scenario: equilibrium constraints and the Jacobian pieces at
-    the reference state (SPEC §8; ``sc.posture``, :func:`scenario_reference`), muscle masses
+    the reference state (docs/model.md §8; ``sc.posture``, :func:`scenario_reference`), muscle masses
     (reading ``muscle_density_kg_m3`` × PCSA × the length of ``muscle_mass_length``, always at
     the upright posture: a muscle's mass does not change when the trunk bends, A-12.2) and fmax.
-    The stability constraint counts Ji + Jd (τ = 0, SPEC §8) or, with reading
+    The stability constraint counts Ji + Jd (τ = 0, docs/model.md §8) or, with reading
     ``stability_at_zero_delay = "Ji"``, Ji alone (the reflex not yet acting); the delay analysis
     always uses both parts (:func:`delay_parts`). An activation-dependent ``sc.stiffness_law``
     gives a :class:`spine_ref.jacobians.LawStabilityProblem` (analytic J(α), A-12.4)."""
@@ -329,7 +329,7 @@ def build_problem(model, sc: Scenario):
 
 
 def delay_parts(problem, pieces, alpha):
-    """(Ji, Jd) at activations ``alpha`` for the delay analysis (SPEC §9): from the problem when it
+    """(Ji, Jd) at activations ``alpha`` for the delay analysis (docs/model.md §9): from the problem when it
     carries the delayed part (bit-for-bit the matrices the optimiser saw), else Ji from the
     problem when its J is not affine (activation-dependent stiffness) and the rest from the
     pieces."""
@@ -444,7 +444,7 @@ def run_scenario(sc: Scenario, progress=lambda msg: None) -> ScenarioResult:
                             f"{tr[0]:.4g}…{tr[1]:.4g} s (results.json optimum_spread)")
     if dm.status != "unstable at zero delay" and dm.below_reflex_limit:
         res.messages.append(f"τm = {dm.tau_m:.4g} s < 0.06 s: reflexes cannot act this fast; the "
-                            "posture counts as unstable (SPEC §9)")
+                            "posture counts as unstable (docs/model.md §9)")
 
     if sc.simulate and dm.stable_at_zero_delay:
         tau = sc.tau_factor * dm.tau_m if math.isfinite(dm.tau_m) else 0.1

@@ -1,10 +1,10 @@
 """Accelerations, their affine split in the activations, and the state derivative — port of
-``spineacc.m``, ``spineaccP.m``, ``spineaccA.m`` (SPEC §5, §7, §8; tasks 12.1, 12.3).
+``spineacc.m``, ``spineaccP.m``, ``spineaccA.m`` (docs/model.md §5, §7, §8; tasks 12.1, 12.3).
 
     θ̈ = Mm⁻¹ (Q − Cm − Gm)          (a linear solve, never an explicit inverse)
 
 At a fixed state the muscle tensions are F_m = α_m·dA_m with dA_m = fmax_m[1 + q(x − x0)/x0 +
-b·ẋ/x0] (SPEC §7, :func:`spine_ref.musclemodel.musclemodel`), so θ̈ is affine in α:
+b·ẋ/x0] (docs/model.md §7, :func:`spine_ref.musclemodel.musclemodel`), so θ̈ is affine in α:
 
     θ̈ = qddP + Σ_m α_m·qddA_m,
     qddP = Mm⁻¹(Q_load + Q_disc − Cm − Gm)     (muscles off)
@@ -76,7 +76,7 @@ def check_mass_conditioning(Mm):
 # ---------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class AffineSplit:
-    """θ̈ = qddP + qddA·α at a state (leading dims ``...``), SPEC §8.
+    """θ̈ = qddP + qddA·α at a state (leading dims ``...``), docs/model.md §8.
 
     qddP (..., 18) rad/s²; qddA (..., 18, 90) rad/s² per unit activation; dA (..., 90) N per unit
     activation; dMLdq (..., 90, 18) m/rad (= −Q_unitᵀ); ML, MV (..., 90)."""
@@ -104,8 +104,8 @@ def _passive_and_dyn(model, fr: BodyFrames, discs: bool, loads: bool):
 
 def affine_split(model, x, q: float, b: float, *, x0=None, discs: bool = True,
                  loads: bool = True) -> AffineSplit:
-    """qddP and qddA at state(s) x (..., 36) (spineaccP.m, spineaccA.m; SPEC §8) for stiffness
-    gain q and damping gain b (SPEC §7)."""
+    """qddP and qddA at state(s) x (..., 36) (spineaccP.m, spineaccA.m; docs/model.md §8) for stiffness
+    gain q and damping gain b (docs/model.md §7)."""
     theta, thetad = validate_state(x)
     x0 = rest_lengths(model) if x0 is None else np.asarray(x0, float)
     fr = body_frames(model.params, theta, thetad)
@@ -121,7 +121,7 @@ def affine_split(model, x, q: float, b: float, *, x0=None, discs: bool = True,
 
 @dataclass(frozen=True)
 class Constraints:
-    """optimize.m's linear constraints at the reference state (SPEC §8): Aeq (18, 90) = qddA,
+    """optimize.m's linear constraints at the reference state (docs/model.md §8): Aeq (18, 90) = qddA,
     beq (18,) = −qddP, A (90, 90) = −I, B (90,) = 0 (A·α ≤ B)."""
 
     Aeq: np.ndarray
@@ -134,7 +134,7 @@ class Constraints:
 
 
 def constraints(model, q: float, b: float, *, x_ref=None, x0=None) -> Constraints:
-    """Aeq, beq, A, B at the reference state x̄ (default θ = 0, θ̇ = 0), SPEC §8 (optimize.m)."""
+    """Aeq, beq, A, B at the reference state x̄ (default θ = 0, θ̇ = 0), docs/model.md §8 (optimize.m)."""
     x_ref = np.zeros(36) if x_ref is None else np.asarray(x_ref, float)
     sp = affine_split(model, x_ref, q, b, x0=x0)
     n = model.n_muscles
@@ -160,7 +160,7 @@ def _chunked(fn, x, *others):
 def state_derivative(model, x, alpha, q: float, b: float, *, x0=None, discs: bool = True,
                      loads: bool = True) -> np.ndarray:
     """f(x) = [θ̇; θ̈] (..., 36) at states x (..., 36) for activations α (90,) or (..., 90)
-    (SPEC §5, §7; spineacc.m): kinematics, muscle forces (musclemodel, stiffness gain q, damping
+    (docs/model.md §5, §7; spineacc.m): kinematics, muscle forces (musclemodel, stiffness gain q, damping
     gain b, rest lengths x0 default :func:`rest_lengths`), discs (ivd_calcs), load, dynamics and
     the solve. Vectorised over states (chunks of :data:`CHUNK`)."""
     x = np.asarray(x, dtype=float)
@@ -193,7 +193,7 @@ def state_derivative_reflex(model, x, x_delayed, alpha0, q: float, b: float, Gp:
                             Gd: float, *, x0=None, stiffness_scales_with: str = "alpha_t",
                             clip: bool = True, allow_pushing: bool = False, discs: bool = True,
                             loads: bool = True, stiffness_law=None) -> np.ndarray:
-    """f(x(t), x(t−τ)) (..., 36) with reflex activations (SPEC §7; spinedyn.mlx's right-hand
+    """f(x(t), x(t−τ)) (..., 36) with reflex activations (docs/model.md §7; spinedyn.mlx's right-hand
     side): α(t) = α0·[1 + Gp(ML(t−τ) − x0)/x0 + Gd·MV(t−τ)/x0] through
     :func:`spine_ref.musclemodel.musclemodel_r` (its OPEN-point options and an optional
     activation-dependent ``stiffness_law`` passed through)."""

@@ -1,9 +1,9 @@
-"""Nonlinear delay simulation — port of ``spinedyn.mlx`` (SPEC §10; task 16.1).
+"""Nonlinear delay simulation — port of ``spinedyn.mlx`` (docs/model.md §10; task 16.1).
 
 The full nonlinear model with reflexes acting on the state delayed by τ,
 ẋ(t) = f(x(t), x(t − τ)) (``spineacc.state_derivative_reflex``), integrated by the method of steps
 (:func:`spine_ref.dde.solve_dde`, dde23's tolerances by default) after a 0.01° flexion disturbance
-of body 0, then D(t) (SPEC §10, thesis and robust normalisation) and an objective verdict.
+of body 0, then D(t) (docs/model.md §10, thesis and robust normalisation) and an objective verdict.
 
 Decisions (ASSUMPTIONS.md A-10.x): the equilibrium x̄ the simulation is measured against is the
 exact equilibrium of the delayed nonlinear system at the optimal activations, f(x̄, x̄) = 0 with

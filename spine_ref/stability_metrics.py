@@ -1,13 +1,13 @@
 """Distance of the normalised state from equilibrium, D(t), and an objective trend verdict.
 
-Ports the post-processing of ``spinedyn.mlx`` (SPEC §10, task 16.1):
+Ports the post-processing of ``spinedyn.mlx`` (docs/model.md §10, task 16.1):
 
     D(t) = sqrt( Σ_{i=1..18} [ ((θ̇_i(t) − θ̇̄_i)/mean(θ̇_i − θ̇̄_i))²
                               + ((θ_i(t) − θ̄_i)/mean(θ_i − θ̄_i))² ] ),
 
 means over the simulated time. "D falling with time = approaching equilibrium".
 
-SPEC §10 leaves OPEN what to do where a mean is near zero (a decaying oscillation about the
+docs/model.md §10 leaves OPEN what to do where a mean is near zero (a decaying oscillation about the
 equilibrium has a mean close to 0, so the thesis normalisation amplifies that component
 arbitrarily). Decision (also in docs/delay_analysis.md):
 
@@ -53,7 +53,7 @@ def _time_average(t: np.ndarray, Y: np.ndarray, average: str) -> np.ndarray:
 def distance_from_equilibrium(t, X, x_bar, variant: str = "thesis", *,
                               average: str = "time", mean_ratio_min: float = 0.1,
                               return_scales: bool = False):
-    """D(t) of SPEC §10 (port of the distance computation in ``spinedyn.mlx``).
+    """D(t) of docs/model.md §10 (port of the distance computation in ``spinedyn.mlx``).
 
     Parameters
     ----------
@@ -128,7 +128,7 @@ class TrendVerdict:
 
 def stability_trend(t, D, n_windows: int = 10, *, min_log_change: float = math.log(1.2),
                     min_r2: float = 0.5, skip_first: int = 0) -> TrendVerdict:
-    """Objective trend of D(t) (SPEC §10: D falling = approaching equilibrium).
+    """Objective trend of D(t) (docs/model.md §10: D falling = approaching equilibrium).
 
     The upper envelope of D is taken as the maximum of D in each of ``n_windows`` equal time
     windows (placed at the time of that maximum); log of the envelope is fitted by least

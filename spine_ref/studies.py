@@ -1,4 +1,4 @@
-"""The thesis's parameter studies (SPEC §11), each a list of plain :class:`Scenario` values run by
+"""The thesis's parameter studies (docs/model.md §11), each a list of plain :class:`Scenario` values run by
 the pure function :func:`spine_ref.spine_main.run_scenario`.
 
 * ``stiffness``: q ∈ {0.9, 1, 2, 4, 5, 10, 15, 20, 25, 30, 35, 40}, 200 N at T4, Gp = 10, Gd = 0,
@@ -9,9 +9,9 @@ the pure function :func:`spine_ref.spine_main.run_scenario`.
 * ``qcritical``: q_critical of the normal case with 200 N.
 
 q_critical is the smallest q (on a 0.1 grid from 0) for which a stable optimum exists. With the
-disc stiffness of SPEC §6 (50 N·m/rad on every axis) the optimum is stable already at q = 0 —
+disc stiffness of docs/model.md §6 (50 N·m/rad on every axis) the optimum is stable already at q = 0 —
 the discs alone stabilise; with the discs off (reading ``disc_model="off"``) a critical gain between
-5 and 20 appears (ASSUMPTIONS.md A-11.2; the thesis's q_critical values are not in SPEC). Searched by
+5 and 20 appears (ASSUMPTIONS.md A-11.2; the thesis's q_critical values are not reproduced, docs/reproduction.md). Searched by
 bisection over the grid, which assumes stability is monotone in q (more short-range stiffness
 never destabilises; ASSUMPTIONS.md A-11.1) — the bracketing runs are reported so it can be checked.
 """
@@ -59,7 +59,7 @@ def asymmetry(names, alpha) -> float:
 
 def stable_optimum_exists(sc: Scenario) -> tuple[bool, object]:
     """Whether the optimisation of ``sc`` finds a stable optimum (no simulation). With the reading
-    ``reflex_limit_in_stable`` the optimum must also have a delay margin τm ≥ 60 ms (SPEC §9)."""
+    ``reflex_limit_in_stable`` the optimum must also have a delay margin τm ≥ 60 ms (docs/model.md §9)."""
     problem, pieces = build_problem(scenario_model(sc), sc)
     opt = optimize(problem, n_starts=sc.n_starts, seed=sc.seed, margin=sc.margin)
     ok = bool(opt.success)

@@ -1,4 +1,4 @@
-"""The thesis's future-work studies (SPEC §11 "Future work"; issue 12), each a list of plain
+"""The thesis's future-work studies (docs/model.md §11 "Future work"; issue 12), each a list of plain
 :class:`~spine_ref.spine_main.Scenario` values run by :func:`spine_ref.spine_main.run_scenario`
 (optimum, eigenvalues, delay margin; no simulation) plus q_critical searches
 (:func:`spine_ref.studies.q_critical`):
@@ -15,7 +15,7 @@
   short-range-stiffness law q_eff(α) = q/(1 + qα/κ) (:class:`~spine_ref.musclemodel.StiffnessLaw`):
   power, force and q_critical per law.
 
-q_critical is reported twice: with the readings given (``spec``: the discs of SPEC §6 stabilise
+q_critical is reported twice: with the readings given (``spec``: the discs of docs/model.md §6 stabilise
 alone, so it is 0 — ASSUMPTIONS.md A-11.2) and with the same readings but the discs off
 (``disc_model="off"``, option ``qcrit_discs_off``), where the muscles must provide the stiffness
 and the gain is informative.
@@ -46,7 +46,7 @@ from .studies import (BASE, LORDOSIS_CASES, QCRIT_CASES, STIFFNESS_GAINS, _row, 
 FUTURE_STUDIES = ("lateral", "flexion", "latissimus", "stiffness_law")
 #: lateral offsets of the 200 N load to the right (m, body 0 axis 1)
 LATERAL_OFFSETS_M = (0.0, 0.05, 0.10, 0.15, 0.20)
-#: trunk flexion angles (deg), SPEC §11 / issue 12: 0–40°
+#: trunk flexion angles (deg), docs/model.md §11 / issue 12: 0–40°
 FLEXION_DEG = (0.0, 10.0, 20.0, 30.0, 40.0)
 #: the thesis load point on body 0 (m): T4 height, 20 cm anterior (readings spec, ASSUMPTIONS D6)
 THESIS_POINT = (0.0, 0.20, 0.2302)

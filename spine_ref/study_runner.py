@@ -1,4 +1,4 @@
-"""The one entry of every study by name: :func:`run_study` runs a thesis study of SPEC §11
+"""The one entry of every study by name: :func:`run_study` runs a thesis study of docs/model.md §11
 (:mod:`spine_ref.studies`: ``stiffness``, ``lordosis``, ``qcritical``) or a future-work study
 (:mod:`spine_ref.studies_future`, :data:`~spine_ref.studies_future.FUTURE_STUDIES`). It sits above
 both (the future-work studies are built from the thesis studies' parts), so neither imports the
@@ -21,14 +21,14 @@ def run_study(name: str, out_dir, *, n_starts: int = 5, simulate: bool = False,
               qcrit_cases=QCRIT_CASES, loads=(0.0, 200.0), q_step: float = 0.1,
               readings="spec", executor=None) -> Path:
     """Run study ``name`` ("stiffness", "lordosis", "qcritical") and write CSV, JSON and plots to
-    ``out_dir/study_<name>/``. The keyword lists default to the thesis's (SPEC §11); smaller ones
+    ``out_dir/study_<name>/``. The keyword lists default to the thesis's (docs/model.md §11); smaller ones
     make quick runs. The destination is checked before anything is computed, and the folder is
     written to a temporary sibling and renamed when complete (:mod:`spine_ref.output`): an
     interrupted study leaves no partial folder (and an earlier one of the same name intact).
     Each CSV row carries the scenario's ``verdict`` and ``verdict_reason``
     (:data:`spine_ref.spine_main.VERDICTS`). ``executor``: run the scenario lists in parallel
     (:func:`spine_ref.studies.run_scenarios`)."""
-    if name in FUTURE_STUDIES:   # the future-work studies (SPEC §11, spine_ref/studies_future.py)
+    if name in FUTURE_STUDIES:   # the future-work studies (docs/model.md §11, spine_ref/studies_future.py)
         return run_future_study(name, out_dir, n_starts=n_starts, progress=progress,
                                 readings=readings, q_step=q_step)
     if name not in ("stiffness", "lordosis", "qcritical"):

@@ -1,6 +1,6 @@
 """Locate the imaginary-axis crossings of a linear delay system (Chen's frequency sweep).
 
-Ports ``tdfind.m`` (SPEC §9). For ``ẋ = Ji·x(t) + Jd·x(t − τ)`` a characteristic root lies at
+Ports ``tdfind.m`` (docs/model.md §9). For ``ẋ = Ji·x(t) + Jd·x(t − τ)`` a characteristic root lies at
 s = jω for delay τ exactly when the generalised eigenproblem
 
     (jω·I − Ji)·X = λ·Jd·X                                                        (Chen)
@@ -379,7 +379,7 @@ def tdfind(Ji, Jd, omega_max: float, n_grid: int = 4000, *, method: str = "reduc
            certify: bool = True) -> list[Crossing]:
     """All imaginary-axis crossings with 0 < ω ≤ ω_max, sorted by τ.
 
-    Port of ``tdfind.m`` (SPEC §9, Chen's method).
+    Port of ``tdfind.m`` (docs/model.md §9, Chen's method).
 
     Parameters
     ----------

@@ -1,9 +1,9 @@
 """Upper bound on the imaginary-axis crossing frequencies of a linear delay system.
 
-Ports ``tdfmax.m`` (SPEC §9, Chen's method). The MATLAB file itself is not available; the bound
+Ports ``tdfmax.m`` (docs/model.md §9, Chen's method). The MATLAB file itself is not available; the bound
 below is derived here and documented in ``docs/delay_analysis.md``.
 
-System (SPEC §8–9)::
+System (docs/model.md §8–9)::
 
     ẋ(t) = Ji·x(t) + Jd·x(t − τ),      Ji, Jd real, shape (n, n), units 1/s
 
@@ -53,7 +53,7 @@ def tdfmax(Ji, Jd) -> float:
     """Upper bound ω_max (rad/s) on every frequency ω ≥ 0 at which a characteristic root
     s = jω of ``ẋ = Ji·x(t) + Jd·x(t − τ)`` can exist, for ANY delay τ ≥ 0.
 
-    Port of ``tdfmax.m`` (SPEC §9). Reasoning: a root on the imaginary axis means there is a
+    Port of ``tdfmax.m`` (docs/model.md §9). Reasoning: a root on the imaginary axis means there is a
     vector X ≠ 0 with ``jω·X = Ji·X + Jd·X·e^{−jωτ}``. Take any vector norm and its induced
     matrix norm ‖·‖; since |e^{−jωτ}| = 1,
 

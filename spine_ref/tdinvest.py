@@ -1,10 +1,10 @@
 """Delay margin of ẋ = Ji·x(t) + Jd·x(t − τ) (Chen's method).
 
-Ports ``tdinvest.m`` (SPEC §9), which calls ``tdfmax.m`` (frequency bound) and ``tdfind.m``
+Ports ``tdinvest.m`` (docs/model.md §9), which calls ``tdfmax.m`` (frequency bound) and ``tdfind.m``
 (crossings). The delay margin τm is the smallest delay at which a characteristic root reaches
 the imaginary axis; for 0 ≤ τ < τm the system is asymptotically stable, provided it is at τ = 0
-(Ji + Jd Hurwitz). SPEC §9: if τm < 0.06 s the posture counts as unstable (reflexes cannot act
-faster than 60 ms); the nonlinear check simulates at 0.99·τm (SPEC §10).
+(Ji + Jd Hurwitz). docs/model.md §9: if τm < 0.06 s the posture counts as unstable (reflexes cannot act
+faster than 60 ms); the nonlinear check simulates at 0.99·τm (docs/model.md §10).
 """
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from spine_ref.tdfmax import tdfmax, validate_pair
 __all__ = ["DelayMarginResult", "tdinvest", "TAU_MIN_REFLEX",
            "STATUS_DELAY_INDEPENDENT", "STATUS_MARGIN", "STATUS_UNSTABLE_0"]
 
-#: s — SPEC §9: reflexes cannot act faster than 60 ms.
+#: s — docs/model.md §9: reflexes cannot act faster than 60 ms.
 TAU_MIN_REFLEX = 0.06
 
 STATUS_DELAY_INDEPENDENT = "delay-independent stable"
@@ -35,7 +35,7 @@ class DelayMarginResult:
     omega_c : rad/s — crossing frequency at τm (nan unless status is "margin found").
     crossings : all crossings found with 0 < ω ≤ omega_max, sorted by τ (see :class:`Crossing`).
     status : "delay-independent stable" | "margin found" | "unstable at zero delay".
-    below_reflex_limit : τm < tau_min_reflex (posture counts as unstable, SPEC §9).
+    below_reflex_limit : τm < tau_min_reflex (posture counts as unstable, docs/model.md §9).
     message : human-readable summary.
     alpha0 : max Re eig(Ji + Jd), the spectral abscissa at τ = 0 (1/s).
     omega_max : the sweep limit used (rad/s, from tdfmax).
@@ -58,14 +58,14 @@ class DelayMarginResult:
         return self.status != STATUS_UNSTABLE_0
 
     def simulation_delays(self, factors=(0.5, 0.75, 0.99, 1.0, 1.25)) -> np.ndarray:
-        """Delays at which the thesis ran the nonlinear check (SPEC §10), s."""
+        """Delays at which the thesis ran the nonlinear check (docs/model.md §10), s."""
         return np.asarray(factors, dtype=float) * self.tau_m
 
 
 def tdinvest(Ji, Jd, tau_min_reflex: float = TAU_MIN_REFLEX, *, n_grid: int = 4000,
              method: str = "reduced", hurwitz_margin: float = 0.0,
              certify: bool = True) -> DelayMarginResult:
-    """Delay margin of ``ẋ = Ji·x(t) + Jd·x(t − τ)`` — port of ``tdinvest.m`` (SPEC §9).
+    """Delay margin of ``ẋ = Ji·x(t) + Jd·x(t − τ)`` — port of ``tdinvest.m`` (docs/model.md §9).
 
     Parameters
     ----------
@@ -73,7 +73,7 @@ def tdinvest(Ji, Jd, tau_min_reflex: float = TAU_MIN_REFLEX, *, n_grid: int = 40
         Instantaneous and delayed (reflex) state matrices at the equilibrium, 1/s (n = 36 for the
         trunk: x = [θ; θ̇]).
     tau_min_reflex : float
-        s; τm below it sets ``below_reflex_limit`` (SPEC §9: 0.06 s).
+        s; τm below it sets ``below_reflex_limit`` (docs/model.md §9: 0.06 s).
     n_grid, method, certify : passed to :func:`spine_ref.tdfind.tdfind` (certify: the
         Gershgorin-certified sweep, default; False computes eigenvalues at every swept point).
     hurwitz_margin : τ = 0 counts as stable iff max Re eig(Ji + Jd) < −hurwitz_margin (1/s).
@@ -107,7 +107,7 @@ def tdinvest(Ji, Jd, tau_min_reflex: float = TAU_MIN_REFLEX, *, n_grid: int = 40
     msg = (f"delay margin τm = {first.tau:.6g} s at ω = {first.omega:.6g} rad/s "
            f"({len(crossings)} crossing frequenc{'y' if len(crossings) == 1 else 'ies'})")
     if below:
-        msg += f"; τm < {tau_min_reflex} s: posture counts as unstable (SPEC §9)"
+        msg += f"; τm < {tau_min_reflex} s: posture counts as unstable (docs/model.md §9)"
     if first.direction < 0:
         msg += "; warning: first crossing computed as stabilising, check the input"
     return DelayMarginResult(first.tau, first.omega, crossings, STATUS_MARGIN, below, msg,

@@ -1,6 +1,6 @@
 """The Cholewicki & McGill → body-fixed alignment transform (port of ``transform_Cholewicki.mlx``).
 
-SPEC §2 / §12 (task 2.2), thesis Section 3.2.1 and Table A-3. Cholewicki & McGill give the body-0
+docs/model.md §2 / §12 (task 2.2), thesis Section 3.2.1 and Table A-3. Cholewicki & McGill give the body-0
 (thorax/cervical) points in a global frame. The thesis turns them into body-fixed coordinates by
 
 1. translation: subtract the body origin (for body 0 the RIB1 point, global (0, 7.2, 35.5) cm), then
@@ -9,9 +9,9 @@ SPEC §2 / §12 (task 2.2), thesis Section 3.2.1 and Table A-3. Cholewicki & McG
 
     p_body = R1(a) · (p_source − o),          p_source = R1(a)ᵀ · p_body + o,
 
-with R1(t) = [[1,0,0],[0,c,−s],[0,s,c]] (SPEC §1; counter-clockwise positive). ``R1(a)`` maps
+with R1(t) = [[1,0,0],[0,c,−s],[0,s,c]] (docs/model.md §1; counter-clockwise positive). ``R1(a)`` maps
 source-frame directions into body-fixed ones. The transform contains no lordosis (lordosis is a
-separate rotation applied later, SPEC §1).
+separate rotation applied later, docs/model.md §1).
 
 The angle, found from the data (``tests/test_transform_cholewicki.py``,
 ``docs/assumptions_data.md``):
@@ -52,7 +52,7 @@ RIB1_SOURCE_ORIGIN_M = np.array([0.0, 0.072, 0.355])
 
 
 def rotation_axis1(angle_rad) -> np.ndarray:
-    """R1(t) = [[1,0,0],[0,c,−s],[0,s,c]] (SPEC §1), shape ``(..., 3, 3)`` for ``angle_rad`` ``(...)``."""
+    """R1(t) = [[1,0,0],[0,c,−s],[0,s,c]] (docs/model.md §1), shape ``(..., 3, 3)`` for ``angle_rad`` ``(...)``."""
     t = np.asarray(angle_rad, dtype=float)
     c, s = np.cos(t), np.sin(t)
     R = np.zeros(t.shape + (3, 3))

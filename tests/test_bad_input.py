@@ -1,5 +1,5 @@
 """Malformed spreadsheets → SpineRefInputError naming file, sheet, 1-based row, column and the
-problem (SPEC §3, §4; load_musclefile.m, load_forcefile.mlx). Never a numpy traceback, never a
+problem (docs/model.md §3, §4; load_musclefile.m, load_forcefile.mlx). Never a numpy traceback, never a
 silently wrong number."""
 import zipfile
 

@@ -33,7 +33,7 @@ def test_bench_tdinvest_36(benchmark, system, method, n_grid):
 @pytest.mark.task_16
 @pytest.mark.parametrize("factor", [0.99])
 def test_bench_simulation_36_5s(benchmark, system, factor):
-    """5 s of the 36-state linear DDE at 0.99·τm after a 0.01° disturbance (SPEC §10 setting),
+    """5 s of the 36-state linear DDE at 0.99·τm after a 0.01° disturbance (docs/model.md §10 setting),
     dde23 default tolerances."""
     Ji, Jd = system
     tau = factor * 0.0792924

@@ -1,4 +1,4 @@
-"""Benchmarks of the activation optimisation (SPEC §8) at the trunk's real size.
+"""Benchmarks of the activation optimisation (docs/model.md §8) at the trunk's real size.
 
 Synthetic, seeded problem (spine_ref.optimize.synthetic_problem): n = 90 muscles, 18 DOFs,
 36×36 Jacobians of mechanical structure J = [[0, I], [K(α), C(α)]], 18 equilibrium rows,

@@ -1,4 +1,4 @@
-"""Benchmarks of the scenario pipeline on the thesis scenario (SPEC §8, §11: normal lordosis,
+"""Benchmarks of the scenario pipeline on the thesis scenario (docs/model.md §8, §11: normal lordosis,
 200 N at T4, q = 20, b = 2, Gp = 10, Gd = 0): building the Jacobian pieces / the optimisation
 problem, the 5-start optimisation, and the whole run without simulation.
 

@@ -1,4 +1,4 @@
-"""Benchmarks of the full state derivative f(x) (SPEC §5, §7, §8) — kinematics, 90 muscles,
+"""Benchmarks of the full state derivative f(x) (docs/model.md §5, §7, §8) — kinematics, 90 muscles,
 discs, load, dynamics and the solve — side by side with Pinocchio's crba + rnea alone for the same
 six bodies. Run with ``pytest tests/test_bench_state_derivative.py --benchmark-enable``
 (benchmarks are disabled by default in pyproject, so a plain test run only checks they execute).

@@ -1,4 +1,4 @@
-"""Tests of spine_ref.costfun (SPEC §8 metabolic power, costfun.m)."""
+"""Tests of spine_ref.costfun (docs/model.md §8 metabolic power, costfun.m)."""
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st

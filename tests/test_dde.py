@@ -1,5 +1,5 @@
-"""DDE solver (spine_ref.dde, dde23 stand-in, SPEC §10) against exact method-of-steps solutions,
-and the D(t) metric / trend verdict (spine_ref.stability_metrics, SPEC §10, task 16.1)."""
+"""DDE solver (spine_ref.dde, dde23 stand-in, docs/model.md §10) against exact method-of-steps solutions,
+and the D(t) metric / trend verdict (spine_ref.stability_metrics, docs/model.md §10, task 16.1)."""
 from __future__ import annotations
 
 import math
@@ -333,7 +333,7 @@ def test_linear_pipeline_verdicts(factor, verdict, variant):
     res = tdinvest(Ji, Jd)
     x_bar = np.zeros(36)
     x0 = np.zeros(36)
-    x0[0] = math.radians(0.01)          # 0.01° disturbance of body 0 (SPEC §10)
+    x0[0] = math.radians(0.01)          # 0.01° disturbance of body 0 (docs/model.md §10)
     r = solve_dde(lin_fun(Ji, Jd), (0.0, 20.0), x_bar, factor * res.tau_m, y0=x0)
     assert r.status == "ok"
     D = distance_from_equilibrium(r.t, r.y, x_bar, variant=variant)

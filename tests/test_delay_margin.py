@@ -1,4 +1,4 @@
-"""Delay margin (Chen's method: tdfmax / tdfind / tdinvest, SPEC §9) on linear delay systems
+"""Delay margin (Chen's method: tdfmax / tdfind / tdinvest, docs/model.md §9) on linear delay systems
 with known answers, and against an independent pseudospectral eigenvalue computation.
 
 Closed forms are derived in docs/delay_analysis.md ("Delay analysis" section).

@@ -1,4 +1,4 @@
-"""Unit and property tests of spine_ref.dynam (SPEC §5; verification group 9)."""
+"""Unit and property tests of spine_ref.dynam (docs/model.md §5; verification group 9)."""
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st

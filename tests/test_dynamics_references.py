@@ -1,4 +1,4 @@
-"""Tests of the two independent dynamics references (SPEC §5; verification group 9).
+"""Tests of the two independent dynamics references (docs/model.md §5; verification group 9).
 
 * ``legacy_fixtures.symbolic_lagrange`` — sympy Lagrange derivation, generated numpy code;
 * ``legacy_fixtures.pinocchio_chain`` — Pinocchio spherical-joint chain + velocity map T.
@@ -30,7 +30,7 @@ K_ROUND = 4 * NDOF
 
 
 def _custom_params():
-    """Non-default set exercising cent1, cent2 ≠ 0 and unequal everything (SPEC §2 symbols)."""
+    """Non-default set exercising cent1, cent2 ≠ 0 and unequal everything (docs/model.md §2 symbols)."""
     return mp.verification().replace(cent1=0.004, cent2=-0.007, cent3=0.45, la=0.03, lb=0.02,
                                       Lp=0.11, g=9.7, name="custom_test")
 
@@ -47,7 +47,7 @@ def _state(seed: int, wide: bool):
     rng = np.random.default_rng(seed)
     if wide:
         return rng.uniform(-np.pi, np.pi, NDOF), rng.uniform(-3, 3, NDOF)
-    return rng.uniform(0, 1, NDOF), rng.uniform(0, 1, NDOF)    # like Stateo/Pango (SPEC §12)
+    return rng.uniform(0, 1, NDOF), rng.uniform(0, 1, NDOF)    # like Stateo/Pango (docs/model.md §12)
 
 
 def _g_scale(params):
@@ -200,7 +200,7 @@ def test_tdot_qd_is_derivative_of_velocity_map():
 
 
 def test_pinocchio_orientation_and_velocity_conventions():
-    """Pinocchio's world rotation of body b equals R_b (SPEC §1), its origin equals O_b (SPEC §2),
+    """Pinocchio's world rotation of body b equals R_b (docs/model.md §1), its origin equals O_b (docs/model.md §2),
     its angular velocity equals the conventions.md formula, its origin velocity = dO_b/dt."""
     import pinocchio as pin
 
@@ -212,7 +212,7 @@ def test_pinocchio_orientation_and_velocity_conventions():
     pin.forwardKinematics(model, data, qp, vp)
     _, R, E, _, _ = pc.velocity_map(q, p)
     O, v, w = pc.body_velocities(q, qd, p)
-    # own origin chain (SPEC §2), independent of pinocchio
+    # own origin chain (docs/model.md §2), independent of pinocchio
     lam = np.deg2rad(np.array(p.Lord_Angs))
     Oref = np.zeros((7, 3))
     Oref[5] = pc._R1(lam[6]) @ np.array([0, 0, p.Lp])
@@ -233,7 +233,7 @@ def test_pinocchio_orientation_and_velocity_conventions():
 
 
 def test_partial_velocities_consistent():
-    """Gl·θ̇ = v_b, Gr·θ̇ = ω_b (SPEC §5), and the legacy 108×3 layout (row 18·b + i)."""
+    """Gl·θ̇ = v_b, Gr·θ̇ = ω_b (docs/model.md §5), and the legacy 108×3 layout (row 18·b + i)."""
     p = mp.verification()
     q, qd = _state(6, False)
     Gl, Gr = pc.partial_velocities(q, p)

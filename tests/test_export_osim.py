@@ -112,7 +112,7 @@ def test_export_load_compare(exported_case, kind):
     r_port = generalized_force(model, kin, muscle_tension=model.fmax_N * alpha,
                                disc_moments=ivd_calcs(p, kin).moments) - dynam(p, kin).Gm
     assert np.abs(req_ - r_port).max() <= om.K_ROUND * EPS * s.max()
-    # bodies: masses, COMs and inertias of SPEC §2 (formulas typed from SPEC, not from the code)
+    # bodies: masses, COMs and inertias of docs/model.md §2 (formulas typed from docs/model.md, not from the code)
     props = next(res)
     L = [p.L0, p.L1, p.L2, p.L3, p.L4, p.L5]
     m = [p.m0, p.m1, p.m2, p.m3, p.m4, p.m5]

@@ -1,6 +1,6 @@
 """The face of spine_ref (issue 9): verdicts, exit status, safe writes, the Python API, the user's
 own anatomy. One test (or a few) per case of the issue's first list; the numbers the verdicts
-rest on are checked against SPEC §9's 60 ms reflex limit (typed here, not read from the code)
+rest on are checked against docs/model.md §9's 60 ms reflex limit (typed here, not read from the code)
 and the τm values the issue reports from its own runs.
 
 Kept short: optimisations run with simulate=False unless the case is about the simulation; the
@@ -24,7 +24,7 @@ from spine_ref.spine_main import (VERDICTS, Scenario, ScenarioResult, run_scenar
 
 pytestmark = [pytest.mark.task_12]
 
-REFLEX_LIMIT_S = 0.06   # SPEC §9: reflexes cannot act faster than 60 ms
+REFLEX_LIMIT_S = 0.06   # docs/model.md §9: reflexes cannot act faster than 60 ms
 ROOT = Path(__file__).resolve().parent.parent
 CODES = {"stable", "below_reflex_limit", "unstable_at_zero_delay", "simulation_diverging",
          "simulation_refused", "simulation_inconclusive", "optimisation_infeasible"}
@@ -391,7 +391,7 @@ def test_coordinates_typed_in_cm_are_refused(tmp_path):
 
 
 def test_point_far_from_its_body_is_refused(tmp_path):
-    """A point on L1 at z = 0.3 m (L1's spacing is 0.0363 m, SPEC §2) is on the wrong body."""
+    """A point on L1 at z = 0.3 m (L1's spacing is 0.0363 m, docs/model.md §2) is on the wrong body."""
     from spine_ref.load_musclefile import check_plausible, load_musclefile
     from spine_ref.model_parameters import lordosis_case
     mf = load_musclefile()

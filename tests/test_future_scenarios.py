@@ -1,4 +1,4 @@
-"""Future-work scenario fields (issue 12; SPEC §11 "Future work"; ASSUMPTIONS.md A-12.x):
+"""Future-work scenario fields (issue 12; docs/model.md §11 "Future work"; ASSUMPTIONS.md A-12.x):
 loads, reference posture, excluded muscles — checks that can fail. The stiffness law is in
 tests/test_future_stiffness.py."""
 import json
@@ -16,17 +16,17 @@ from spine_ref.spine_main import (LoadSpec, Posture, Scenario, build_problem, lo
                                   scenario_model, scenario_reference)
 
 EPS = np.finfo(float).eps
-#: SPEC §4 / load_forcefile: the thesis load point on body 0 (m) and its 0.1 m direction segment.
+#: docs/model.md §4 / load_forcefile: the thesis load point on body 0 (m) and its 0.1 m direction segment.
 THESIS_POINT = (0.0, 0.20, 0.2302)
 
 
 def _mirror_perm(names):
-    """Index of each muscle's mirror partner (R… ↔ L…, SPEC §1 naming)."""
+    """Index of each muscle's mirror partner (R… ↔ L…, docs/model.md §1 naming)."""
     names = list(names)
     return np.array([names.index(("L" if n[0] == "R" else "R") + n[1:]) for n in names])
 
 
-#: Mirror x → −x (SPEC §1: axis 1 points right). R1(t) commutes with diag(−1, 1, 1); R2(t) and
+#: Mirror x → −x (docs/model.md §1: axis 1 points right). R1(t) commutes with diag(−1, 1, 1); R2(t) and
 #: R3(t) become R2(−t), R3(−t): q1 keeps its sign, q2 and q3 change it, for angles and rates.
 MIRROR_SIGNS = np.tile([1.0, -1.0, -1.0], 12)
 
@@ -78,7 +78,7 @@ def default_problem():
 def test_thesis_load_as_a_loadspec_is_the_shipped_row_exactly(default_problem):
     model, _ = default_problem
     E, kinds = loads_E(model, (LoadSpec(200.0, point=THESIS_POINT),), np.zeros(36))
-    # shipped LoadLift row, SPEC §4: [2, origin (0, 0.2, 0.2302) on body 0, terminal 0.1 m below]
+    # shipped LoadLift row, docs/model.md §4: [2, origin (0, 0.2, 0.2302) on body 0, terminal 0.1 m below]
     assert np.array_equal(E, np.array([[2, 0, 0.2, 0.2302, 0, 0, 0.2, 0.1302, 0]], float))
     assert kinds == ("dead",)
 
@@ -172,7 +172,7 @@ def test_lateral_offset_mirrored_activations(mirrored_problems):
 # ------------------------------------------------------------------------------ posture
 def test_posture_signs_and_distribution():
     """Flexion moves body 0's top anteriorly (+axis 2), right bending to +axis 1, left twist turns
-    body 0's axis 2 towards −axis 1 (SPEC §1 axes); each total is shared over the six discs."""
+    body 0's axis 2 towards −axis 1 (docs/model.md §1 axes); each total is shared over the six discs."""
     from spine_ref.model_parameters import thesis_2022
     params = thesis_2022()
     top = lambda x: (lambda k: k.O[0] + k.R[0] @ [0, 0, 0.4241])(kinematics(params, x))
@@ -212,7 +212,7 @@ def test_flexed_rest_lengths_are_the_flexed_lengths(flexed):
 
 def test_flexed_discs_measured_from_their_own_neutral(flexed):
     """Pure flexion: disc d's planar angle is its share φ_d (hand calculation: relative rotation
-    about axis 1 between neighbours), its moment IKp·φ_d = 50 N·m/rad × φ_d (SPEC §6), no twist;
+    about axis 1 between neighbours), its moment IKp·φ_d = 50 N·m/rad × φ_d (docs/model.md §6), no twist;
     the alignment check (task 10.2) passes at the flexed posture."""
     sc, m, *_ = flexed
     th = Posture(20.0).theta_deg().reshape(6, 3)[:, 0]

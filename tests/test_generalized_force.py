@@ -1,4 +1,4 @@
-"""Tests of spine_ref.generalized_force (SPEC §5; task 11.1)."""
+"""Tests of spine_ref.generalized_force (docs/model.md §5; task 11.1)."""
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st

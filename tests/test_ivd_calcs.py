@@ -1,4 +1,4 @@
-"""Unit and property tests of spine_ref.ivd_calcs (SPEC §6; group 10)."""
+"""Unit and property tests of spine_ref.ivd_calcs (docs/model.md §6; group 10)."""
 import dataclasses
 
 import numpy as np

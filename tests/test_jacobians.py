@@ -1,4 +1,4 @@
-"""Tests of spine_ref.jacobians (SPEC §8; task 12.4)."""
+"""Tests of spine_ref.jacobians (docs/model.md §8; task 12.4)."""
 
 import numpy as np
 import pytest

@@ -112,7 +112,7 @@ def test_batch_equals_single():
 @pytest.mark.task_5
 @pytest.mark.parametrize("case", ["hypolordosis_10", "normal_58.1", "hyperlordosis_89"])
 def test_reference_posture_of_every_case_is_lordotic(case):
-    """At θ = 0 each body is tilted by its lordosis angle about axis 1 (SPEC §1)."""
+    """At θ = 0 each body is tilted by its lordosis angle about axis 1 (docs/model.md §1)."""
     p = lordosis_case(case)
     k = kinematics(p, np.zeros(36))
     tilt = np.arctan2(-k.R[:, 1, 2], k.R[:, 2, 2])  # rotation about axis 1 of the body's axis 3

@@ -1,4 +1,4 @@
-"""load_forcefile and thesis_load (SPEC §4; load_forcefile.mlx)."""
+"""load_forcefile and thesis_load (docs/model.md §4; load_forcefile.mlx)."""
 import numpy as np
 import pytest
 

@@ -1,4 +1,4 @@
-"""load_musclefile (SPEC §3; load_musclefile.m) and the spreadsheet build (tools/build_spreadsheets.py)."""
+"""load_musclefile (docs/model.md §3; load_musclefile.m) and the spreadsheet build (tools/build_spreadsheets.py)."""
 import csv
 import subprocess
 import sys

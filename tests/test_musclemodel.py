@@ -1,4 +1,4 @@
-"""Unit and property tests of spine_ref.musclemodel (SPEC §7; groups 13, 14)."""
+"""Unit and property tests of spine_ref.musclemodel (docs/model.md §7; groups 13, 14)."""
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st

@@ -1,5 +1,5 @@
 """Tests of spine_ref.nlcon: StabilityProblem (J(α) assembly, validation) and the stability
-constraint with eigenvalue-sensitivity gradients (SPEC §8, nlcon.mlx)."""
+constraint with eigenvalue-sensitivity gradients (docs/model.md §8, nlcon.mlx)."""
 import numpy as np
 import pytest
 import scipy.linalg

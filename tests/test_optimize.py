@@ -1,4 +1,4 @@
-"""Tests of spine_ref.optimize on problems with known answers (SPEC §8; optimize.m,
+"""Tests of spine_ref.optimize on problems with known answers (docs/model.md §8; optimize.m,
 run_fmincon.mlx, nlcon.mlx, costfun.m)."""
 import numpy as np
 import pytest
@@ -21,7 +21,7 @@ ALL_STATUSES = {STATUS_OPTIMAL, STATUS_NOT_CONVERGED, STATUS_INFEASIBLE_EQUILIBR
 
 
 def f1(a):
-    """Per-unit-mass power of one muscle, W/kg (SPEC §8), written out again for the tests."""
+    """Per-unit-mass power of one muscle, W/kg (docs/model.md §8), written out again for the tests."""
     return 37.0 * np.sin(a * np.pi / 2) + 55.5 * (1 - np.cos(a * np.pi / 2))
 
 

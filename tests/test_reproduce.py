@@ -101,7 +101,7 @@ def test_thesis_set_is_registered_and_differs_only_where_stated():
 
 
 def test_body0_surface_moves_only_the_load_point_by_lb():
-    """anterior from body 0's surface: the load point is lb = 0.017 m (SPEC §2) more anterior than
+    """anterior from body 0's surface: the load point is lb = 0.017 m (docs/model.md §2) more anterior than
     from its axis; direction, height, body and every other model array are unchanged."""
     spec = READING_SETS["spec"]
     m1 = scenario_model(Scenario(readings=spec.with_(load_anterior_from="body0_axis",

@@ -1,8 +1,8 @@
-"""Outcomes of one scenario end to end (spine_ref.spine_main, SPEC §8–§11; task group 12).
+"""Outcomes of one scenario end to end (spine_ref.spine_main, docs/model.md §8–§11; task group 12).
 
 ``run_scenario`` reports solver trouble as a status, never raises: an equilibrium no activation
 can hold (huge load), no stable activation pattern (no muscle stiffness, no reflex), and the
-thesis scenario (SPEC §11). Bad Scenario fields raise SpineRefInputError naming the parameter.
+thesis scenario (docs/model.md §11). Bad Scenario fields raise SpineRefInputError naming the parameter.
 ``write_results`` writes results.json, activations.csv, eigenvalues.csv, D_t.csv and the plots;
 the CLI ``spine-ref run`` prints the summary and returns 0.
 

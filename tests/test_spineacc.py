@@ -1,4 +1,4 @@
-"""Tests of spine_ref.spineacc (SPEC §5, §7, §8; tasks 12.1, 12.3)."""
+"""Tests of spine_ref.spineacc (docs/model.md §5, §7, §8; tasks 12.1, 12.3)."""
 import numpy as np
 import pytest
 

@@ -1,4 +1,4 @@
-"""The thesis's studies (SPEC §11) on reduced lists, and the properties they must show."""
+"""The thesis's studies (docs/model.md §11) on reduced lists, and the properties they must show."""
 import json
 from dataclasses import replace
 
@@ -41,7 +41,7 @@ def test_q_critical_with_discs_off_is_bracketed_by_the_runs():
 
 
 def test_q_critical_with_discs_is_zero():
-    """With SPEC §6's discs the posture is stable without any short-range stiffness."""
+    """With docs/model.md §6's discs the posture is stable without any short-range stiffness."""
     r = q_critical(BASE, q_hi=20.0, step=10.0)
     assert r["q_critical"] == 0.0 and "discs alone" in r["message"]
 

@@ -167,7 +167,7 @@ def test_disc_stiffness_scale_is_bit_for_bit_at_one_and_scales_IKp_IKt():
     m1 = scenario_model(Scenario(simulate=False))
     m2 = scenario_model(Scenario(simulate=False, disc_stiffness_scale=2.0))
     assert m1.params == scenario_model(Scenario(disc_stiffness_scale=1.0)).params
-    # SPEC §6: 50 N·m/rad planar and twist in the thesis case
+    # docs/model.md §6: 50 N·m/rad planar and twist in the thesis case
     assert (m1.params.IKp, m1.params.IKt) == (50.0, 50.0)
     assert (m2.params.IKp, m2.params.IKt) == (100.0, 100.0)
     with pytest.raises(SpineRefInputError, match="disc_stiffness_scale"):

@@ -1,4 +1,4 @@
-"""Alignment transform (transform_cholewicki.py; SPEC §2, §12, thesis Section 3.2.1, Table A-3)."""
+"""Alignment transform (transform_cholewicki.py; docs/model.md §2, §12, thesis Section 3.2.1, Table A-3)."""
 import csv
 import math
 from pathlib import Path

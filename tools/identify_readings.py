@@ -201,7 +201,7 @@ def write_report(cache: Cache):
          "them) and the reproduction reports `docs/reproduction/{spec,thesis}/reproduction.json` "
          "(`spine-ref reproduce --readings NAME --out docs/reproduction/NAME`). Numbers are "
          "metabolic power P (W) and total muscle force F (N) at the minimum-power optimum, "
-         "5 seeded starts (SPEC §8).", "",
+         "5 seeded starts (docs/model.md §8).", "",
          "## Protocol: choose on one part, test on the other", "",
          "* **Training** (the readings are chosen on these only): the four unloaded powers "
          "(ch. 5, Figure 3) and the stiffness study's P and F at q = 0.9 and q = 40 (ch. 4).",
@@ -245,7 +245,7 @@ def write_report(cache: Cache):
         L.append(f"| {c} | {pub} | {P:.4g} | {_pct(_dev(P, pub))} | {P * 1000 / 1059.7:.4g}"
                  f" | {_pct(_dev(P * 1000 / 1059.7, pub))} |")
     L += ["", "**Chosen: ρ = 1000 kg/m³, mass length = the case's own rest length, Ji + Jd counted "
-          "at τ = 0, SPEC's discs.** Both hypolordosis powers agree within their rounding; "
+          "at τ = 0, the discs of docs/model.md §6.** Both hypolordosis powers agree within their rounding; "
           "the hyperlordosis ones are 0.4 % and 1.0 % low (there the stability constraint is "
           "inactive, max Re λ ≈ −0.4 1/s, so no stability or disc reading can change them; the "
           "residual is not explained by any reading). Ruled out by the unloaded 10° power for "
@@ -292,7 +292,7 @@ def write_report(cache: Cache):
           "q = 40's); the "
           "height moves P by +0.3 % per 3 cm (0.2302 → 0.40 m: +4.6 %), nowhere near the published "
           "99.18 W (+183 % of q = 40). **No load reading reproduces q = 0.9**: the thesis's loaded "
-          "model is much less stable than SPEC's (see 5).", ""]
+          "model is much less stable than the model of docs/model.md (see 5).", ""]
     L += test_section()
     return L
 
@@ -324,7 +324,7 @@ def test_section():
     L += ["", "## 5. The critical stiffness: 0.9 (ch. 4) vs 10.9 (Table 5-2)", "",
           "At τ = 0 the delayed reflex is x(t − τ) = x(t): the position reflex adds "
           "fmax·α0·Gp/x0 to each muscle's stiffness — exactly the form of the short-range "
-          "stiffness q·fmax·α0/x0 (SPEC §7). Hence J_{Ji+Jd}(q, Gp) = J_{Ji}(q + Gp) "
+          "stiffness q·fmax·α0/x0 (docs/model.md §7). Hence J_{Ji+Jd}(q, Gp) = J_{Ji}(q + Gp) "
           "(measured on the trunk: equal to 1.2e−7 of ‖J‖, the forward-difference error; "
           "tests/test_reproduce.py). A critical gain counted with the reflex (Ji + Jd, what the "
           "optimisation constrains) and one counted without it (Ji) differ by exactly Gp = 10 "
@@ -336,7 +336,7 @@ def test_section():
           "encode this; the 60 ms rule (`reflex_limit_in_stable`) cannot produce the 10-unit "
           "offset (it adds a delay condition, not Gp)" + _qdef_text() + ".", "",
           "What spine_ref gives for the boundary itself (both counts) is in the test table: "
-          "with SPEC's discs the model is far more stable than the thesis's — the identity then "
+          "with the discs of docs/model.md §6 the model is far more stable than the thesis's — the identity then "
           "says the Ji-count critical gain is at most Gp = 10 for every case where the Ji + Jd "
           "optimum is stable at q = 0.", "",
           "## 6. Findings: what the data rule out", "",
@@ -348,10 +348,10 @@ def test_section():
           "* Load height as the cause of the q = 0.9 power (§2), and every load kind: the dead load "
           "is already the least stable.",
           "* No reading in the register reproduces the stiffness study's q = 0.9 point (99.18 W, "
-          "3615 N) or the critical gains. They need a loaded model much less stable than SPEC's "
+          "3615 N) or the critical gains. They need a loaded model much less stable than the model of docs/model.md "
           "(K = 50 N·m/rad discs stabilise the normal 200 N case at q = 0 counting Ji + Jd) yet "
           "with the unloaded 10° power — where the stability constraint is active — reproduced to "
-          "0.1 % by SPEC's discs. Candidates the text does not let us decide (not shipped as "
+          "0.1 % by the discs of docs/model.md §6. Candidates the text does not let us decide (not shipped as "
           "readings, because any continuous knob would be tuned to these very numbers): the "
           "thesis's disc stiffness under load, or a load whose stiffness differs from a dead "
           "load's.",

@@ -36,7 +36,7 @@ ROOT = Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
 VERIFICATION = ROOT / "VERIFICATION.md"
 FIGURES = ROOT / "docs" / "figures"
-#: the README's scenario command (the thesis scenario, SPEC §11)
+#: the README's scenario command (the thesis scenario, docs/model.md §11)
 SCENARIO_ARGS = ["run", "--case", "normal_58.1", "--load", "200", "--q", "20", "--b", "2",
                  "--Gp", "10", "--Gd", "0"]
 

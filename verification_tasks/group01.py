@@ -1,6 +1,6 @@
 """Group 1 — model parameters (task 1.1; model_parameters.m).
 
-Reference: the values typed from SPEC.md §2/§6 (Table 2-1) here, independently of the presets,
+Reference: the values typed from docs/model.md §2/§6 (Table 2-1) here, independently of the presets,
 and the inertia of body 0 worked by hand.
 """
 from __future__ import annotations
@@ -13,7 +13,7 @@ from spine_ref import model_parameters as mp
 
 from .registry import check_bool, compare, task
 
-#: SPEC §2, §6 values, typed from the spec (not read from spine_ref).
+#: docs/model.md §2, §6 values, typed from the spec (not read from spine_ref).
 SPEC_VALUES = {
     "L0": 0.4241, "L1": 0.0363, "L2": 0.0386, "L3": 0.0379, "L4": 0.0370, "L5": 0.0389,
     "Lp": 0.1065, "la": 0.024, "lb": 0.017, "m0": 16.0, "m1": 2.0, "m2": 2.0, "m3": 2.0,
@@ -35,7 +35,7 @@ EXACT = "values copied from the same decimal literals: equal to the last bit (0)
 INERTIA_TOL = 1e-16  # |I| ≤ 0.25 kg·m²; a handful of roundings of ~0.25·eps ≈ 5.6e-17 each
 
 
-@task("1.1", reference="SPEC §2/§6 values typed independently of the presets; body-0 inertia worked by hand",
+@task("1.1", reference="docs/model.md §2/§6 values typed independently of the presets; body-0 inertia worked by hand",
       kind="hand calculation")
 def outputs_1_1(ctx):
     p = mp.thesis_2022()
@@ -64,13 +64,13 @@ def checks_1_1(ctx, out):
     legacy_names_present = all(hasattr(mp.ModelParameters, n) for n in
                                list(SPEC_VALUES) + ["Lord_Angs", "AAPOA"])
     return [
-        compare("thesis preset vs SPEC §2/§6 values", out["thesis_values"], ref, 0.0, EXACT),
-        compare("normal lordosis vs SPEC §1", out["thesis_lordosis"], NORMAL_LORDOSIS, 0.0, EXACT),
+        compare("thesis preset vs docs/model.md §2/§6 values", out["thesis_values"], ref, 0.0, EXACT),
+        compare("normal lordosis vs docs/model.md §1", out["thesis_lordosis"], NORMAL_LORDOSIS, 0.0, EXACT),
         compare("body-0 inertia vs hand calculation", out["inertia_body0"], HAND_INERTIA_BODY0,
                 INERTIA_TOL, "few roundings of quantities ≤ 0.25 kg·m²"),
         compare("body-0 centre of mass vs hand calculation", out["com_body0"], HAND_COM_BODY0,
                 1e-17, "one multiplication by 0.5 is exact; the product 0.4241/2 rounds once"),
-        compare("Franklin legacy values vs SPEC §2", out["franklin_values"],
+        compare("Franklin legacy values vs docs/model.md §2", out["franklin_values"],
                 [FRANKLIN["la"], FRANKLIN["lb"], FRANKLIN["m0"]] + FRANKLIN["Lord_Angs"], 0.0, EXACT),
         check_bool("verification set: every parameter non-zero except cent1, cent2",
                    zero == ["cent1", "cent2"], f"zero parameters: {zero}"),

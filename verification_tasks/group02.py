@@ -1,5 +1,5 @@
 """Group 2 — importing the muscle file (tasks 2.1–2.5; load_musclefile.m, transform_Cholewicki.mlx,
-musclefile_Cholewicki.xlsx; SPEC §3, §12).
+musclefile_Cholewicki.xlsx; docs/model.md §3, §12).
 
 Candidate side: what ``spine_ref.load_musclefile`` reads from the shipped
 ``musclefile_Cholewicki.xlsx`` (coordinates, paths, M).
@@ -35,8 +35,8 @@ REPO_DATA = ROOT / "spine_ref" / "data"
 FRANKLIN_XLSX = ROOT / "legacy_fixtures" / "franklin_musclefile.xlsx"
 
 SHIFTED = ("ParsL4", "ParsL3", "ParsL2", "ParsL1", "IlioLum", "LongTP", "LongTL5", "LongTL4",
-           "LongTL3", "LongTL2")  # SPEC §12, Table 3-2
-RIB_ERRORS = ("RIB10", "RIB21", "RIB22")  # SPEC §12, Section 3.2.1
+           "LongTL3", "LongTL2")  # docs/model.md §12, Table 3-2
+RIB_ERRORS = ("RIB10", "RIB21", "RIB22")  # docs/model.md §12, Section 3.2.1
 TOTAL_PCSA_CM2 = 336.2  # data/README.md
 EXACT = ("same decimal text parsed by float() on both sides (openpyxl and csv/xml), no "
          "arithmetic: identical doubles (0)")

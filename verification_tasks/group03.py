@@ -1,5 +1,5 @@
 """Group 3 — importing the external-force file (tasks 3.1, 3.2; load_forcefile.mlx, LoadLift.xlsx;
-SPEC §4).
+docs/model.md §4).
 
 Candidate side: ``spine_ref.load_forcefile`` on the shipped ``LoadLift.xlsx`` (and ``thesis_load``).
 Reference side: 3.1 — the intended attachment worked by hand from the decision recorded in
@@ -17,7 +17,7 @@ from spine_ref.load_forcefile import default_forcefile_path, load_forcefile, the
 from .references import xlsx_reader
 from .registry import check, check_bool, compare, task
 
-# Hand calculation (SPEC §4 OPEN; decision in ASSUMPTIONS.md / docs/assumptions_data.md):
+# Hand calculation (docs/model.md §4 OPEN; decision in ASSUMPTIONS.md / docs/assumptions_data.md):
 #   body 0 runs from T12/L1 (its origin RIB1, z = 0) to C7 (RIB2, z = 0.325 m): 12 thoracic levels
 #   of 0.325/12 = 0.027083 m. Centres from the bottom: T12 at 0.5 level, T11 1.5, … T4 8.5.
 #   z_T4 = 8.5 × 0.325 / 12 = 0.2302083 m → 0.2302 m (rounded to 0.1 mm, the precision of Table A-3)

@@ -40,7 +40,7 @@ def checks_4_1(ctx, out):
     th, thd = _angles(ctx)
     lam = ctx.params.lordosis_rad
     legacy = np.array(lk.legacy_rotations(th, lam))
-    R_ref = np.swapaxes(legacy, -1, -2)  # Franklin stored the transpose (SPEC §12)
+    R_ref = np.swapaxes(legacy, -1, -2)  # Franklin stored the transpose (docs/model.md §12)
     dR_ref = lk.along(lambda t: lk.body_to_n(t, lam), th, thd)
     dRdq_ref = np.zeros((6, 3, 3, 3))
     for b in range(6):

@@ -1,4 +1,4 @@
-"""Group 9 — dynamics (tasks 9.1, 9.2, 9.3a, 9.3b, 9.4; dynam.mlx, SPEC §5).
+"""Group 9 — dynamics (tasks 9.1, 9.2, 9.3a, 9.3b, 9.4; dynam.mlx, docs/model.md §5).
 
 References: Pinocchio (third-party CRBA/RNEA engine, legacy_fixtures/pinocchio_chain.py), the
 sympy Lagrange derivation (legacy_fixtures/symbolic_lagrange.py), and complex-step derivatives of

@@ -1,4 +1,4 @@
-"""Group 10 — intervertebral disc moments (tasks 10.1, 10.2; IVD_calcs.mlx, SPEC §6).
+"""Group 10 — intervertebral disc moments (tasks 10.1, 10.2; IVD_calcs.mlx, docs/model.md §6).
 
 10.1 reference: an independent quaternion swing–twist decomposition (references/swing_twist.py:
 scipy rotations for the bodies, quaternion projection for the twist) at the verification inputs

@@ -1,4 +1,4 @@
-"""Group 11 — generalised forces (task 11.1; generalizedForce.mlx, SPEC §5).
+"""Group 11 — generalised forces (task 11.1; generalizedForce.mlx, docs/model.md §5).
 
 Candidate: spine_ref.generalized_force (segment forces on both endpoints → per-body wrenches →
 partial velocities). Reference, sharing no code with it (legacy_fixtures/legacy_kinematics.py):
@@ -32,7 +32,7 @@ SEED = 1111
 
 
 def _tensions(ctx):
-    """Deterministic test tensions: 46 N/cm²·PCSA·U(0, 1) (seeded; SPEC §7, text PCSA), N."""
+    """Deterministic test tensions: 46 N/cm²·PCSA·U(0, 1) (seeded; docs/model.md §7, text PCSA), N."""
     rng = np.random.default_rng(SEED)
     names = ctx.model.names
     return spec_constants.fmax_N(names) * rng.uniform(0.0, 1.0, len(names))

@@ -1,8 +1,8 @@
-"""Group 12 — optimisation procedure (SPEC §8; optimize.m, spineaccA.m, spineaccP.m).
+"""Group 12 — optimisation procedure (docs/model.md §8; optimize.m, spineaccA.m, spineaccP.m).
 
 Tasks 12.1, 12.3, 12.4 (this block): constraints, the affine split of the accelerations, the
 finite-difference Jacobians. The thesis model (normal lordosis, 200 N) with q = 20, b = 2
-(SPEC §11) at the reference state x̄ = 0. Tasks 12.2, 12.5, 12.6 are added below by their owner.
+(docs/model.md §11) at the reference state x̄ = 0. Tasks 12.2, 12.5, 12.6 are added below by their owner.
 """
 from __future__ import annotations
 
@@ -22,9 +22,9 @@ from .references.spec_constants import FD_STEP_RAD
 from .registry import check, check_bool, compare, task
 
 EPS = np.finfo(float).eps
-Q_GAIN, B_GAIN = 20.0, 2.0          # SPEC §11
+Q_GAIN, B_GAIN = 20.0, 2.0          # docs/model.md §11
 SEED_12 = 1212
-THESIS_LOAD_N = 200.0               # SPEC §11
+THESIS_LOAD_N = 200.0               # docs/model.md §11
 
 
 def _thesis(ctx):
@@ -41,14 +41,14 @@ def _cs_dML(model):
 
 def _cs_load_Q(model, load_N=THESIS_LOAD_N):
     """Generalised force of the thesis load at θ = 0: the hand-typed T4 row of task 3.1
-    (group03.HAND_ROW), a ``load_N`` dead load (SPEC §4, §11), by complex step."""
+    (group03.HAND_ROW), a ``load_N`` dead load (docs/model.md §4, §11), by complex step."""
     return trunk_rhs.load_Q(model.params, np.zeros(18), [HAND_ROW], [load_N], ["dead"])
 
 
 def _reference_12(ctx, case="normal_58.1", load_N=THESIS_LOAD_N):
     """Independent Aeq, beq at x̄: Pinocchio Mm and Gm, complex-step moment arms and load work.
     At x̄ the disc angles and rates are exactly zero (no disc moment) and θ̇ = 0 (no Coriolis);
-    the muscle tension per unit activation is fmax (ML = x0, MV = 0), typed from SPEC §7 as
+    the muscle tension per unit activation is fmax (ML = x0, MV = 0), typed from docs/model.md §7 as
     46 N/cm² × the text-transcription PCSA (never the port's ``fmax_N``)."""
     def build():
         m = ctx.thesis_model(case, load_N)
@@ -155,7 +155,7 @@ def outputs_12_4(ctx):
 
 @outputs_12_4.checks
 def checks_12_4(ctx, out):
-    """Reference side: the step is SPEC §8's 1e−5° typed here (FD_STEP_RAD), never the port's
+    """Reference side: the step is docs/model.md §8's 1e−5° typed here (FD_STEP_RAD), never the port's
     LEGACY_STEP; the damping block uses fmax = 46·PCSA (text), x0 and ∂ML/∂θ of the legacy chain
     (complex step); the central4 reference is the port's Richardson method (another method of the
     code under test), so it is itself checked against the analytic damping block and by step
@@ -184,7 +184,7 @@ def checks_12_4(ctx, out):
     fmag = float(max(np.max(np.abs(ref.qddA)), np.max(np.abs(ref.qddP))))
     predicted = errs[0] * FD_STEP_RAD / steps[0] + 8 * EPS * fmag / FD_STEP_RAD
     ref_err = max(float(np.max(np.abs(ref2.J0 - ref.J0))), float(np.max(np.abs(ref2.Ja - ref.Ja))))
-    # the forward difference re-formed here with SPEC's step from θ̈ at x̄ and x̄ + δe_k
+    # the forward difference re-formed here with the step of docs/model.md §8 from θ̈ at x̄ and x̄ + δe_k
     # (affine_split, checked by 12.3): names the step itself
     X = np.vstack([np.zeros(36), FD_STEP_RAD * np.eye(36)])
     sp = affine_split(m, X, Q_GAIN, B_GAIN)
@@ -194,14 +194,14 @@ def checks_12_4(ctx, out):
                  float(np.max(np.abs(Ja[:, 18:, :] - np.moveaxis(dA, 1, 0)))))
     fd_tol = 64 * EPS * fmag / FD_STEP_RAD
     return [
-        check("forward difference uses SPEC's step 1e−5° = 1.745e−7 rad: Jp, Ja vs "
-              "(θ̈(x̄ + δe_k) − θ̈(x̄))/δ re-formed with δ typed from SPEC §8", fd_err, fd_tol,
+        check("forward difference uses the step of docs/model.md §8 1e−5° = 1.745e−7 rad: Jp, Ja vs "
+              "(θ̈(x̄ + δe_k) − θ̈(x̄))/δ re-formed with δ typed from docs/model.md §8", fd_err, fd_tol,
               "64·eps·max|θ̈|/δ: the same difference quotient, the two θ̈ values rounded at a few "
               "eps·max|θ̈| each in another batch (a 10× wrong step changes entries by ≈ δ|f''|/2 ≫)",
               detail=f"δ = {FD_STEP_RAD:.6g} rad, max|θ̈| = {fmag:.3g} rad/s²"),
         check("forward (1e−5°) vs central4 reference, Jp and Ja", err_legacy, 2 * predicted,
               "2× the forward-difference error model δ|f''|/2 + 8·eps|f|/δ (|f''| fitted at 1e−4°, "
-              "δ typed from SPEC §8)",
+              "δ typed from docs/model.md §8)",
               detail=f"max|J| = {float(np.max(np.abs(ref.Ja))):.3g}; errors at steps "
               + ", ".join(f"{np.rad2deg(s):.0e}°: {e:.3g}" for s, e in zip(steps, errs))),
         check("log–log slope of the forward-difference error vs step (1e−4°…1e−2°)",
@@ -218,7 +218,7 @@ def checks_12_4(ctx, out):
 
 
 # =============================================================================================
-# Tasks 12.2, 12.5, 12.6 — the optimum itself (SPEC §8, §11). Candidate = the port's optimum of
+# Tasks 12.2, 12.5, 12.6 — the optimum itself (docs/model.md §8, §11). Candidate = the port's optimum of
 # the thesis scenario (spine_main.build_problem + optimize, 5 seeded starts, SLSQP); the
 # reference side recomputes what it needs without the optimiser.
 CTOL = 1e-6          # fmincon ConstraintTolerance default = optimize's acceptance tolerance
@@ -229,7 +229,7 @@ MUSCLE_DENSITY_REF = spec_constants.MUSCLE_DENSITY_KG_M3  # kg/m³, ASSUMPTIONS 
 
 
 def thesis_optimum(ctx, case: str = "normal_58.1", load_N: float = 200.0) -> dict:
-    """The port's optimum of the SPEC §11 scenario (q = 20, b = 2, Gp = 10, Gd = 0, 5 starts,
+    """The port's optimum of the docs/model.md §11 scenario (q = 20, b = 2, Gp = 10, Gd = 0, 5 starts,
     seed 0) for a lordosis case and load, shared across tasks through
     ``ctx.memo(("thesis_optimum", case, load_N))``. Returns a dict: model, scenario, problem,
     pieces (forward-difference JacobianPieces the optimiser saw), result (OptimizationResult)."""
@@ -354,7 +354,7 @@ def checks_12_5(ctx, out):
                      detail=f"max Re λ = {mre:.6g} 1/s"))
     eig_err = float(kappa[0] * EPS * nJ)
     res.append(check("max Re λ(Ji + Jd) < 0 beyond round-off: max Re λ + κ·eps·‖J‖₂",
-                     mre + eig_err, 0.0, "negative real parts (SPEC §8), with LAPACK's error "
+                     mre + eig_err, 0.0, "negative real parts (docs/model.md §8), with LAPACK's error "
                      "bound κ·eps·‖J‖₂ of the critical eigenvalue added (upper bound ≤ 0)",
                      detail=f"max Re λ = {mre:.6g}, bound {eig_err:.2g}"))
     # (2) accurate Jacobian (Richardson central differences): not the matrix the optimiser saw
@@ -408,7 +408,7 @@ def checks_12_5(ctx, out):
 # =============================================================================================
 # 12.6 — metabolic power at the optimum; a second formulation reaches the same optimum
 def _ref_masses(model):
-    """ρ·PCSA·x0 per muscle, in the model's muscle order: ρ typed from SPEC §8/A-13.2, PCSA read
+    """ρ·PCSA·x0 per muscle, in the model's muscle order: ρ typed from docs/model.md §8/A-13.2, PCSA read
     from the text transcription (spine_ref/data/muscle_paths.csv, csv module), x0 the length at
     θ = 0 from the independent legacy kinematics along the text paths (references.spec_constants)."""
     return (MUSCLE_DENSITY_REF * spec_constants.pcsa_cm2(model.names) * 1e-4
@@ -416,7 +416,7 @@ def _ref_masses(model):
 
 
 def _hand_power(alpha, masses) -> float:
-    """P = Σ m·(74·0.5·sin(απ/2) + 111·0.5·(1 − cos(απ/2))) written out with math (SPEC §8)."""
+    """P = Σ m·(74·0.5·sin(απ/2) + 111·0.5·(1 − cos(απ/2))) written out with math (docs/model.md §8)."""
     import math
     terms = [float(mk) * (74.0 * 0.5 * math.sin(float(ak) * math.pi / 2)
                           + 111.0 * 0.5 * (1.0 - math.cos(float(ak) * math.pi / 2)))

@@ -1,4 +1,4 @@
-"""Group 13 — muscle model (task 13.1; musclemodel.mlx, SPEC §7).
+"""Group 13 — muscle model (task 13.1; musclemodel.mlx, docs/model.md §7).
 
 Reference: hand calculations at stated values (the arithmetic written out below, not calling
 ``musclemodel``); the same formula evaluated muscle by muscle in plain Python floats at the
@@ -20,7 +20,7 @@ from .registry import compare, task
 EPS = np.finfo(float).eps
 
 # ---- stated values and the arithmetic by hand ------------------------------------------------
-# Three fascicles; q = 20, b = 2 s (thesis values, SPEC §11).
+# Three fascicles; q = 20, b = 2 s (thesis values, docs/model.md §11).
 #   A: PCSA 5 cm²  → fmax = 46·5 = 230 N;  α = 0.4, x0 = 0.100 m, x = 0.105 m, ẋ = 0.02 m/s
 #      (x − x0)/x0 = 0.05, ẋ/x0 = 0.2 s⁻¹ → factor 1 + 20·0.05 + 2·0.2 = 1 + 1 + 0.4 = 2.4
 #      F = 230·0.4·2.4 = 92·2.4 = 220.8 N, dA = 230·2.4 = 552 N

@@ -1,4 +1,4 @@
-"""Group 14 — reflex muscle model (task 14.1; musclemodelR.mlx, SPEC §7).
+"""Group 14 — reflex muscle model (task 14.1; musclemodelR.mlx, docs/model.md §7).
 
 Reference: hand calculations at stated values for both stiffness variants, with and without
 clipping (the arithmetic written out below, not calling ``musclemodel_r``); the reflex terms
@@ -125,7 +125,7 @@ def checks_14_1(ctx, out):
                            out[_key(k) + "_MFR"], np.array([F, dF, at]), TOL_HAND,
                            TOL_HAND_REASON))
     model, x0, ML, MV, MLd, MVd, a1, a2 = _model_inputs(ctx)
-    fm = spec_constants.fmax_N(model.names)              # SPEC §7 typed, text PCSA
+    fm = spec_constants.fmax_N(model.names)              # docs/model.md §7 typed, text PCSA
     plain = np.asarray(out["plain_MF"])
     scale = float(np.max(np.abs(fm * (1 + (Q * (ML - x0) + B * MV) / x0)))) * 2.0
     tol = 32 * EPS * scale   # products/sums of ≤ 6 factors, |terms| ≲ max|fmax·factor|·|gr|

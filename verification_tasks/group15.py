@@ -1,4 +1,4 @@
-"""Group 15 — time-delay analysis (task 15.1; tdinvest.m, tdfind.m, tdfmax.m — SPEC §9).
+"""Group 15 — time-delay analysis (task 15.1; tdinvest.m, tdfind.m, tdfmax.m — docs/model.md §9).
 
 Generic, model-independent part (this file, done):
   * closed-form delay margins — scalar ẋ = a x + b x(t − τ): ω = √(b² − a²), τm = arccos(−a/b)/ω;
@@ -56,7 +56,7 @@ PS_N = 12   # pseudospectral degree: rightmost roots of the trunk at N = 12 and 
 
 
 def thesis_problem(ctx, case=THESIS_CASE, load_N=THESIS_LOAD):
-    """(problem, pieces) of the SPEC §11 scenario, from the shared optimum record."""
+    """(problem, pieces) of the docs/model.md §11 scenario, from the shared optimum record."""
     d = _shared_optimum(ctx, case, load_N)
     return d["problem"], d["pieces"]
 
@@ -82,8 +82,8 @@ def thesis_delay(ctx, case=THESIS_CASE, load_N=THESIS_LOAD):
     return ctx.memo(("thesis_delay_margin", case, load_N), run)
 
 
-#: Bounds a delay margin must meet before any simulation is run on it (SPEC §9; derived):
-#: τm ≥ 10 ms — a sixth of SPEC §9's 60 ms reflex floor (the hyperlordotic case legitimately has
+#: Bounds a delay margin must meet before any simulation is run on it (docs/model.md §9; derived):
+#: τm ≥ 10 ms — a sixth of docs/model.md §9's 60 ms reflex floor (the hyperlordotic case legitimately has
 #: 54.5 ms), and the bound on the simulation's cost: the method of steps takes ≥ t_end/τ steps
 #: (5 s at 1e−5 s would be ≥ 5e5 Radau steps, a hang); τm·ω_c ≤ 2π (the phase θ = ω_c·τm of
 #: the first crossing lies in (0, 2π]), and (τm, ω_c) a root of the characteristic matrix:
@@ -100,7 +100,7 @@ def delay_inputs_sanity(Ji, Jd, tau_m, omega_c) -> tuple[bool, str]:
     if not (math.isfinite(tm) and math.isfinite(wc)):
         return False, f"τm = {tm!r}, ω_c = {wc!r} not finite"
     if tm < SANE_MIN_TAU_S:
-        return False, (f"τm = {tm:.4g} s below {SANE_MIN_TAU_S:g} s (a sixth of SPEC §9's 60 ms "
+        return False, (f"τm = {tm:.4g} s below {SANE_MIN_TAU_S:g} s (a sixth of docs/model.md §9's 60 ms "
                        f"floor; the 5 s simulation would need ≥ {5.0 / max(tm, 1e-300):.3g} steps)")
     if not (0.0 <= wc * tm <= 2 * math.pi * (1 + 1e-12)):
         return False, f"phase ω_c·τm = {wc * tm:.4g} rad outside [0, 2π]"
@@ -149,10 +149,10 @@ XBAR_ACC_TOL = 1e-9
 
 def xbar_check(ctx, case, load_N, xbar):
     """The simulation's delayed equilibrium x̄ (36,) against the FULL nonlinear delay model
-    evaluated on the reference side (references.trunk_rhs: Pinocchio, legacy chain, SPEC §7
+    evaluated on the reference side (references.trunk_rhs: Pinocchio, legacy chain, docs/model.md §7
     formulas typed, swing–twist discs, hand-typed load) with x(t − τ) = x̄: θ̇̄ = 0 and θ̈ = 0."""
     name = (f"{case}: delayed equilibrium x̄ of the simulation: |θ̈(x̄, x(t−τ) = x̄)| of the full "
-            f"nonlinear model, evaluated independently (Pinocchio, legacy chain, SPEC §7)")
+            f"nonlinear model, evaluated independently (Pinocchio, legacy chain, docs/model.md §7)")
     xbar = np.asarray(xbar, float)
     if xbar.shape != (36,) or not np.all(np.isfinite(xbar)):
         return check_bool(name, False, detail=f"no finite x̄ (shape {xbar.shape})")
@@ -262,7 +262,7 @@ def model_checks_15_1(ctx, out: dict) -> list:
                     f"{sim.trend.verdict if sim.trend else sim.status})")
         res.append(check_bool(name, ok, detail=f"status {sim.status}; "
                               f"{sim.trend.message if sim.trend else sim.message}"
-                              + ("; τm < 0.06 s: the posture counts as unstable (SPEC §9)"
+                              + ("; τm < 0.06 s: the posture counts as unstable (docs/model.md §9)"
                                  if below else "")))
     return res
 

@@ -1,4 +1,4 @@
-"""Group 16 — nonlinear verification (task 16.1; spinedyn.mlx with dde23 — SPEC §10).
+"""Group 16 — nonlinear verification (task 16.1; spinedyn.mlx with dde23 — docs/model.md §10).
 
 Generic, model-independent part (this file, done):
   * the DDE solver (spine_ref.dde.solve_dde, dde23 defaults RelTol 1e−3 / AbsTol 1e−6) against
@@ -7,7 +7,7 @@ Generic, model-independent part (this file, done):
     over ℚ[e^{aτ}]; until issue 10 by sympy's symbolic integrate, which gives the same floats and
     is kept as a slow test), and a 36-state linear system by the
     block-expm form of the method of steps (verification_tasks/references/linear_dde_exact.py);
-  * D(t) of SPEC §10 against the formula written out here, and the trend on a linear 36-state
+  * D(t) of docs/model.md §10 against the formula written out here, and the trend on a linear 36-state
     trunk-like system simulated at 0.5·τm (D must fall) and 1.25·τm (D must grow).
 
 Model part (``model_outputs_16_1`` / ``model_checks_16_1``): the nonlinear trunk model (normal
@@ -284,7 +284,7 @@ def checks_16_1(ctx, out) -> list:
         mean = (0.5 * (dev[:, 1:] + dev[:, :-1]) * w).sum(axis=1) / (t[-1] - t[0])
         keep = np.any(dev != 0, axis=1)
         D_ref = np.sqrt(np.sum((dev[keep] / np.abs(mean[keep])[:, None]) ** 2, axis=0))
-        res.append(compare(f"D(t) at {f}·τm vs SPEC §10 formula (time means)", D, D_ref, 1e-12,
+        res.append(compare(f"D(t) at {f}·τm vs docs/model.md §10 formula (time means)", D, D_ref, 1e-12,
                            "same arithmetic in another order: a few eps relative to max D",
                            rel=True))
         # independent trend rule: peak of D in the last quarter vs in the second quarter

@@ -1,4 +1,4 @@
-"""The verification inputs ``Stateo`` (36,) and ``Pango`` (18,) (SPEC §12).
+"""The verification inputs ``Stateo`` (36,) and ``Pango`` (18,) (docs/model.md §12).
 
 Drawn once, uniformly in (0, 1), with a fixed seed, and stored in ``golden/Stateo_Pango_Rand.mat``
 (and inside ``golden/verification_inputs.npz``). Loading never redraws: a missing file is an error

@@ -41,7 +41,7 @@ from .references.closed_form_delay import BLOCKS, block_diagonal, second_order
 from .references.hand_costfun import HAND_ALPHA, HAND_MASSES
 from .references.linear_dde_exact import trunk_like_delay_system
 
-#: the frame/axis convention every array uses (SPEC §1)
+#: the frame/axis convention every array uses (docs/model.md §1)
 FRAME = ("N: axis 1 right, 2 anterior, 3 up (inertial, pelvis-fixed); bodies 0 = thorax/cervical, "
          "1..5 = L1..L5, 6 = pelvis")
 R_CONVENTION = ("R_b maps body-b coordinates into N: R_b = R1(lambda_b + q1)*R2(q2)*R3(q3) with "
@@ -79,7 +79,7 @@ class TaskInputs:
 
 def _thesis_lengths(ctx):
     """The stated-posture parameter change of tasks 7.2 and 8.2 (no lordosis, thesis lengths),
-    as group07.outputs_7_2 / group08.outputs_8_2 apply it to the verification set (SPEC §2 lengths).
+    as group07.outputs_7_2 / group08.outputs_8_2 apply it to the verification set (docs/model.md §2 lengths).
     That these are the inputs the tasks use is checked end to end: candidates/vectorised.py builds
     7.2 and 8.2 from them alone and passes (tests/test_oracle_candidates.py)."""
     return {"Lord_Angs_deg": np.zeros(7),

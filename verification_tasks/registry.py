@@ -1,4 +1,4 @@
-"""The registry of the thesis's 33 verification tasks (SPEC §12, Table 3-1).
+"""The registry of the thesis's 33 verification tasks (docs/model.md §12, Table 3-1).
 
 One registry feeds pytest (``tests/test_verification_tasks.py``) and the report
 (``spine-ref verify``). A task is two halves:

@@ -35,7 +35,7 @@ def _m(id, module, edits, what, quantity, expect=(), equivalent=None, tags=()):
 MUTANTS: list[Mutant] = [
     _m("fmax-40", "model.py",
        ("SPECIFIC_TENSION_N_PER_CM2 = 46.0", "SPECIFIC_TENSION_N_PER_CM2 = 40.0"),
-       "specific tension 40 N/cm² instead of SPEC §7's 46", "fmax", ("13.1", "12.1"),
+       "specific tension 40 N/cm² instead of docs/model.md §7's 46", "fmax", ("13.1", "12.1"),
        tags=("planted",)),
     _m("fd-step-rad", "jacobians.py",
        ("LEGACY_STEP = 1e-5 * np.pi / 180.0", "LEGACY_STEP = 1e-5"),

@@ -1,4 +1,4 @@
-"""Hand calculation of the metabolic power P (SPEC §8, costfun.m) for a stated α — written
+"""Hand calculation of the metabolic power P (docs/model.md §8, costfun.m) for a stated α — written
 independently of spine_ref.costfun (no import of it), for task 12.6 and tests.
 
 Three muscles, masses m = (0.2, 0.5, 0.1) kg, activations α = (1/2, 1/3, 1). Each term is

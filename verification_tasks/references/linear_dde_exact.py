@@ -153,7 +153,7 @@ def linear_exact(A, B, tau: float, t, history, y0=None) -> np.ndarray:
 
 
 def trunk_like_delay_system(seed: int = 1, n2: int = 18, r: int = 8):
-    """A seeded 2·n2 × 2·n2 test system shaped like the trunk's linearisation (SPEC §8):
+    """A seeded 2·n2 × 2·n2 test system shaped like the trunk's linearisation (docs/model.md §8):
     x = [θ; θ̇], ẋ = Ji x(t) + Jd x(t − τ) with
 
         Ji = [[0, I], [−(K − 2G), −0.5 I]],   Jd = [[0, 0], [−3G, −0.1G]],

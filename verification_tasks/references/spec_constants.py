@@ -1,10 +1,10 @@
-"""SPEC constants typed on the reference side, never read from the port (issue 13).
+"""Model constants (docs/model.md) typed on the reference side, never read from the port (issue 13).
 
-Every reference that needs a model constant takes it from here, typed from SPEC.md (section in
+Every reference that needs a model constant takes it from here, typed from docs/model.md (section in
 the comment), or from the repo's text transcription of the published tables (read with the csv
 module), so a wrong constant in the port cannot cancel out of a check. The task inputs (the
 parameter set, the scenario gains, Stateo/Pango) stay inputs; task 1.1 checks the parameter sets
-against SPEC values typed in group01.
+against the values of docs/model.md §2 typed in group01.
 """
 from __future__ import annotations
 
@@ -17,17 +17,17 @@ import numpy as np
 
 from . import text_anatomy
 
-#: SPEC §7: fmax = 46 N/cm² × PCSA.
+#: docs/model.md §7: fmax = 46 N/cm² × PCSA.
 SPECIFIC_TENSION_N_PER_CM2 = 46.0
-#: SPEC §8: forward-difference step of the legacy Jacobian, 1e−5 degree in rad.
+#: docs/model.md §8: forward-difference step of the legacy Jacobian, 1e−5 degree in rad.
 FD_STEP_RAD = 1e-5 * math.pi / 180.0
-#: SPEC §8 OPEN, ASSUMPTIONS A-13.2: muscle density, kg/m³ (Bhargava et al. 2004 / OpenSim).
+#: docs/model.md §8 OPEN, ASSUMPTIONS A-13.2: muscle density, kg/m³ (Bhargava et al. 2004 / OpenSim).
 MUSCLE_DENSITY_KG_M3 = 1059.7
-#: SPEC §2: gravity, m/s².
+#: docs/model.md §2: gravity, m/s².
 G_M_S2 = 9.81
-#: SPEC §6: disc stiffness N·m/rad and damping N·m·s/rad (thesis presets, all three axes).
+#: docs/model.md §6: disc stiffness N·m/rad and damping N·m·s/rad (thesis presets, all three axes).
 DISC_K, DISC_B = 50.0, 0.5
-#: SPEC §9: a delay margin below 60 ms counts as unstable.
+#: docs/model.md §9: a delay margin below 60 ms counts as unstable.
 MIN_REFLEX_DELAY_S = 0.06
 
 
@@ -45,13 +45,13 @@ def pcsa_cm2(names) -> np.ndarray:
 
 
 def fmax_N(names) -> np.ndarray:
-    """fmax = 46 N/cm² × PCSA (SPEC §7) per muscle name, N."""
+    """fmax = 46 N/cm² × PCSA (docs/model.md §7) per muscle name, N."""
     return SPECIFIC_TENSION_N_PER_CM2 * pcsa_cm2(names)
 
 
 def rest_lengths(params, names) -> np.ndarray:
     """x0 (m) per muscle name: the text-transcription path measured at θ = 0 with the
-    independent legacy kinematics (SPEC §3: the length at the reference posture of the case)."""
+    independent legacy kinematics (docs/model.md §3: the length at the reference posture of the case)."""
     from legacy_fixtures import legacy_kinematics as lk
 
     paths = text_anatomy.paths()

@@ -1,8 +1,8 @@
 """Independent reference for the disc angles (tasks 10.1, 10.2): quaternion swing–twist.
 
 Nothing here uses spine_ref's rotation code or the ivd_calcs decomposition. Body rotations come
-from scipy's intrinsic Euler angles ('XYZ' = R1·R2·R3, SPEC §1), angular velocities from the
-angle-rate definition of SPEC §1 evaluated with scipy rotations, and the planar/twist angles from
+from scipy's intrinsic Euler angles ('XYZ' = R1·R2·R3, docs/model.md §1), angular velocities from the
+angle-rate definition of docs/model.md §1 evaluated with scipy rotations, and the planar/twist angles from
 the textbook swing–twist split of a unit quaternion (twist = projection of the quaternion on the
 twist axis, swing = the rest), not from the cross-product/Rodrigues construction of the thesis.
 
@@ -18,7 +18,7 @@ from scipy.spatial.transform import Rotation
 
 
 def body_rotations(theta, lordosis_rad) -> list:
-    """[Rotation] of bodies 0..6 (N ← body) for one posture θ (18,), SPEC §1."""
+    """[Rotation] of bodies 0..6 (N ← body) for one posture θ (18,), docs/model.md §1."""
     th = np.asarray(theta, dtype=float).reshape(6, 3)
     lam = np.asarray(lordosis_rad, dtype=float)
     out = [Rotation.from_euler("XYZ", [lam[b] + th[b, 0], th[b, 1], th[b, 2]]) for b in range(6)]
@@ -27,7 +27,7 @@ def body_rotations(theta, lordosis_rad) -> list:
 
 
 def body_omegas(theta, thetad, lordosis_rad) -> np.ndarray:
-    """ω_b (6, 3), rad/s in N: q̇1·e1 + q̇2·R1(λ+q1)·e2 + q̇3·R1(λ+q1)·R2(q2)·e3 (SPEC §1)."""
+    """ω_b (6, 3), rad/s in N: q̇1·e1 + q̇2·R1(λ+q1)·e2 + q̇3·R1(λ+q1)·R2(q2)·e3 (docs/model.md §1)."""
     th = np.asarray(theta, dtype=float).reshape(6, 3)
     thd = np.asarray(thetad, dtype=float).reshape(6, 3)
     lam = np.asarray(lordosis_rad, dtype=float)

@@ -1,5 +1,5 @@
 """Muscle paths read straight from the repo's text transcription (``spine_ref/data/*.csv``) with the
-csv module, in geometric order origin → node1 … → terminal (SPEC §3) — no spreadsheet, no M layout,
+csv module, in geometric order origin → node1 … → terminal (docs/model.md §3) — no spreadsheet, no M layout,
 no spine_ref loader. Used as the independent side of tasks 6.1 and 7.1."""
 from __future__ import annotations
 

@@ -1,18 +1,18 @@
 """The trunk's accelerations at a resting state (θ̇ = 0), evaluated on the reference side only
 (issue 13): an independent check of the delayed equilibrium x̄ of the simulation
 (``spinedyn.delayed_equilibrium``), which must satisfy f(x̄, x̄) = 0 of the FULL nonlinear delay
-model (SPEC §5–§7, §10).
+model (docs/model.md §5–§7, §10).
 
 Nothing here calls spine_ref: Pinocchio's CRBA and generalized gravity
 (legacy_fixtures.pinocchio_chain), muscle lengths and moment arms by complex step of the
-independent legacy chain along the text-transcription paths, the SPEC §7 muscle and reflex
+independent legacy chain along the text-transcription paths, the docs/model.md §7 muscle and reflex
 formulas written out with fmax = 46 N/cm² × PCSA typed here, the disc moments of the independent
 swing–twist decomposition (references.swing_twist) and the load as a hand-typed dead load. The
 inputs are those of the scenario: parameter set, muscle names (the output layout), activations
 α0, gains q, b, Gp, Gd, the reflex-scaling choice, the load magnitude and its hand-typed row.
 
 At θ̇ = 0 with the delayed state equal to the current one (x(t − τ) = x̄): MV = 0, Coriolis = 0,
-α(t) = α0·(1 + Gp·(ML − x0)/x0), tension (SPEC §7, ASSUMPTIONS A-14.1)
+α(t) = α0·(1 + Gp·(ML − x0)/x0), tension (docs/model.md §7, ASSUMPTIONS A-14.1)
   "alpha_t": T = fmax·α(t)·(1 + q·(ML − x0)/x0)
   "alpha0":  T = fmax·α(t) + fmax·α0·q·(ML − x0)/x0,
 and θ̈ = Mm⁻¹(Q_muscles + Q_load + Q_discs − Gm).
@@ -43,7 +43,7 @@ def muscle_lengths_and_arms(params, names, theta):
 
 
 def load_Q(params, theta, rows, magnitudes_N, kinds):
-    """Generalised force of point loads (SPEC §4/§5): F·∂p/∂θ by complex step. ``rows`` legacy
+    """Generalised force of point loads (docs/model.md §4/§5): F·∂p/∂θ by complex step. ``rows`` legacy
     1×9 rows [n, origin xyz, body, terminal xyz, body]; a dead load keeps the direction it has
     at θ = 0, a follower load turns with the bodies."""
     lam, L, Lp = params.lordosis_rad, params.spacings, params.Lp
@@ -78,7 +78,7 @@ def disc_Q(lordosis_rad, theta, M):
 
 
 def reflex_tension(fmax, x0, ML, alpha0, q, Gp, scaling):
-    """SPEC §7 tension at rest (MV = 0) with the delayed length equal to ML, N."""
+    """docs/model.md §7 tension at rest (MV = 0) with the delayed length equal to ML, N."""
     s = (ML - x0) / x0
     a_t = alpha0 * (1.0 + Gp * s)
     if scaling == "alpha_t":

@@ -8,7 +8,7 @@ available. Standard library only: the .xlsx is opened as a zip archive and its S
 
 ``read_sheets(path)`` → {sheet name: {(row, col): value}} (1-based); ``legacy_M(path)`` → the
 (n, 35) anatomy matrix and ``legacy_E(path, sheet)`` → the (n, 9) force matrix in the layouts of
-SPEC §3 / §4, built here from the header names of row 1.
+docs/model.md §3 / §4, built here from the header names of row 1.
 """
 from __future__ import annotations
 
@@ -93,7 +93,7 @@ def _table(cells) -> tuple[dict[str, int], list[dict[str, object]]]:
 
 def legacy_M(path, paths_sheet: str = "paths", coordinates_sheet: str = "coordinates"):
     """(names, M) with M (n, 35): [k, (x,y,z,body) × 8 in the order origin, terminal,
-    node1..node6, zero padded, PCSA cm², tendon length 0] (SPEC §3)."""
+    node1..node6, zero padded, PCSA cm², tendon length 0] (docs/model.md §3)."""
     sheets = read_sheets(path)
     _, coord_rows = _table(sheets[coordinates_sheet])
     coords = {d["point"]: (float(d["x_m"]), float(d["y_m"]), float(d["z_m"]), float(d["body"]))
@@ -115,7 +115,7 @@ def legacy_M(path, paths_sheet: str = "paths", coordinates_sheet: str = "coordin
 
 def legacy_E(path, sheet: str = "LoadLift"):
     """(names, magnitudes, kinds, E) with E (n, 9): [2, origin xyz, origin body, terminal xyz,
-    terminal body] (SPEC §4)."""
+    terminal body] (docs/model.md §4)."""
     _, rows = _table(read_sheets(path)[sheet])
     names, mags, kinds, E = [], [], [], []
     for d in rows:

@@ -1,0 +1,101 @@
+"""The model's definition is docs/model.md, inside the repository (issue 17): no file of the
+package, the harness, the tools, the tests or the docs — and nothing the reports and help texts
+print — refers to the shared specification that used to stand outside it ("SPEC §n", the
+specification's file name, its path beside the repository). References are "docs/model.md §n".
+
+Scope: every file git tracks (every file under the repository root when there is no git), except
+the two generated reports VERIFICATION.md and verification_report.xlsx, which the coordinator
+regenerates from the sources scanned here; what the report writer prints is checked on a fresh
+report of a fast task instead, and so are the CLI's help texts and ``help(spine_ref)``.
+"""
+from __future__ import annotations
+
+import os
+import pydoc
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+_S = "SP" + "EC"          # spelled apart so this file does not match itself
+FORBIDDEN = [
+    re.compile(_S + r"(\.md)?\s*(§|\\u00a7)"),    # "SPEC §6", "SPEC.md §1", JSON-escaped §
+    re.compile(r"shared/" + _S),                 # "../shared/SPEC.md"
+    re.compile(r"\b" + _S + r"\.md\b"),          # the file name
+    re.compile(r"\b" + _S + r"'s\b"),            # "SPEC's discs"
+]
+GENERATED_REPORTS = {"VERIFICATION.md", "verification_report.xlsx"}
+SKIP_DIRS = {".git", ".hypothesis", "__pycache__", ".pytest_cache", "results"}
+
+
+def offending_lines(text: str) -> list[str]:
+    return [ln.strip() for ln in text.splitlines() if any(p.search(ln) for p in FORBIDDEN)]
+
+
+def repository_files() -> list[Path]:
+    try:
+        out = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True,
+                             check=True).stdout.split("\n")
+        files = [ROOT / f for f in out if f]
+    except (OSError, subprocess.CalledProcessError):
+        files = []
+        for d, dirs, names in os.walk(ROOT):
+            dirs[:] = [x for x in dirs if x not in SKIP_DIRS and not x.endswith(".egg-info")]
+            files += [Path(d) / n for n in names]
+    return [f for f in files if f.is_file() and f.name not in GENERATED_REPORTS
+            and not set(f.relative_to(ROOT).parts) & SKIP_DIRS]
+
+
+def test_detector_can_fail():
+    bad = ["see SPEC §6", "(SPEC.md §1, §2)", '"SPEC \\u00a75"', "../shared/SPEC.md",
+           "See SPEC.md (shared)", "with SPEC's discs"]
+    good = ["see docs/model.md §6", "SPEC_VALUES = {", "spine-ref sweep SPEC.toml",
+            "SPECIFIC_TENSION_N_PER_CM2", 'READING_SETS["spec"]']
+    assert len(offending_lines("\n".join(s.replace("SPEC", _S) for s in bad))) == len(bad)
+    assert offending_lines("\n".join(good)) == []
+
+
+def test_no_file_refers_to_the_outside_specification():
+    hits = []
+    for f in repository_files():
+        try:
+            text = f.read_text(encoding="utf-8")
+        except (UnicodeDecodeError, OSError):
+            continue                              # binary files (xlsx, npz, png …)
+        hits += [f"{f.relative_to(ROOT)}: {ln}" for ln in offending_lines(text)]
+    assert not hits, "refer to docs/model.md §n instead:\n" + "\n".join(hits[:50])
+
+
+def test_help_texts_refer_to_docs_model_md():
+    import spine_ref
+
+    texts = [pydoc.render_doc(spine_ref, renderer=pydoc.plaintext)]
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    for args in ([], ["verify"], ["run"], ["study"], ["reproduce"], ["sweep"], ["golden"],
+                 ["oracle"], ["export-osim"]):
+        r = subprocess.run([sys.executable, "-m", "spine_ref.cli", *args, "--help"], cwd=ROOT,
+                           capture_output=True, text=True, env=env)
+        texts.append(r.stdout + r.stderr)
+    assert "docs/model.md" in texts[0], "help(spine_ref) should name the model's definition"
+    hits = [ln for t in texts for ln in offending_lines(t)]
+    assert not hits, "\n".join(hits)
+
+
+def test_a_fresh_report_refers_to_docs_model_md(tmp_path):
+    """What the report writer prints (title, task rows, references, check names) for fast tasks."""
+    openpyxl = pytest.importorskip("openpyxl")
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    r = subprocess.run([sys.executable, "-m", "spine_ref.cli", "verify", "--only", "1.1", "4.1",
+                        "12.1", "--out", str(tmp_path)], cwd=tmp_path, capture_output=True,
+                       text=True, env=env)
+    md = tmp_path / "VERIFICATION.md"
+    assert md.is_file(), r.stdout + r.stderr
+    texts = [md.read_text(encoding="utf-8"), r.stdout, r.stderr]
+    wb = openpyxl.load_workbook(tmp_path / "verification_report.xlsx", read_only=True)
+    texts += ["\n".join(str(c) for row in ws.iter_rows(values_only=True) for c in row
+                        if c is not None) for ws in wb.worksheets]
+    hits = [ln for t in texts for ln in offending_lines(t)]
+    assert not hits, "\n".join(hits)
