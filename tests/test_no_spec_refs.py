@@ -1,7 +1,8 @@
 """The model's definition is docs/model.md, inside the repository (issue 17): no file of the
 package, the harness, the tools, the tests or the docs — and nothing the reports and help texts
-print — refers to the shared specification that used to stand outside it ("SPEC §n", the
-specification's file name, its path beside the repository). References are "docs/model.md §n".
+print — refers to the shared specification that used to stand outside it (its short name followed
+by a section sign, its file name, its path beside the repository, its possessive). References are
+"docs/model.md §n". (The patterns are spelled apart below so that this file does not match itself.)
 
 Scope: every file git tracks (every file under the repository root when there is no git), except
 the two generated reports VERIFICATION.md and verification_report.xlsx, which the coordinator
@@ -20,12 +21,12 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-_S = "SP" + "EC"          # spelled apart so this file does not match itself
+_S = "SP" + "EC"
 FORBIDDEN = [
-    re.compile(_S + r"(\.md)?\s*(§|\\u00a7)"),    # "SPEC §6", "SPEC.md §1", JSON-escaped §
-    re.compile(r"shared/" + _S),                 # "../shared/SPEC.md"
+    re.compile(_S + r"(\.md)?\s*(§|\\u00a7)"),    # name (or file name) + section sign, JSON-escaped too
+    re.compile(r"shared/" + _S),                 # the path beside the repository
     re.compile(r"\b" + _S + r"\.md\b"),          # the file name
-    re.compile(r"\b" + _S + r"'s\b"),            # "SPEC's discs"
+    re.compile(r"\b" + _S + r"'s\b"),            # the possessive
 ]
 GENERATED_REPORTS = {"VERIFICATION.md", "verification_report.xlsx"}
 SKIP_DIRS = {".git", ".hypothesis", "__pycache__", ".pytest_cache", "results"}
@@ -50,11 +51,11 @@ def repository_files() -> list[Path]:
 
 
 def test_detector_can_fail():
-    bad = ["see SPEC §6", "(SPEC.md §1, §2)", '"SPEC \\u00a75"', "../shared/SPEC.md",
-           "See SPEC.md (shared)", "with SPEC's discs"]
-    good = ["see docs/model.md §6", "SPEC_VALUES = {", "spine-ref sweep SPEC.toml",
+    bad = ["see # §6", "(#.md §1, §2)", '"# \\u00a75"', "../shared/#.md", "See #.md (shared)",
+           "with #'s discs"]
+    good = ["see docs/model.md §6", _S + "_VALUES = {", f"spine-ref sweep {_S}.toml",
             "SPECIFIC_TENSION_N_PER_CM2", 'READING_SETS["spec"]']
-    assert len(offending_lines("\n".join(s.replace("SPEC", _S) for s in bad))) == len(bad)
+    assert len(offending_lines("\n".join(s.replace("#", _S) for s in bad))) == len(bad)
     assert offending_lines("\n".join(good)) == []
 
 
