@@ -28,8 +28,8 @@ from .files import atomic_write
 #: modules that cannot change a result (drivers, output, reporting): left out of the code version,
 #: so editing a progress message does not invalidate every stored row
 _NOT_RESULT_MODULES = frozenset({"cli.py", "sweep.py", "sweepstore.py", "executor.py", "plots.py",
-                                 "report.py", "oracle.py", "golden.py", "taskfiles.py", "sweep_analysis.py",
-                                 "study_runner.py"})
+                                 "report.py", "oracle.py", "golden.py", "taskfiles.py",
+                                 "sweep_analysis.py", "study_runner.py"})
 
 _CODE_VERSION = None
 
