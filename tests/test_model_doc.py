@@ -373,3 +373,18 @@ def test_doc_formulas_reproduce_the_code_at_stateo():
     np.testing.assert_allclose(Mm, dy.Mm, rtol=0, atol=64 * EPS)
     np.testing.assert_allclose(Gm, dy.Gm, rtol=0, atol=64 * 60 * EPS)
     np.testing.assert_allclose(Cm, dy.Cm, rtol=0, atol=64 * EPS)
+
+
+def test_links_into_model_md_resolve():
+    """Every link to an anchor of docs/model.md (from the doc itself or any other doc) names an
+    anchor it has: an explicit ``<a id>`` or a heading's GitHub slug."""
+    ids = set(re.findall(r'<a id="([^"]+)"></a>', DOC))
+    for h in re.findall(r"^#+ (.+)$", DOC, flags=re.M):
+        ids.add(re.sub(r"[^\w\- ]", "", h.strip().lower()).replace(" ", "-"))
+    assert {"s1", "s6-3", "s12-17", "7-muscles-and-reflexes"} <= ids
+    bad = []
+    for f in [MODEL_MD, *sorted((ROOT / "docs").glob("*.md")), ROOT / "README.md"]:
+        text = f.read_text(encoding="utf-8")
+        own = r"\]\(#([^)]+)\)" if f == MODEL_MD else r"model\.md#([^)\s`]+)"
+        bad += [f"{f.name}: #{a}" for a in re.findall(own, text) if a not in ids]
+    assert not bad, bad

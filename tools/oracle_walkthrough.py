@@ -167,7 +167,8 @@ def tasks_doc() -> str:
              "verification_tasks/oracle_inputs.py, the inputs themselves and the golden arrays' "
              "shapes; the export's `schema.json` holds the same in machine-readable form. Names "
              "are the exported (MATLAB) names; index order 0-based, row-major (see "
-             "[oracle.md](oracle.md)).", ""]
+             "[oracle.md](oracle.md)). What each array *is* — the model behind it — is defined "
+             "task by task in [model.md §12](model.md#s12).", ""]
     for t in all_tasks():
         d = oi.declaration(t.id)
         lines += [f"## {t.id} — {t.thesis.get('purpose', '')}", "",
