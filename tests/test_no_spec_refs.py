@@ -67,7 +67,8 @@ def test_no_file_refers_to_the_outside_specification():
         except (UnicodeDecodeError, OSError):
             continue                              # binary files (xlsx, npz, png …)
         hits += [f"{f.relative_to(ROOT)}: {ln}" for ln in offending_lines(text)]
-    assert not hits, "refer to docs/model.md §n instead:\n" + "\n".join(hits[:50])
+    assert not hits, ("refer to docs/model.md §n instead (python tools/spec_refs.py --apply "
+                      "rewrites them):\n" + "\n".join(hits[:50]))
 
 
 def test_help_texts_refer_to_docs_model_md():
@@ -100,3 +101,20 @@ def test_a_fresh_report_refers_to_docs_model_md(tmp_path):
                         if c is not None) for ws in wb.worksheets]
     hits = [ln for t in texts for ln in offending_lines(t)]
     assert not hits, "\n".join(hits)
+
+
+def test_the_rewriter_clears_what_the_detector_finds():
+    """tools/spec_refs.py (what the failure message recommends) turns every form the detector
+    finds into a docs/model.md reference, and leaves names that merely contain the letters."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("spec_refs", ROOT / "tools" / "spec_refs.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    bad = [s.replace("#", _S) for s in
+           ["see # §6", "(#.md §1, §2)", '"# \\u00a75"', "../shared/#.md", "See #.md (shared),",
+            "with #'s discs", "#'s step", "(#)", "# §2.2/§12"]]
+    out = [mod.rewrite(s) for s in bad]
+    assert offending_lines("\n".join(bad)) and not offending_lines("\n".join(out)), out
+    assert all("docs/model.md" in o for o in out), out
+    assert mod.rewrite(f"{_S}_VALUES, {_S}.toml") == f"{_S}_VALUES, {_S}.toml"
