@@ -227,7 +227,7 @@ def cmd_export_osim(args) -> int:
     sc = Scenario(case=args.case, load_N=args.load, q=args.q, b=args.b, Gp=args.Gp, Gd=args.Gd,
                   n_starts=args.starts, seed=args.seed, readings=args.readings)
     files, opt = export_scenario(args.path, sc, optimise=not args.no_activations,
-                                 progress=_progress)
+                                 progress=_progress, stiffness=args.stiffness)
     print(f"wrote {files.osim}")
     for f in (files.controls, files.states):
         if f is not None:
@@ -397,7 +397,16 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--starts", type=int, default=5, help="optimiser starts (default 5)")
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--no-activations", action="store_true",
-                   help="export the model only (no optimisation, no .sto files)")
+                   help="export the model only (no optimisation, no .sto files, no muscle "
+                        "stiffness or damping)")
+    e.add_argument("--stiffness", choices=["reflex", "intrinsic", "none"], default=None,
+                   help="the muscles' stiffness and damping at the optimum, exported as one "
+                        "ExpressionBasedPathForce per muscle along its path (docs/opensim.md): "
+                        "reflex = Bergmark's q, b plus the reflex's Gp, Gd at zero delay (the "
+                        "port's Ji + Jd); intrinsic = q, b alone (Ji); none = constant-tension "
+                        "actuators only. Default: what the optimisation's stability constraint "
+                        "counts at τ = 0 — reflex under the spec readings, intrinsic under a "
+                        "reading whose stability_at_zero_delay is Ji")
     e.set_defaults(fn=cmd_export_osim)
     return p
 

@@ -166,10 +166,65 @@ def _load_forces(model):
     return out
 
 
-def build_osim_model(model, alpha=None, *, name: str = "spine_ref_trunk"):
+#: ``--stiffness`` of ``spine-ref export-osim``: which muscle stiffness and damping the export
+#: carries (``None`` = what the optimisation's stability constraint counts at τ = 0).
+STIFFNESS_MODES = ("reflex", "intrinsic", "none")
+
+
+@dataclass(frozen=True)
+class MuscleStiffness:
+    """Gains of the muscles' stiffness and damping elements (docs/opensim.md "The muscle force
+    law"): per muscle m, stiffness k_m = G_m·fmax_m·α_m/x0_m (N/m) and damping
+    c_m = B_m·fmax_m·α_m/x0_m (N·s/m), G = q (+ Gp), B = b (+ Gd). ``G``, ``B`` scalars or (90,);
+    ``x0`` (90,) m the rest lengths (the lengths at the reference posture); ``mode`` its name."""
+
+    G: object
+    B: object
+    x0: np.ndarray
+    mode: str = "reflex"
+
+    def coefficients(self, fmax_N, alpha):
+        """(k (90,) N/m, c (90,) N·s/m) at activations ``alpha``."""
+        F0 = np.asarray(fmax_N, float) * np.asarray(alpha, float)
+        x0 = np.asarray(self.x0, float)
+        return (np.broadcast_to(np.asarray(self.G, float), F0.shape) * F0 / x0,
+                np.broadcast_to(np.asarray(self.B, float), F0.shape) * F0 / x0)
+
+
+def scenario_stiffness(scenario, model, alpha, mode: str | None = None) -> MuscleStiffness | None:
+    """The :class:`MuscleStiffness` of ``scenario`` at the optimum ``alpha`` for ``mode`` (one of
+    :data:`STIFFNESS_MODES`; None: what the stability constraint counts at τ = 0 — ``reflex``
+    when the reading ``stability_at_zero_delay`` is "Ji+Jd" (the thesis), else ``intrinsic``).
+    ``reflex``: G = q_eff(α) + Gp, B = b + Gd (the linearised reflex at zero delay, SPEC §7);
+    ``intrinsic``: G = q_eff(α), B = b (Bergmark's short-range stiffness and damping alone);
+    ``none``: None (constant-tension actuators only)."""
+    from .musclemodel import rest_lengths
+
+    if mode is None:
+        mode = "reflex" if scenario.readings.stability_at_zero_delay == "Ji+Jd" else "intrinsic"
+    if mode not in STIFFNESS_MODES:
+        raise SpineRefInputError(f"must be one of {', '.join(STIFFNESS_MODES)}, got {mode!r}",
+                                 parameter="--stiffness")
+    if mode == "none":
+        return None
+    q = scenario.stiffness_law.q_of(float(scenario.q), np.asarray(alpha, float))
+    G, B = (q + scenario.Gp, scenario.b + scenario.Gd) if mode == "reflex" else (q, scenario.b)
+    return MuscleStiffness(G, float(B), rest_lengths(model), mode)
+
+
+def _expression(k: float, c: float) -> str:
+    """Lepton expression of the tension k·s + c·ldot (s = stretch, ldot = lengthening speed), the
+    coefficients at full precision (repr: round-trips exactly), no whitespace (OpenSim's rule)."""
+    return f"{float(k)!r}*s+{float(c)!r}*ldot".replace("e+", "e")
+
+
+def build_osim_model(model, alpha=None, *, name: str = "spine_ref_trunk",
+                     stiffness: MuscleStiffness | None = None):
     """The ``opensim.Model`` of ``model`` (see the module docstring). ``alpha`` (90,) in [0, 1]:
-    optional activations, added as a PrescribedController with constant controls."""
-    import opensim as osim
+    optional activations, added as a PrescribedController with constant controls. ``stiffness``
+    (needs ``alpha``): one ``ExpressionBasedPathForce`` ``<muscle>_stiffness`` per muscle along its
+    path, tension k·(l − x0) + c·l̇ (:class:`MuscleStiffness`)."""
+    import opensim as osim  # heavy optional dependency: imported only when exporting
 
     p = model.params
     lam = np.asarray(p.lordosis_rad, float)
@@ -215,6 +270,17 @@ def build_osim_model(model, alpha=None, *, name: str = "spine_ref_trunk"):
             c.setDefaultSpeedValue(0.0)
             c.setRangeMin(-np.pi)
             c.setRangeMax(np.pi)
+    a = None
+    if alpha is not None:
+        a = np.asarray(alpha, float).reshape(-1)
+        if a.shape != (model.n_muscles,) or not np.all(np.isfinite(a)):
+            raise SpineRefInputError(f"activations must be {model.n_muscles} finite values, got "
+                                     f"shape {a.shape}", parameter="alpha")
+    if stiffness is not None:
+        if a is None:
+            raise SpineRefInputError("the muscles' stiffness and damping need the optimal "
+                                     "activations", parameter="stiffness")
+        kc = stiffness.coefficients(model.fmax_N, a)
     acts = []
     for m, mname in enumerate(model.names):
         act = osim.PathActuator()
@@ -222,10 +288,22 @@ def build_osim_model(model, alpha=None, *, name: str = "spine_ref_trunk"):
         act.set_optimal_force(float(model.fmax_N[m]))
         act.setMinControl(0.0)
         act.setMaxControl(1.0)
-        for k, (xyz, b) in enumerate(_muscle_points(model, m)):
+        points = _muscle_points(model, m)
+        for k, (xyz, b) in enumerate(points):
             act.addNewPathPoint(f"{mname}_p{k}", bodies[b], osim.Vec3(*xyz))
         om.addForce(act)
         acts.append(act)
+        if stiffness is None:
+            continue
+        spring = osim.ExpressionBasedPathForce()
+        spring.setName(f"{mname}_stiffness")
+        spring.setExpression(_expression(kc[0][m], kc[1][m]))
+        spring.setRestingLength(float(stiffness.x0[m]))
+        spring.setClampStretch(False)          # two-sided: s = l − x0 may be negative
+        gp = spring.updGeometryPath()
+        for k, (xyz, b) in enumerate(points):
+            gp.appendNewPathPoint(f"{mname}_stiffness_p{k}", bodies[b], osim.Vec3(*xyz))
+        om.addForce(spring)
     if int(p.IVD):
         for b in (5, 4, 3, 2, 1, 0):
             j = joints[b]
@@ -258,11 +336,7 @@ def build_osim_model(model, alpha=None, *, name: str = "spine_ref_trunk"):
             lc.addActuator(cab)
             lc.prescribeControlForActuator(cab.getName(), osim.Constant(u))
         om.addController(lc)
-    if alpha is not None:
-        a = np.asarray(alpha, float).reshape(-1)
-        if a.shape != (model.n_muscles,) or not np.all(np.isfinite(a)):
-            raise SpineRefInputError(f"activations must be {model.n_muscles} finite values, got "
-                                     f"shape {a.shape}", parameter="alpha")
+    if a is not None:
         pc = osim.PrescribedController()
         pc.setName("optimal_activations")
         for act, am in zip(acts, a):
@@ -296,15 +370,17 @@ def _check_destination(path) -> Path:
     return path
 
 
-def export_osim(path, model, alpha=None, *, name: str = "spine_ref_trunk") -> ExportedFiles:
+def export_osim(path, model, alpha=None, *, name: str = "spine_ref_trunk",
+                stiffness: MuscleStiffness | None = None) -> ExportedFiles:
     """Write ``model`` (a Model) as an OpenSim model to ``path`` (``.osim``), atomically. With
-    ``alpha`` (90,) also ``<stem>_controls.sto`` and ``<stem>_states.sto`` beside it."""
-    import opensim as osim
+    ``alpha`` (90,) also ``<stem>_controls.sto`` and ``<stem>_states.sto`` beside it; with
+    ``stiffness`` the muscles' stiffness and damping elements (:func:`build_osim_model`)."""
+    import opensim as osim  # heavy optional dependency: imported only when exporting
 
     from .report import atomic_write
 
     path = _check_destination(path)
-    om = build_osim_model(model, alpha, name=name)
+    om = build_osim_model(model, alpha, name=name, stiffness=stiffness)
     atomic_write(path, lambda tmp: om.printToXML(str(tmp)))
     if alpha is None:
         return ExportedFiles(path)
@@ -332,14 +408,20 @@ def export_osim(path, model, alpha=None, *, name: str = "spine_ref_trunk") -> Ex
     return ExportedFiles(path, ctl, sts)
 
 
-def export_scenario(path, scenario, *, optimise: bool = True, progress=lambda msg: None):
+def export_scenario(path, scenario, *, optimise: bool = True, progress=lambda msg: None,
+                    stiffness: str | None = None):
     """Export the Model of ``scenario`` (:func:`spine_ref.spine_main.scenario_model`, its load
     included) and, with ``optimise``, its optimal activations (:func:`spine_ref.optimize.optimize`
-    at the scenario's q, b, Gp, Gd, starts and seed). Returns (ExportedFiles, OptimizationResult
-    or None). The destination is checked before anything is computed."""
+    at the scenario's q, b, Gp, Gd, starts and seed) and the muscles' stiffness and damping at
+    that optimum (``stiffness``: one of :data:`STIFFNESS_MODES`, None = what the stability
+    constraint counts; :func:`scenario_stiffness`). Returns (ExportedFiles, OptimizationResult
+    or None). The destination and the mode are checked before anything is computed."""
     from .spine_main import build_problem, scenario_model
 
     _check_destination(path)
+    if stiffness is not None and stiffness not in STIFFNESS_MODES:
+        raise SpineRefInputError(f"must be one of {', '.join(STIFFNESS_MODES)}, got "
+                                 f"{stiffness!r}", parameter="--stiffness")
     model = scenario_model(scenario)
     opt = None
     alpha = None
@@ -354,5 +436,6 @@ def export_scenario(path, scenario, *, optimise: bool = True, progress=lambda ms
             alpha = opt.alpha
         else:
             progress(f"{scenario.label}: no optimum ({opt.status}); exporting without activations")
-    files = export_osim(path, model, alpha, name=f"spine_ref_{scenario.label}")
+    ms = None if alpha is None else scenario_stiffness(scenario, model, alpha, stiffness)
+    files = export_osim(path, model, alpha, name=f"spine_ref_{scenario.label}", stiffness=ms)
     return files, opt

@@ -12,7 +12,7 @@ from legacy_fixtures import pinocchio_chain as pc
 from spine_ref.jacobians import jacobian_pieces
 from spine_ref.spineacc import affine_split, constraints, state_derivative
 
-from .references import spec_constants
+from .references import opensim_stability, spec_constants
 from .references.spec_constants import FD_STEP_RAD
 from .registry import check, check_bool, compare, task
 
@@ -317,7 +317,9 @@ def checks_12_2(ctx, out):
 # 12.5 — stability at the optimum
 @task("12.5", reference="eigenvalues recomputed with np.linalg.eigvals from the forward-difference "
       "pieces (Ji + Jd) and from the accurate central4 pieces; θ̈ at x̄ from the nonlinear model and "
-      "from the Pinocchio/complex-step reference", kind="identity/property")
+      "from the Pinocchio/complex-step reference; third-party engine: the exported .osim (the "
+      "muscles' stiffness and damping as ExpressionBasedPathForces) linearised and simulated "
+      "forward by OpenSim 4.6", kind="identity/property")
 def outputs_12_5(ctx):
     r = thesis_optimum(ctx)["result"]
     ev = np.asarray(r.eigenvalues)
@@ -403,6 +405,14 @@ def checks_12_5(ctx, out):
                      "16·cond(Mm)·eps·(max|Aeq|·Σα + max|beq|) / min s_i",
                      detail=f"max |θ̈| = {float(np.max(np.abs(qdd_ref))):.3g} rad/s², "
                             f"cond(Mm) = {cond:.3g}"))
+    # (4) third-party engine (issue 21): OpenSim's own linearisation of the exported model with
+    # the muscles' stiffness and damping, and its forward simulation from a small perturbation
+    Ji_c4, Ji_c4h = c4[0].Ji(a), c4[1].Ji(a)
+    runs = ctx.memo(("group12", "opensim_stability"),
+                    lambda: opensim_stability.stability_runs(m, thesis_optimum(ctx)["scenario"], a))
+    res += opensim_stability.opensim_checks_12_5(
+        m.params, runs, {"reflex": Jc4h, "intrinsic": Ji_c4h},
+        {"reflex": np.abs(Jc4h - Jc4), "intrinsic": np.abs(Ji_c4h - Ji_c4)})
     return res
 
 

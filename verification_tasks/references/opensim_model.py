@@ -74,6 +74,9 @@ class ExportedOsim:
                           and not f.getName().startswith("load_")]
         self.names = tuple(a.getName() for a in self.actuators)
         self.discs = [f for f in self.forces if f.getConcreteClassName() == "BushingForce"]
+        # the muscles' stiffness and damping elements (<muscle>_stiffness), if exported
+        self.springs = [f for f in self.forces
+                        if f.getConcreteClassName() == "ExpressionBasedPathForce"]
         s = self.state
         for c in self.coords:
             c.setSpeedValue(s, 0.0)
@@ -83,6 +86,14 @@ class ExportedOsim:
             u = np.array([s.getU().get(i) for i in range(s.getNU())])
             self.mob[k] = int(np.flatnonzero(u == 1.0)[0])
             c.setSpeedValue(s, 0.0)
+        self.qmob = np.zeros(18, int)
+        q_ref = np.array([s.getQ().get(i) for i in range(s.getNQ())])
+        for k, c in enumerate(self.coords):
+            v = c.getValue(s)
+            c.setValue(s, v + 0.5, False)
+            q = np.array([s.getQ().get(i) for i in range(s.getNQ())])
+            self.qmob[k] = int(np.flatnonzero(q != q_ref)[0])
+            c.setValue(s, v, False)
         self.ids = osim.InverseDynamicsSolver(self.model)
         self._T = {}                                   # T(θ) per posture (θ.tobytes())
 
@@ -168,18 +179,24 @@ class ExportedOsim:
         self._apply_only(self.forces)
         return T.T @ G, np.abs(T).T @ np.abs(G)
 
+    def _cancelling_magnitudes(self):
+        """|G_osim| + Σ_sources |Q_source,osim| (18,) at the current state, OpenSim's coordinates:
+        the magnitudes that cancel at equilibrium (round-off scale of the residual)."""
+        self._apply_only([])
+        G = self._inverse_dynamics()
+        scale = np.abs(G)
+        for group in (self.actuators, self.springs, self.discs, self.loads):
+            self._apply_only(group)
+            scale = scale + np.abs(G - self._inverse_dynamics())
+        self._apply_only(self.forces)
+        return scale
+
     def equilibrium_residual(self, theta):
         """Q − Gm (18,) at rest at θ with every force and the model's controls (= −Tᵀ·ID with
         u̇ = 0; the port's Mm·θ̈), and its round-off scale |T|ᵀ(|G_osim| + Σ_sources |Q_source|)
         (the magnitudes that cancel at equilibrium, not the residual)."""
         T = self.set_state(theta)
-        self._apply_only([])
-        G = self._inverse_dynamics()
-        scale = np.abs(G)
-        for group in (self.actuators, self.discs, self.loads):
-            self._apply_only(group)
-            scale = scale + np.abs(G - self._inverse_dynamics())
-        self._apply_only(self.forces)
+        scale = self._cancelling_magnitudes()
         r = self._inverse_dynamics()
         return -T.T @ r, np.abs(T).T @ scale
 
@@ -202,6 +219,87 @@ class ExportedOsim:
                 for a in self.actuators:
                     a.overrideActuation(self.state, False)
 
+    def spring_tensions(self, theta, thetad):
+        """The muscles' stiffness and damping elements at θ, θ̇: (names, tension (n,) N, length
+        (n,) m, lengthening speed (n,) m/s, resting length (n,) m), as OpenSim evaluates them."""
+        self.set_state(theta, thetad)
+        s = self.state
+        self.model.realizeDynamics(s)                 # the tension is a Dynamics-stage cache
+        sp = [self.osim.ExpressionBasedPathForce.safeDownCast(f) for f in self.springs]
+        return (tuple(f.getName() for f in sp), np.array([f.getTension(s) for f in sp]),
+                np.array([f.getLength(s) for f in sp]),
+                np.array([f.getLengtheningSpeed(s) for f in sp]),
+                np.array([f.getRestingLength() for f in sp]))
+
+    def state_derivative_osim(self, q, u) -> np.ndarray:
+        """OpenSim's state derivative (q̇, u̇) (36,) at coordinates q (18,) and speeds u (18,)
+        (coordinate order), every force and the model's controls: realizeAcceleration."""
+        s = self.state
+        for c, v, w in zip(self.coords, q, u):
+            c.setValue(s, float(v), False)
+            c.setSpeedValue(s, float(w))
+        self.model.realizeAcceleration(s)
+        qd, ud = s.getQDot(), s.getUDot()
+        return np.array([qd.get(int(i)) for i in self.qmob] + [ud.get(int(i)) for i in self.mob])
+
+    def linearisation(self, h, theta=None, estimate=True):
+        """OpenSim's linearisation about the posture ``theta`` (default the reference θ = 0) at
+        rest, in the port's coordinates: J = S⁻¹·J_osim·S with S = ∂(q, u)/∂(θ, θ̇) =
+        blockdiag(T, T) at θ̇ = 0 (T = ∂q_osim/∂θ), J_osim by central differences of
+        :meth:`state_derivative_osim` with step ``h`` on every coordinate and speed. Returns
+        (J(h) (36, 36), J(2h) (36, 36), scale) — J(2h) for the truncation estimate (None without
+        ``estimate``), ``scale`` the magnitude of the cancelling terms of u̇
+        (|M_osim⁻¹|·(|G| + Σ_sources |Q|), 18,) for the round-off estimate, in OpenSim's
+        coordinates."""
+        theta = np.zeros(18) if theta is None else np.asarray(theta, float)
+        T = self.set_state(theta)
+        q0 = np.array([c.getValue(self.state) for c in self.coords])
+        M = self.osim.Matrix()
+        self.model.getMatterSubsystem().calcM(self.state, M)
+        Mo = np.array([[M.get(int(i), int(j)) for j in self.mob] for i in self.mob])
+        f_scale = np.abs(np.linalg.inv(Mo)) @ self._cancelling_magnitudes()
+        x0 = np.r_[q0, np.zeros(18)]
+
+        def jac(step):
+            cols = []
+            for k in range(36):
+                e = np.zeros(36)
+                e[k] = step
+                fp = self.state_derivative_osim((x0 + e)[:18], (x0 + e)[18:])
+                fm = self.state_derivative_osim((x0 - e)[:18], (x0 - e)[18:])
+                cols.append((fp - fm) / (2 * step))
+            return np.column_stack(cols)
+        S = np.zeros((36, 36))
+        S[:18, :18] = T
+        S[18:, 18:] = T
+        Jh, J2h = (np.linalg.solve(S, jac(st) @ S) if st else None
+                   for st in (h, 2 * h if estimate else None))
+        self.set_state(theta)
+        return Jh, J2h, f_scale
+
+    def simulate(self, perturbation, times, accuracy=1e-5):
+        """Forward simulation (``osim.Manager``, CPodes — implicit BDF: the trunk's spectrum reaches
+        ≈ 3e4 1/s, which makes explicit integrators take ~1e5 steps — at ``accuracy``) from rest
+        at the reference posture with the coordinates ``perturbation`` {name: rad} set. Returns
+        q (len(times), 18) and u (len(times), 18), coordinate order, at ``times`` (s)."""
+        osim = self.osim
+        s = self.model.initSystem()
+        cs = self.model.getCoordinateSet()
+        for name, v in perturbation.items():
+            cs.get(name).setValue(s, float(v))
+        mgr = osim.Manager(self.model)
+        mgr.setIntegratorMethod(osim.Manager.IntegratorMethod_CPodes)
+        mgr.setIntegratorAccuracy(float(accuracy))
+        s.setTime(0.0)
+        mgr.initialize(s)
+        Q, U = [], []
+        for t in times:
+            s = mgr.integrate(float(t))
+            Q.append([c.getValue(s) for c in self.coords])
+            U.append([c.getSpeedValue(s) for c in self.coords])
+        self.state = self.model.initSystem()
+        return np.array(Q), np.array(U)
+
     def accelerations(self, theta) -> np.ndarray:
         """θ̈ (18,) at rest at θ with every force enabled: T⁻¹·u̇ (u̇ from realizeAcceleration)."""
         T = self.set_state(theta)
@@ -212,9 +310,11 @@ class ExportedOsim:
 
 # ---------------------------------------------------------------------------------------------
 def _run(source, params, requests):
-    if not isinstance(source, (str, Path)):          # (model, alpha): export here first
+    if not isinstance(source, (str, Path)):   # (model, alpha[, stiffness]): export here first
+        model, alpha, *stiffness = source
         with tempfile.TemporaryDirectory() as d:
-            return _run(exported(*source, folder=d), params, requests)
+            return _run(exported(model, alpha, folder=d, stiffness=(stiffness or [None])[0]),
+                        params, requests)
     om = ExportedOsim(source, params)
     out = []
     for name, args in requests:
@@ -261,9 +361,10 @@ def evaluate(source, params, requests, *, isolated: bool | None = None) -> dict:
     return evaluate_many([(source, params, requests)], isolated=isolated)[0]
 
 
-def exported(model, alpha=None, folder=None) -> Path:
-    """Export ``model`` (spine_ref.export_osim.export_osim) into ``folder`` (default: a fresh
-    temporary folder, removed when the process exits) and return the .osim path."""
+def exported(model, alpha=None, folder=None, stiffness=None) -> Path:
+    """Export ``model`` (spine_ref.export_osim.export_osim; ``stiffness`` a
+    spine_ref.export_osim.MuscleStiffness or None) into ``folder`` (default: a fresh temporary
+    folder, removed when the process exits) and return the .osim path."""
     from spine_ref.export_osim import export_osim
 
     if folder is None:
@@ -271,7 +372,7 @@ def exported(model, alpha=None, folder=None) -> Path:
         import shutil
         folder = tempfile.mkdtemp(prefix="spine_ref_osim_")
         atexit.register(shutil.rmtree, folder, ignore_errors=True)
-    return export_osim(Path(folder) / "model.osim", model, alpha).osim
+    return export_osim(Path(folder) / "model.osim", model, alpha, stiffness=stiffness).osim
 
 
 __all__ = ["ExportedOsim", "evaluate", "exported", "coordinate_jacobian", "EPS"]
