@@ -25,10 +25,19 @@ writes a ``.osim`` file with, in OpenSim's own classes:
   kinetic and potential energy and virtual power). :func:`osim_coordinates` evaluates the map.
 * **muscles** — one ``PathActuator`` per fascicle, named as the port's, ``optimal_force`` =
   fmax = 46 N/cm²·PCSA, controls in [0, 1], one ``PathPoint`` per path point (origin → nodes →
-  terminal) on that point's own body with its body-fixed coordinates. Force law: tension =
-  fmax·u (u the control = activation). This is the port's F = fmax·α·[1 + q(x − x0)/x0 + b·ẋ/x0]
-  (SPEC §7) at x = x0, ẋ = 0, i.e. exactly at the reference posture where the optimum is taken;
-  the short-range stiffness and damping terms and the reflexes are not represented.
+  terminal) on that point's own body with its body-fixed coordinates: tension fmax·u (u the
+  control = activation α0). With ``stiffness`` (:class:`MuscleStiffness`, needs the activations)
+  each muscle also gets an ``ExpressionBasedPathForce`` ``<muscle>_stiffness`` along the same
+  path points, resting length x0 (the muscle's length at the reference posture), two-sided
+  (``clamp_stretch`` false), tension k·(l − x0) + c·l̇ with k = G·fmax·α0/x0, c = B·fmax·α0/x0.
+  The muscle's total tension is then fmax·α0·[1 + G(x − x0)/x0 + B·ẋ/x0]: the port's law
+  (SPEC §7) exactly for G = q, B = b (``intrinsic``), and the linearisation at τ = 0 of the
+  reflex law α(t) = α0[1 + Gp(x − x0)/x0 + Gd·ẋ/x0] times it for G = q + Gp, B = b + Gd
+  (``reflex``, the default: what the stability constraint counts, Ji + Jd). At the reference
+  posture the springs carry nothing (l = x0, l̇ = 0): the equilibrium is unchanged. (A
+  ``PathSpring`` does not serve: its stretch is clamped at 0 below the resting length — one-sided
+  at l = x0 — and its damping multiplies the stretch, tension = K·stretch·(1 + D·l̇), so there is
+  none at l = x0.)
 * **discs** — one ``BushingForce`` per disc between the joint's two frames (the dummy plane and
   body b), rotational stiffness (IKp, IKp, IKt) and damping (IDp, IDp, IDt), no translational
   terms (the joint allows no translation). OpenSim's law: with the frames' relative rotation as
@@ -49,8 +58,9 @@ writes a ``.osim`` file with, in OpenSim's own classes:
   every actuator, and the files ``<stem>_controls.sto`` (actuator controls) and
   ``<stem>_states.sto`` (coordinate values and speeds at the reference posture, all 0).
 
-Not represented (no OpenSim counterpart): the reflex delay and gains, the stability constraint of
-the optimisation, the Bergmark stiffness/damping of the muscles (see above).
+Not represented (no OpenSim counterpart): the reflex delay (the reflex's stiffness and damping
+enter at zero delay only, linearised, with the activations fixed at the optimum), the stability
+constraint of the optimisation (only its result, the activations, is exported).
 """
 from __future__ import annotations
 

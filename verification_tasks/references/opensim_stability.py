@@ -237,3 +237,47 @@ def opensim_checks_12_5(params, runs, J_port, E_port) -> list:
                 detail=f"max |q(t)| at t = {', '.join(f'{t:g}' for t in SIM_TIMES)} s: "
                        + ", ".join(f"{np.rad2deg(v):.3g}°" for v in qmax)))
     return res
+
+
+# ---- the figures of docs/opensim.md ("Stability in OpenSim") ----------------------------------
+def stability_report() -> str:
+    """Markdown: task 12.5's OpenSim checks on the thesis scenario's optimum (5 seeded starts, as
+    the verification report), the eigenvalue agreement per export and the simulations."""
+    from spine_ref.jacobians import jacobian_pieces
+    from spine_ref.optimize import optimize
+    from spine_ref.spine_main import Scenario, build_problem, scenario_model
+
+    sc = Scenario()
+    model = scenario_model(sc)
+    problem, _ = build_problem(model, sc)
+    opt = optimize(problem, n_starts=sc.n_starts, seed=sc.seed, margin=sc.margin)
+    a = opt.alpha
+    c4 = [jacobian_pieces(model, sc.q, sc.b, sc.Gp, sc.Gd, method="central4", step=h)
+          for h in (1e-3, 5e-4)]
+    J = {"reflex": c4[1].J(a), "intrinsic": c4[1].Ji(a)}
+    E = {"reflex": np.abs(c4[1].J(a) - c4[0].J(a)),
+         "intrinsic": np.abs(c4[1].Ji(a) - c4[0].Ji(a))}
+    runs = stability_runs(model, sc, a)
+    out = ["| export | port's max Re λ (1/s) | OpenSim's max Re λ (1/s) | max abs. Δλ (1/s) | "
+           "relative to the spectral radius | max Δλ_i / tol_i |", "|---|---|---|---|---|---|"]
+    for mode, label in MODES:
+        Jh, J2h, fs, _ = runs[mode]
+        em = eigen_match(J[mode], E[mode], Jh, osim_jacobian_error(model.params, Jh, J2h, fs))
+        out.append(f"| {mode} | {em['abscissa_port']:.3g} | {em['abscissa_osim']:.3g} | "
+                   f"{em['dlam'].max():.2g} | {em['rel']:.2g} (ρ = "
+                   f"{np.abs(em['lam_port']).max():.3g} 1/s) | {em['ratio']:.2g} |")
+    out += ["", "| export | max abs. q (°) at " + ", ".join(f"{t:g}" for t in SIM_TIMES)
+            + " s | critical mode's rate, A = 0.5° (1/s) | A = 0.25° | port's max Re λ |",
+            "|---|---|---|---|---|"]
+    for mode, _ in MODES:
+        sims = runs[mode][3]
+        qmax = np.rad2deg(np.abs(sims[0][0]).max(axis=1))
+        r, lam1 = mode_rate(model.params, J[mode], sims[0], PERTURBATION_RAD)
+        r2, _ = mode_rate(model.params, J[mode], sims[1], PERTURBATION_RAD / 2)
+        out.append(f"| {mode} | " + ", ".join(f"{v:.3g}" for v in qmax)
+                   + f" | {r:.4g} | {r2:.4g} | {lam1.real:.4g} |")
+    return "\n".join(out)
+
+
+if __name__ == "__main__":      # python -m verification_tasks.references.opensim_stability
+    print(stability_report())
