@@ -56,10 +56,11 @@ def thesis():
     x[1], x[5], x[18 + 2], x[18 + 9] = 0.01, -0.02, 0.3, -0.2   # θ and θ̇ (rad, rad/s)
     lin = st.osim_linearisation_requests()
     sim = [st.simulation_request()]
+    lin_only = [("linearisation", (st.H_LIN, None, False))]      # J(h) alone: no error estimate
     jobs = [(model, a, reflex, lin + [("spring_tensions", (x[:18], x[18:]))] + sim),
             (model, a, intrinsic, lin + sim),
-            (model, a, replace(reflex, G=2 * reflex.G), [("linearisation", (st.H_LIN, None, False))]),
-            (model, a, replace(reflex, B=0.0), [("linearisation", (st.H_LIN, None, False))])]
+            (model, a, replace(reflex, G=2 * reflex.G), lin_only),
+            (model, a, replace(reflex, B=0.0), lin_only)]
     out = st.run(jobs, isolated=True)
     J = {"reflex": [p.J(a) for p in c4], "intrinsic": [p.Ji(a) for p in c4]}
     return {"sc": sc, "model": model, "alpha": a, "J": J, "out": out, "x": x,
@@ -135,15 +136,19 @@ def test_default_export_stands_and_intrinsic_export_falls(thesis):
     with body0_y (the top body's lateral bending, the coordinate that excites the port's critical
     mode) at 0.5°. The default export stays within 2 × the perturbation; the intrinsic-only
     export leaves it (> 10 ×: the port's growth e^(2·2.2) ≈ 80 for the critical mode), and its
-    critical mode grows at the port's max Re λ within 5 % (the nonlinear slow-down at ≈ 19°; the
-    tolerance with the O(A²) derivation is the slow test's and task 12.5's)."""
+    critical mode grows at the port's max Re λ within 2 % while |q| ≤ 5° (5× the nonlinear
+    slow-down measured there, 0.4 %; the tolerance with the O(A²) derivation is the slow test's
+    and task 12.5's)."""
     m = thesis["model"]
     q_st = np.abs(thesis["out"][0][2][0]).max(axis=1)
     q_fa = np.abs(thesis["out"][1][1][0]).max(axis=1)
     assert q_st.max() <= 2 * A, np.rad2deg(q_st)
     assert q_fa[-1] >= 10 * A, np.rad2deg(q_fa)
-    rate, lam1 = st.mode_rate(m.params, thesis["J"]["intrinsic"][1], thesis["out"][1][1], A)
-    assert lam1.real > 2.0 and abs(rate - lam1.real) <= 0.05 * lam1.real, (rate, lam1)
+    sim = thesis["out"][1][1]
+    k = st.rate_window(sim, A)
+    rate, lam1 = st.mode_rate(m.params, thesis["J"]["intrinsic"][1], sim, A, k)
+    assert st.SIM_TIMES[k] >= 1.0 and lam1.real > 2.0
+    assert abs(rate - lam1.real) <= 0.02 * lam1.real, (rate, lam1)
     rate_st, lam_st = st.mode_rate(m.params, thesis["J"]["reflex"][1], thesis["out"][0][2], A)
     assert abs(rate_st) < 1e-3 and abs(lam_st.real) < 1e-5
 
@@ -158,8 +163,8 @@ def test_task_12_5_opensim_checks_pass_and_can_fail(thesis):
     E = {k: np.abs(v[1] - v[0]) for k, v in thesis["J"].items()}
     res = st.opensim_checks_12_5(m.params, runs, J, E)
     assert len(res) == 6 and all(r.passed for r in res), [(r.name, r.error, r.tol) for r in res]
-    bad = st.opensim_checks_12_5(m.params, runs, {"reflex": J["intrinsic"], "intrinsic": J["intrinsic"]},
-                                 E)
+    bad = st.opensim_checks_12_5(m.params, runs,
+                                 {"reflex": J["intrinsic"], "intrinsic": J["intrinsic"]}, E)
     assert not bad[0].passed and not bad[1].passed
 
 
@@ -207,7 +212,8 @@ def test_cli_stiffness_option(tmp_path, capsys):
     assert not list(tmp_path.iterdir())
     code = ("import sys; from spine_ref.cli import main; "
             "assert main(['export-osim', sys.argv[1], '--starts', '1']) == 0; "
-            "assert main(['export-osim', sys.argv[2], '--starts', '1', '--stiffness', 'none']) == 0")
+            "assert main(['export-osim', sys.argv[2], '--starts', '1', "
+            "'--stiffness', 'none']) == 0")
     paths = {m: tmp_path / f"{m}.osim" for m in ("default", "none")}
     subprocess.run([sys.executable, "-c", code, str(paths["default"]), str(paths["none"])],
                    check=True, capture_output=True, text=True)
@@ -216,3 +222,29 @@ def test_cli_stiffness_option(tmp_path, capsys):
     assert texts["default"].count("<clamp_stretch>false</clamp_stretch>") == 90
     assert "<ExpressionBasedPathForce " not in texts["none"]
     assert texts["none"].count("<PathActuator ") == texts["default"].count("<PathActuator ")
+
+
+@pytest.mark.slow
+def test_discs_off_scenario_stands_and_falls_as_the_port_says():
+    """Without discs (reading disc_model = off) the muscles alone hold the trunk: the default
+    export of that optimum stands and its intrinsic-only export falls (port: max Re λ(Ji) ≈ +5
+    1/s), with every OpenSim check of task 12.5 passing."""
+    from spine_ref.optimize import optimize
+    from spine_ref.readings import Readings
+
+    sc = Scenario(n_starts=1, readings=Readings(name="nodiscs", disc_model="off"))
+    model = scenario_model(sc)
+    assert model.params.IVD == 0
+    problem, _ = build_problem(model, sc)
+    opt = optimize(problem, n_starts=1, seed=sc.seed, margin=sc.margin)
+    assert opt.success, opt.reason
+    a = opt.alpha
+    c4 = [jacobian_pieces(model, sc.q, sc.b, sc.Gp, sc.Gd, method="central4", step=h)
+          for h in (1e-3, 5e-4)]
+    J = {"reflex": c4[1].J(a), "intrinsic": c4[1].Ji(a)}
+    E = {"reflex": np.abs(c4[1].J(a) - c4[0].J(a)),
+         "intrinsic": np.abs(c4[1].Ji(a) - c4[0].Ji(a))}
+    assert np.linalg.eigvals(J["intrinsic"]).real.max() > 1.0
+    res = st.opensim_checks_12_5(model.params, st.stability_runs(model, sc, a, isolated=True),
+                                 J, E)
+    assert all(r.passed for r in res), [(r.name, r.error, r.tol, r.detail) for r in res]

@@ -41,7 +41,8 @@ posture with one coordinate perturbed by 0.5°: ``body0_y``, the lateral bending
 the coordinate with the largest weight in the left eigenvector of the port's critical mode (a
 lateral bending–twist mode; a sagittal perturbation would not excite it, by symmetry). The
 critical mode's amplitude p(t) = wᴴ·x_p(t)/wᴴv (x_p = S⁻¹·x_o, first order) grows as e^{λ₁t} in
-the port's linear theory: its measured rate is compared with max Re λ of the port.
+the port's linear theory: its mean rate, measured while max |q| ≤ 10·A (the linear regime), is
+compared with max Re λ of the port.
 """
 from __future__ import annotations
 
@@ -141,11 +142,6 @@ def mode_amplitude(params, J_port, Q, U):
     return X @ w.conj(), lam1
 
 
-__all__ = ["opensim_checks_12_5", "stability_runs", "mode_rate", "H_LIN", "PERTURBED", "PERTURBATION_RAD", "SIM_ACCURACY", "SIM_TIMES", "run",
-           "osim_jacobian_error", "eigen_match", "critical_mode", "mode_amplitude",
-           "osim_linearisation_requests", "simulation_request"]
-
-
 # ---- the checks of task 12.5 ------------------------------------------------------------------
 #: Coarser accuracy of the integrator-error estimate of the simulations.
 SIM_ACCURACY_COARSE = 1e-4
@@ -172,15 +168,30 @@ def stability_runs(model, scenario, alpha, *, isolated=None) -> dict:
     return out
 
 
-def mode_rate(params, J_port, sim, A):
-    """Mean growth rate ln|p(t_end)/p(0)|/t_end (1/s) of the port's critical mode along the
-    simulation ``sim`` = (q, u) that started from rest with PERTURBED = A."""
+#: The rate is measured while the motion stays within this many times the perturbation (the
+#: linear regime): up to the last output time with max |q| ≤ LINEAR_RANGE·A in the run at A.
+LINEAR_RANGE = 10.0
+
+
+def rate_window(sim, A) -> int:
+    """Index of the last output time at which max |q| ≤ LINEAR_RANGE·A in ``sim`` = (q, u)
+    (at least the first)."""
+    qmax = np.abs(np.asarray(sim[0])).max(axis=1)
+    inside = np.flatnonzero(qmax <= LINEAR_RANGE * A)
+    return int(inside[-1]) if inside.size else 0
+
+
+def mode_rate(params, J_port, sim, A, k=None):
+    """Mean growth rate ln|p(t_k)/p(0)|/t_k (1/s) of the port's critical mode along the
+    simulation ``sim`` = (q, u) that started from rest with PERTURBED = A; t_k = SIM_TIMES[k]
+    (default the last output time)."""
     Q, U = sim
+    k = len(SIM_TIMES) - 1 if k is None else int(k)
     p, lam1 = mode_amplitude(params, J_port, Q, U)
     q0 = np.zeros((1, 18))
     q0[0, 1] = A              # body0_y is coordinate 1 (body 0: x, y, z)
     p0, _ = mode_amplitude(params, J_port, q0, np.zeros((1, 18)))
-    return float(np.log(abs(p[-1]) / abs(p0[0])) / SIM_TIMES[-1]), lam1
+    return float(np.log(abs(p[k]) / abs(p0[0])) / SIM_TIMES[k]), lam1
 
 
 def opensim_checks_12_5(params, runs, J_port, E_port) -> list:
@@ -208,9 +219,10 @@ def opensim_checks_12_5(params, runs, J_port, E_port) -> list:
                    f"1/s²; max Re λ: port {em['abscissa_port']:.6g}, OpenSim "
                    f"{em['abscissa_osim']:.6g} 1/s (critical κ = {em['kappa'][0]:.3g}, tol "
                    f"{em['tol'][0]:.2g} 1/s)"))
-        r, lam1 = mode_rate(params, J_port[mode], s_a, A)
-        r_half, _ = mode_rate(params, J_port[mode], s_half, A / 2)
-        r_coarse, _ = mode_rate(params, J_port[mode], s_coarse, A)
+        k = rate_window(s_a, A)
+        r, lam1 = mode_rate(params, J_port[mode], s_a, A, k)
+        r_half, _ = mode_rate(params, J_port[mode], s_half, A / 2, k)
+        r_coarse, _ = mode_rate(params, J_port[mode], s_coarse, A, k)
         tol = 2 * abs(r - r_half) + abs(r_coarse - r)
         res.append(check(
             f"OpenSim forward simulation of the {label}, 2 s from a 0.5° perturbation of "
@@ -218,9 +230,11 @@ def opensim_checks_12_5(params, runs, J_port, E_port) -> list:
             abs(r - lam1.real), tol,
             "2·|r(A) − r(A/2)| + |r(accuracy 1e-4) − r(1e-5)|: the nonlinear error of the rate is "
             "O(A²) (the lateral mode's equations are odd in its amplitude, sagittal symmetry), "
-            "so ≈ 4/3·|r(A) − r(A/2)| (2× also covers an O(A) error), plus the integrator's",
-            detail=f"rate {r:.6g} 1/s (A/2: {r_half:.6g}; accuracy 1e-4: {r_coarse:.6g}); "
-                   f"port max Re λ = {lam1.real:.6g} 1/s"))
+            "so ≈ 4/3·|r(A) − r(A/2)| (2× also covers an O(A) error), plus the integrator's; "
+            f"measured up to the last output time with max |q| ≤ {LINEAR_RANGE:g}·A (linear "
+            "regime)",
+            detail=f"rate over 0–{SIM_TIMES[k]:g} s {r:.6g} 1/s (A/2: {r_half:.6g}; accuracy "
+                   f"1e-4: {r_coarse:.6g}); port max Re λ = {lam1.real:.6g} 1/s"))
         qmax = np.abs(s_a[0]).max(axis=1)
         if mode == "reflex":
             res.append(check_bool(
@@ -241,42 +255,52 @@ def opensim_checks_12_5(params, runs, J_port, E_port) -> list:
 
 # ---- the figures of docs/opensim.md ("Stability in OpenSim") ----------------------------------
 def stability_report() -> str:
-    """Markdown: task 12.5's OpenSim checks on the thesis scenario's optimum (5 seeded starts, as
-    the verification report), the eigenvalue agreement per export and the simulations."""
+    """Markdown: task 12.5's OpenSim checks on the optimum (5 seeded starts, as the verification
+    report) of the thesis scenario and of the same scenario without discs (reading
+    disc_model = off): the eigenvalue agreement per export and the simulations."""
     from spine_ref.jacobians import jacobian_pieces
     from spine_ref.optimize import optimize
+    from spine_ref.readings import Readings
     from spine_ref.spine_main import Scenario, build_problem, scenario_model
 
-    sc = Scenario()
-    model = scenario_model(sc)
-    problem, _ = build_problem(model, sc)
-    opt = optimize(problem, n_starts=sc.n_starts, seed=sc.seed, margin=sc.margin)
-    a = opt.alpha
-    c4 = [jacobian_pieces(model, sc.q, sc.b, sc.Gp, sc.Gd, method="central4", step=h)
-          for h in (1e-3, 5e-4)]
-    J = {"reflex": c4[1].J(a), "intrinsic": c4[1].Ji(a)}
-    E = {"reflex": np.abs(c4[1].J(a) - c4[0].J(a)),
-         "intrinsic": np.abs(c4[1].Ji(a) - c4[0].Ji(a))}
-    runs = stability_runs(model, sc, a)
-    out = ["| export | port's max Re λ (1/s) | OpenSim's max Re λ (1/s) | max abs. Δλ (1/s) | "
-           "relative to the spectral radius | max Δλ_i / tol_i |", "|---|---|---|---|---|---|"]
-    for mode, label in MODES:
-        Jh, J2h, fs, _ = runs[mode]
-        em = eigen_match(J[mode], E[mode], Jh, osim_jacobian_error(model.params, Jh, J2h, fs))
-        out.append(f"| {mode} | {em['abscissa_port']:.3g} | {em['abscissa_osim']:.3g} | "
-                   f"{em['dlam'].max():.2g} | {em['rel']:.2g} (ρ = "
-                   f"{np.abs(em['lam_port']).max():.3g} 1/s) | {em['ratio']:.2g} |")
-    out += ["", "| export | max abs. q (°) at " + ", ".join(f"{t:g}" for t in SIM_TIMES)
-            + " s | critical mode's rate, A = 0.5° (1/s) | A = 0.25° | port's max Re λ |",
-            "|---|---|---|---|---|"]
-    for mode, _ in MODES:
-        sims = runs[mode][3]
-        qmax = np.rad2deg(np.abs(sims[0][0]).max(axis=1))
-        r, lam1 = mode_rate(model.params, J[mode], sims[0], PERTURBATION_RAD)
-        r2, _ = mode_rate(model.params, J[mode], sims[1], PERTURBATION_RAD / 2)
-        out.append(f"| {mode} | " + ", ".join(f"{v:.3g}" for v in qmax)
-                   + f" | {r:.4g} | {r2:.4g} | {lam1.real:.4g} |")
-    return "\n".join(out)
+    eig = ["| scenario | export | port's max Re λ (1/s) | OpenSim's max Re λ (1/s) | max abs. Δλ "
+           "(1/s) | relative to the spectral radius | max Δλ_i / tol_i |",
+           "|---|---|---|---|---|---|---|"]
+    sim = ["| scenario | export | max abs. q (°) at " + ", ".join(f"{t:g}" for t in SIM_TIMES)
+           + " s | rate measured over 0 to | critical mode's rate, A = 0.5° (1/s) | A = 0.25° | "
+           "port's max Re λ |", "|---|---|---|---|---|---|---|"]
+    for label, sc in (("thesis", Scenario()),
+                      ("discs off", Scenario(readings=Readings(name="nodiscs",
+                                                               disc_model="off")))):
+        model = scenario_model(sc)
+        problem, _ = build_problem(model, sc)
+        a = optimize(problem, n_starts=sc.n_starts, seed=sc.seed, margin=sc.margin).alpha
+        c4 = [jacobian_pieces(model, sc.q, sc.b, sc.Gp, sc.Gd, method="central4", step=h)
+              for h in (1e-3, 5e-4)]
+        J = {"reflex": c4[1].J(a), "intrinsic": c4[1].Ji(a)}
+        E = {"reflex": np.abs(c4[1].J(a) - c4[0].J(a)),
+             "intrinsic": np.abs(c4[1].Ji(a) - c4[0].Ji(a))}
+        runs = stability_runs(model, sc, a)
+        for mode, _ in MODES:
+            Jh, J2h, fs, sims = runs[mode]
+            em = eigen_match(J[mode], E[mode], Jh,
+                             osim_jacobian_error(model.params, Jh, J2h, fs))
+            eig.append(f"| {label} | {mode} | {em['abscissa_port']:.3g} | "
+                       f"{em['abscissa_osim']:.3g} | {em['dlam'].max():.2g} | {em['rel']:.2g} "
+                       f"(ρ = {np.abs(em['lam_port']).max():.3g} 1/s) | {em['ratio']:.2g} |")
+            qmax = np.rad2deg(np.abs(sims[0][0]).max(axis=1))
+            k = rate_window(sims[0], PERTURBATION_RAD)
+            r, lam1 = mode_rate(model.params, J[mode], sims[0], PERTURBATION_RAD, k)
+            r2, _ = mode_rate(model.params, J[mode], sims[1], PERTURBATION_RAD / 2, k)
+            sim.append(f"| {label} | {mode} | " + ", ".join(f"{v:.3g}" for v in qmax)
+                       + f" | {SIM_TIMES[k]:g} s | {r:.4g} | {r2:.4g} | {lam1.real:.4g} |")
+    return "\n".join(eig + [""] + sim)
+
+
+__all__ = ["opensim_checks_12_5", "stability_runs", "mode_rate", "H_LIN", "PERTURBED",
+           "PERTURBATION_RAD", "SIM_ACCURACY", "SIM_TIMES", "run", "osim_jacobian_error",
+           "eigen_match", "critical_mode", "mode_amplitude", "osim_linearisation_requests",
+           "simulation_request", "rate_window", "LINEAR_RANGE"]
 
 
 if __name__ == "__main__":      # python -m verification_tasks.references.opensim_stability
