@@ -29,7 +29,6 @@ GROUP = "state Jacobian at the thesis optimum: OpenSim linearisation vs port"
 @pytest.fixture(scope="module")
 def setup(tmp_path_factory):
     from spine_ref.export_osim import scenario_stiffness
-    from spine_ref.jacobians import jacobian_pieces
     from spine_ref.optimize import optimize
     from spine_ref.spine_main import Scenario, build_problem, scenario_model
     from verification_tasks.references import opensim_model as om
@@ -44,9 +43,8 @@ def setup(tmp_path_factory):
                        stiffness=scenario_stiffness(sc, model, a))
     E = om.ExportedOsim(path, model.params)
     Jh, J2h, fs = E.linearisation(st.H_LIN)
-    c4 = [jacobian_pieces(model, sc.q, sc.b, sc.Gp, sc.Gd, method="central4", step=h)
-          for h in (1e-3, 5e-4)]
-    ref = {"J": c4[1].J(a), "E_port": np.abs(c4[1].J(a) - c4[0].J(a)),
+    J_port, E_port = st.port_jacobians(model, sc, a)
+    ref = {"J": J_port["reflex"], "E_port": E_port["reflex"],
            "E_osim": st.osim_jacobian_error(model.params, Jh, J2h, fs)}
     return sc, model, a, E, ref
 

@@ -20,7 +20,6 @@ import pytest
 
 from spine_ref.cli import main
 from spine_ref.export_osim import MuscleStiffness, scenario_stiffness
-from spine_ref.jacobians import jacobian_pieces
 from spine_ref.spine_main import Scenario, build_problem, scenario_model
 from verification_tasks.references import opensim_stability as st
 from verification_tasks.references import spec_constants
@@ -33,6 +32,18 @@ EPS = np.finfo(float).eps
 A = st.PERTURBATION_RAD
 
 
+def _optimum(sc):
+    """(model, the one-start optimum's α, {mode: the port's J}, {mode: its error})."""
+    from spine_ref.optimize import optimize
+
+    model = scenario_model(sc)
+    problem, _ = build_problem(model, sc)
+    opt = optimize(problem, n_starts=1, seed=sc.seed, margin=sc.margin)
+    assert opt.success, opt.reason
+    J, E = st.port_jacobians(model, sc, opt.alpha)
+    return model, opt.alpha, J, E
+
+
 @pytest.fixture(scope="module")
 def thesis():
     """The one-start thesis optimum, the port's accurate Jacobians at it (central4, steps 1e-3 and
@@ -40,16 +51,8 @@ def thesis():
     export — linearisation, the springs at a perturbed state, a 2 s simulation —, the
     intrinsic-only export — linearisation, a 2 s simulation —, and two wrong exports (stiffness
     doubled; damping left out) — linearisation."""
-    from spine_ref.optimize import optimize
-
     sc = Scenario(n_starts=1)
-    model = scenario_model(sc)
-    problem, _ = build_problem(model, sc)
-    opt = optimize(problem, n_starts=1, seed=sc.seed, margin=sc.margin)
-    assert opt.success, opt.reason
-    a = opt.alpha
-    c4 = [jacobian_pieces(model, sc.q, sc.b, sc.Gp, sc.Gd, method="central4", step=h)
-          for h in (1e-3, 5e-4)]
+    model, a, J, E = _optimum(sc)
     reflex = scenario_stiffness(sc, model, a)
     intrinsic = scenario_stiffness(sc, model, a, "intrinsic")
     x = np.zeros(36)
@@ -62,8 +65,7 @@ def thesis():
             (model, a, replace(reflex, G=2 * reflex.G), lin_only),
             (model, a, replace(reflex, B=0.0), lin_only)]
     out = st.run(jobs, isolated=True)
-    J = {"reflex": [p.J(a) for p in c4], "intrinsic": [p.Ji(a) for p in c4]}
-    return {"sc": sc, "model": model, "alpha": a, "J": J, "out": out, "x": x,
+    return {"sc": sc, "model": model, "alpha": a, "J": J, "E": E, "out": out, "x": x,
             "stiffness": reflex}
 
 
@@ -72,11 +74,9 @@ def _match(thesis, result, mode):
     (linearised without J(2h)) is held to the correct default export's error bound."""
     Jh, J2h, fs = result[0]
     if J2h is None:
-        _, J2h_ok, _ = thesis["out"][0][0]
-        Jh_ok = thesis["out"][0][0][0]
+        Jh_ok, J2h_ok, _ = thesis["out"][0][0]
         J2h = Jh + (J2h_ok - Jh_ok)
-    J1, J2 = thesis["J"][mode]
-    return st.eigen_match(J2, np.abs(J2 - J1), Jh,
+    return st.eigen_match(thesis["J"][mode], thesis["E"][mode], Jh,
                           st.osim_jacobian_error(thesis["model"].params, Jh, J2h, fs))
 
 
@@ -146,10 +146,10 @@ def test_default_export_stands_and_intrinsic_export_falls(thesis):
     assert q_fa[-1] >= 10 * A, np.rad2deg(q_fa)
     sim = thesis["out"][1][1]
     k = st.rate_window(sim, A)
-    rate, lam1 = st.mode_rate(m.params, thesis["J"]["intrinsic"][1], sim, A, k)
+    rate, lam1 = st.mode_rate(m.params, thesis["J"]["intrinsic"], sim, A, k)
     assert st.SIM_TIMES[k] >= 1.0 and lam1.real > 2.0
     assert abs(rate - lam1.real) <= 0.02 * lam1.real, (rate, lam1)
-    rate_st, lam_st = st.mode_rate(m.params, thesis["J"]["reflex"][1], thesis["out"][0][2], A)
+    rate_st, lam_st = st.mode_rate(m.params, thesis["J"]["reflex"], thesis["out"][0][2], A)
     assert abs(rate_st) < 1e-3 and abs(lam_st.real) < 1e-5
 
 
@@ -159,8 +159,7 @@ def test_task_12_5_opensim_checks_pass_and_can_fail(thesis):
     fed the intrinsic Jacobian for the default export they fail."""
     m, a, sc = thesis["model"], thesis["alpha"], thesis["sc"]
     runs = st.stability_runs(m, sc, a, isolated=True)
-    J = {k: v[1] for k, v in thesis["J"].items()}
-    E = {k: np.abs(v[1] - v[0]) for k, v in thesis["J"].items()}
+    J, E = thesis["J"], thesis["E"]
     res = st.opensim_checks_12_5(m.params, runs, J, E)
     assert len(res) == 6 and all(r.passed for r in res), [(r.name, r.error, r.tol) for r in res]
     bad = st.opensim_checks_12_5(m.params, runs,
@@ -229,21 +228,11 @@ def test_discs_off_scenario_stands_and_falls_as_the_port_says():
     """Without discs (reading disc_model = off) the muscles alone hold the trunk: the default
     export of that optimum stands and its intrinsic-only export falls (port: max Re λ(Ji) ≈ +5
     1/s), with every OpenSim check of task 12.5 passing."""
-    from spine_ref.optimize import optimize
     from spine_ref.readings import Readings
 
     sc = Scenario(n_starts=1, readings=Readings(name="nodiscs", disc_model="off"))
-    model = scenario_model(sc)
+    model, a, J, E = _optimum(sc)
     assert model.params.IVD == 0
-    problem, _ = build_problem(model, sc)
-    opt = optimize(problem, n_starts=1, seed=sc.seed, margin=sc.margin)
-    assert opt.success, opt.reason
-    a = opt.alpha
-    c4 = [jacobian_pieces(model, sc.q, sc.b, sc.Gp, sc.Gd, method="central4", step=h)
-          for h in (1e-3, 5e-4)]
-    J = {"reflex": c4[1].J(a), "intrinsic": c4[1].Ji(a)}
-    E = {"reflex": np.abs(c4[1].J(a) - c4[0].J(a)),
-         "intrinsic": np.abs(c4[1].Ji(a) - c4[0].Ji(a))}
     assert np.linalg.eigvals(J["intrinsic"]).real.max() > 1.0
     res = st.opensim_checks_12_5(model.params, st.stability_runs(model, sc, a, isolated=True),
                                  J, E)

@@ -149,6 +149,21 @@ MODES = (("reflex", "default export (Ji + Jd: Bergmark q, b + reflex Gp, Gd at �
          ("intrinsic", "intrinsic-only export (Ji: Bergmark q, b)"))
 
 
+def port_jacobians(model, scenario, alpha):
+    """The port's side of the comparison at ``alpha``: ({mode: J}, {mode: its error estimate})
+    with J the Richardson central4 Jacobian (step 5e−4) — Ji + Jd for ``reflex``, Ji for
+    ``intrinsic`` — and the error its change from step 1e−3."""
+    from spine_ref.jacobians import jacobian_pieces
+
+    sc = scenario
+    c4 = [jacobian_pieces(model, sc.q, sc.b, sc.Gp, sc.Gd, method="central4", step=h)
+          for h in (1e-3, 5e-4)]
+    J = {"reflex": c4[1].J(alpha), "intrinsic": c4[1].Ji(alpha)}
+    E = {"reflex": np.abs(J["reflex"] - c4[0].J(alpha)),
+         "intrinsic": np.abs(J["intrinsic"] - c4[0].Ji(alpha))}
+    return J, E
+
+
 def stability_runs(model, scenario, alpha, *, isolated=None) -> dict:
     """{mode: (J(h), J(2h), f_scale, [(q, u) of the simulations at A, A/2 (accuracy 1e−5) and A
     (accuracy 1e−4)])} for the default and the intrinsic-only export of ``scenario`` at ``alpha``
@@ -258,7 +273,6 @@ def stability_report() -> str:
     """Markdown: task 12.5's OpenSim checks on the optimum (5 seeded starts, as the verification
     report) of the thesis scenario and of the same scenario without discs (reading
     disc_model = off): the eigenvalue agreement per export and the simulations."""
-    from spine_ref.jacobians import jacobian_pieces
     from spine_ref.optimize import optimize
     from spine_ref.readings import Readings
     from spine_ref.spine_main import Scenario, build_problem, scenario_model
@@ -275,11 +289,7 @@ def stability_report() -> str:
         model = scenario_model(sc)
         problem, _ = build_problem(model, sc)
         a = optimize(problem, n_starts=sc.n_starts, seed=sc.seed, margin=sc.margin).alpha
-        c4 = [jacobian_pieces(model, sc.q, sc.b, sc.Gp, sc.Gd, method="central4", step=h)
-              for h in (1e-3, 5e-4)]
-        J = {"reflex": c4[1].J(a), "intrinsic": c4[1].Ji(a)}
-        E = {"reflex": np.abs(c4[1].J(a) - c4[0].J(a)),
-             "intrinsic": np.abs(c4[1].Ji(a) - c4[0].Ji(a))}
+        J, E = port_jacobians(model, sc, a)
         runs = stability_runs(model, sc, a)
         for mode, _ in MODES:
             Jh, J2h, fs, sims = runs[mode]
@@ -300,7 +310,7 @@ def stability_report() -> str:
 __all__ = ["opensim_checks_12_5", "stability_runs", "mode_rate", "H_LIN", "PERTURBED",
            "PERTURBATION_RAD", "SIM_ACCURACY", "SIM_TIMES", "run", "osim_jacobian_error",
            "eigen_match", "critical_mode", "mode_amplitude", "osim_linearisation_requests",
-           "simulation_request", "rate_window", "LINEAR_RANGE"]
+           "simulation_request", "rate_window", "LINEAR_RANGE", "port_jacobians"]
 
 
 if __name__ == "__main__":      # python -m verification_tasks.references.opensim_stability
