@@ -70,6 +70,13 @@ from pathlib import Path
 import numpy as np
 
 from .errors import SpineRefInputError
+from .files import atomic_write
+from .kinematics import kinematics
+from .musclemodel import rest_lengths
+from .optimize import optimize
+from .rotateforce import dead_directions
+from .rotationmatrices import elementary
+from .spine_main import build_problem, scenario_model
 
 #: OpenSim body names of bodies 0..6 (the port's body indices).
 BODY_NAMES = ("body0", "L1", "L2", "L3", "L4", "L5", "pelvis")
@@ -91,7 +98,6 @@ def coordinate_names(b: int) -> tuple:
 
 def _Rx(t):
     """R1(t) (SPEC §1)."""
-    from .rotationmatrices import elementary
     return elementary(1, t)
 
 
@@ -110,8 +116,6 @@ def osim_coordinates(params, theta, thetad=None):
     joint coordinates q (6, 3) rad and speeds u (6, 3) rad/s, row b = body b's joint
     (``coordinate_names(b)``). See the module docstring for the map. Raises SpineRefInputError
     within ~0.1° of the joint's gimbal lock (|b| = 90°)."""
-    from .kinematics import kinematics
-
     params = getattr(params, "params", params)
     th = np.asarray(theta, dtype=float).reshape(18)
     thd = np.zeros(18) if thetad is None else np.asarray(thetad, dtype=float).reshape(18)
@@ -148,8 +152,6 @@ def _muscle_points(model, m: int):
 def _load_forces(model):
     """[(name, body, point body-fixed (3,), force (3,), in_ground)] of the model's loads;
     in_ground None: force = (terminal body, terminal point, magnitude) of a cable load."""
-    from .rotateforce import dead_directions
-
     out = []
     if len(model.E) == 0:
         return out
@@ -208,8 +210,6 @@ def scenario_stiffness(scenario, model, alpha, mode: str | None = None) -> Muscl
     ``reflex``: G = q_eff(α) + Gp, B = b + Gd (the linearised reflex at zero delay, SPEC §7);
     ``intrinsic``: G = q_eff(α), B = b (Bergmark's short-range stiffness and damping alone);
     ``none``: None (constant-tension actuators only)."""
-    from .musclemodel import rest_lengths
-
     if mode is None:
         mode = "reflex" if scenario.readings.stability_at_zero_delay == "Ji+Jd" else "intrinsic"
     if mode not in STIFFNESS_MODES:
@@ -387,8 +387,6 @@ def export_osim(path, model, alpha=None, *, name: str = "spine_ref_trunk",
     ``stiffness`` the muscles' stiffness and damping elements (:func:`build_osim_model`)."""
     import opensim as osim  # heavy optional dependency: imported only when exporting
 
-    from .report import atomic_write
-
     path = _check_destination(path)
     om = build_osim_model(model, alpha, name=name, stiffness=stiffness)
     atomic_write(path, lambda tmp: om.printToXML(str(tmp)))
@@ -426,8 +424,6 @@ def export_scenario(path, scenario, *, optimise: bool = True, progress=lambda ms
     that optimum (``stiffness``: one of :data:`STIFFNESS_MODES`, None = what the stability
     constraint counts; :func:`scenario_stiffness`). Returns (ExportedFiles, OptimizationResult
     or None). The destination and the mode are checked before anything is computed."""
-    from .spine_main import build_problem, scenario_model
-
     _check_destination(path)
     if stiffness is not None and stiffness not in STIFFNESS_MODES:
         raise SpineRefInputError(f"must be one of {', '.join(STIFFNESS_MODES)}, got "
@@ -436,8 +432,6 @@ def export_scenario(path, scenario, *, optimise: bool = True, progress=lambda ms
     opt = None
     alpha = None
     if optimise:
-        from .optimize import optimize
-
         progress(f"{scenario.label}: optimising ({scenario.n_starts} starts)")
         problem, _ = build_problem(model, scenario)
         opt = optimize(problem, n_starts=scenario.n_starts, seed=scenario.seed,

@@ -47,7 +47,16 @@ compared with max Re λ of the port.
 from __future__ import annotations
 
 import numpy as np
+import scipy.linalg
+from scipy.optimize import linear_sum_assignment
 
+from spine_ref.export_osim import scenario_stiffness
+from spine_ref.jacobians import jacobian_pieces
+from spine_ref.optimize import optimize
+from spine_ref.readings import Readings
+from spine_ref.spine_main import Scenario, build_problem, scenario_model
+
+from ..registry import check, check_bool
 from .opensim_model import EPS, K_ROUND, coordinate_jacobian, evaluate_many
 
 #: Central-difference step of OpenSim's linearisation, rad and rad/s (module docstring).
@@ -101,9 +110,6 @@ def eigen_match(J_port, E_port, J_osim, E_osim) -> dict:
     lam_port, lam_osim (paired), dlam, tol, kappa (sorted by descending real part), ratio =
     max |Δλ_i|/tol_i, rel = max |Δλ|/ρ(J) (ρ the spectral radius), norm_E = ‖E‖₂,
     abscissa_port, abscissa_osim."""
-    import scipy.linalg
-    from scipy.optimize import linear_sum_assignment
-
     lam, vl, vr = scipy.linalg.eig(J_port, left=True, right=True)
     wv = np.abs(np.einsum("ai,ai->i", vl.conj(), vr))
     kappa = 1.0 / wv
@@ -125,8 +131,6 @@ def eigen_match(J_port, E_port, J_osim, E_osim) -> dict:
 def critical_mode(J_port):
     """(λ₁, w/(wᴴv)) of the port's J: the eigenvalue of largest real part and its left
     eigenvector scaled so that p = wᴴx is the mode's amplitude."""
-    import scipy.linalg
-
     lam, vl, vr = scipy.linalg.eig(J_port, left=True, right=True)
     k = int(np.argmax(lam.real))
     w = vl[:, k] / np.conj(vl[:, k].conj() @ vr[:, k])
@@ -153,8 +157,6 @@ def port_jacobians(model, scenario, alpha):
     """The port's side of the comparison at ``alpha``: ({mode: J}, {mode: its error estimate})
     with J the Richardson central4 Jacobian (step 5e−4) — Ji + Jd for ``reflex``, Ji for
     ``intrinsic`` — and the error its change from step 1e−3."""
-    from spine_ref.jacobians import jacobian_pieces
-
     sc = scenario
     c4 = [jacobian_pieces(model, sc.q, sc.b, sc.Gp, sc.Gd, method="central4", step=h)
           for h in (1e-3, 5e-4)]
@@ -168,8 +170,6 @@ def stability_runs(model, scenario, alpha, *, isolated=None) -> dict:
     """{mode: (J(h), J(2h), f_scale, [(q, u) of the simulations at A, A/2 (accuracy 1e−5) and A
     (accuracy 1e−4)])} for the default and the intrinsic-only export of ``scenario`` at ``alpha``
     — one OpenSim subprocess for all when isolated."""
-    from spine_ref.export_osim import scenario_stiffness
-
     A = PERTURBATION_RAD
     req = (osim_linearisation_requests()
            + [simulation_request(A), simulation_request(A / 2),
@@ -213,8 +213,6 @@ def opensim_checks_12_5(params, runs, J_port, E_port) -> list:
     """Task 12.5's third-party checks on OpenSim (module docstring): ``runs`` of
     :func:`stability_runs`; ``J_port`` {mode: the port's J at the optimum (central4)}, ``E_port``
     {mode: its entry-wise error estimate}."""
-    from ..registry import check, check_bool
-
     res = []
     A = PERTURBATION_RAD
     for mode, label in MODES:
@@ -273,10 +271,6 @@ def stability_report() -> str:
     """Markdown: task 12.5's OpenSim checks on the optimum (5 seeded starts, as the verification
     report) of the thesis scenario and of the same scenario without discs (reading
     disc_model = off): the eigenvalue agreement per export and the simulations."""
-    from spine_ref.optimize import optimize
-    from spine_ref.readings import Readings
-    from spine_ref.spine_main import Scenario, build_problem, scenario_model
-
     eig = ["| scenario | export | port's max Re λ (1/s) | OpenSim's max Re λ (1/s) | max abs. Δλ "
            "(1/s) | relative to the spectral radius | max Δλ_i / tol_i |",
            "|---|---|---|---|---|---|---|"]
