@@ -4,16 +4,16 @@ Reads a :class:`~spine_ref.model.Model` (and optionally the optimal activations 
 writes a ``.osim`` file with, in OpenSim's own classes:
 
 * **ground and pelvis** — OpenSim's ground is y-up (x anterior, y up, z right); the port's N is
-  axis 1 right, 2 anterior, 3 up (SPEC §1). A point p_N is ``A·p_N`` in ground with the proper
+  axis 1 right, 2 anterior, 3 up (docs/model.md §1). A point p_N is ``A·p_N`` in ground with the proper
   rotation ``A`` = :data:`N_TO_GROUND` (rows e2, e3, e1). The pelvis is welded to ground with the
   orientation ``A·R1(λ_pelvis)``.
 * **six moving bodies** (``body0``, ``L1`` … ``L5``), body frame = the port's body frame (origin
   at the inferior connection point, axes with the lordosis turned in), mass m_b, centre of mass
-  ``com_body`` and the principal inertias about the COM of SPEC §2 (``Body`` stores the inertia
+  ``com_body`` and the principal inertias about the COM of docs/model.md §2 (``Body`` stores the inertia
   about the COM in body axes).
 * **joints** — body b hangs from the body below (b + 1) on a ``CustomJoint`` whose parent frame
   sits at (0, 0, L_{b+1}) of the body below (pelvis: Lp) *turned by R1(λ_b − λ_{b+1})* — the disc's
-  dummy plane P0 of SPEC §6 — and whose child frame is body b's origin. Its three rotation axes X,
+  dummy plane P0 of docs/model.md §6 — and whose child frame is body b's origin. Its three rotation axes X,
   Y, Z with identity functions give the joint rotation R1(a)·R2(b)·R3(c) (successive, body-fixed).
 
   Mapping (port → OpenSim), for every posture:  (a, b, c)_b = XYZ angles of
@@ -31,7 +31,7 @@ writes a ``.osim`` file with, in OpenSim's own classes:
   path points, resting length x0 (the muscle's length at the reference posture), two-sided
   (``clamp_stretch`` false), tension k·(l − x0) + c·l̇ with k = G·fmax·α0/x0, c = B·fmax·α0/x0.
   The muscle's total tension is then fmax·α0·[1 + G(x − x0)/x0 + B·ẋ/x0]: the port's law
-  (SPEC §7) exactly for G = q, B = b (``intrinsic``), and the linearisation at τ = 0 of the
+  (docs/model.md §7) exactly for G = q, B = b (``intrinsic``), and the linearisation at τ = 0 of the
   reflex law α(t) = α0[1 + Gp(x − x0)/x0 + Gd·ẋ/x0] times it for G = q + Gp, B = b + Gd
   (``reflex``, the default: what the stability constraint counts, Ji + Jd). At the reference
   posture the springs carry nothing (l = x0, l̇ = 0): the equilibrium is unchanged. (A
@@ -97,7 +97,7 @@ def coordinate_names(b: int) -> tuple:
 
 
 def _Rx(t):
-    """R1(t) (SPEC §1)."""
+    """R1(t) (docs/model.md §1)."""
     return elementary(1, t)
 
 
@@ -207,7 +207,7 @@ def scenario_stiffness(scenario, model, alpha, mode: str | None = None) -> Muscl
     """The :class:`MuscleStiffness` of ``scenario`` at the optimum ``alpha`` for ``mode`` (one of
     :data:`STIFFNESS_MODES`; None: what the stability constraint counts at τ = 0 — ``reflex``
     when the reading ``stability_at_zero_delay`` is "Ji+Jd" (the thesis), else ``intrinsic``).
-    ``reflex``: G = q_eff(α) + Gp, B = b + Gd (the linearised reflex at zero delay, SPEC §7);
+    ``reflex``: G = q_eff(α) + Gp, B = b + Gd (the linearised reflex at zero delay, docs/model.md §7);
     ``intrinsic``: G = q_eff(α), B = b (Bergmark's short-range stiffness and damping alone);
     ``none``: None (constant-tension actuators only)."""
     if mode is None:
@@ -250,7 +250,7 @@ def build_osim_model(model, alpha=None, *, name: str = "spine_ref_trunk",
         Ib = p.inertia_body[b]
         body = osim.Body(BODY_NAMES[b], float(p.masses[b]), osim.Vec3(*map(float, p.com_body[b])),
                          osim.Inertia(float(Ib[0]), float(Ib[1]), float(Ib[2])))
-        # display: the elliptic cylinder of SPEC §2 as an ellipsoid (la, lb, L/2) at the COM
+        # display: the elliptic cylinder of docs/model.md §2 as an ellipsoid (la, lb, L/2) at the COM
         f = osim.PhysicalOffsetFrame(f"{BODY_NAMES[b]}_com", body,
                                      osim.Transform(osim.Vec3(*map(float, p.com_body[b]))))
         body.addComponent(f)

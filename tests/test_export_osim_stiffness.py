@@ -109,7 +109,7 @@ def test_a_wrong_mapping_fails_the_eigen_check(thesis, k, what):
 
 def test_springs_carry_the_port_law(thesis):
     """Each <muscle>_stiffness spring at a perturbed state pulls with k·(l − x0) + c·l̇, with k, c
-    typed from SPEC §7 (fmax = 46 N/cm²·PCSA of the text transcription, x0 of the independent
+    typed from docs/model.md §7 (fmax = 46 N/cm²·PCSA of the text transcription, x0 of the independent
     legacy kinematics): k = (q + Gp)·fmax·α/x0, c = (b + Gd)·fmax·α/x0 — the sign, the units and
     the parsing of OpenSim's expression at once. Round-off: the expression's two products and
     sum at full precision, the length difference l − x0 of two path lengths (TOL_ML-sized, times
