@@ -410,6 +410,14 @@ def _run_start(problem, index, a0, method, opts, ev, As, bs, margin, ctol) -> St
     t0 = time.perf_counter()
     caught: list[str] = []
     n = problem.n_muscles
+    # a muscle with fmax = 0 (e.g. a group excluded by a zero PCSA) is inert: no force, no
+    # stiffness, no mass, so P and every constraint are flat in its α. Its α is fixed at 0
+    # (upper bound 0) rather than left free in a null direction, where the solver's path is
+    # arbitrary: scipy 1.17's SLSQP walked such directions to another local optimum from the
+    # same start (45.42 vs 38.43 W, test_excluded_muscle_zero_force_and_same_optimum).
+    fmax = getattr(problem, "fmax", None)
+    ub = np.ones(n) if fmax is None else np.where(np.asarray(fmax) == 0.0, 0.0, 1.0)
+    a0 = np.minimum(a0, ub)
     try:
         with warnings.catch_warnings(record=True) as wlist:
             warnings.simplefilter("always")
@@ -419,7 +427,7 @@ def _run_start(problem, index, a0, method, opts, ev, As, bs, margin, ctol) -> St
                     cons.insert(0, {"type": "eq", "fun": lambda a: As @ a - bs,
                                     "jac": lambda a: As})
                 res = so.minimize(ev.f, a0, jac=ev.g, method="SLSQP",
-                                  bounds=so.Bounds(np.zeros(n), np.ones(n)),
+                                  bounds=so.Bounds(np.zeros(n), ub),
                                   constraints=cons, options=opts)
                 status, nit = int(res.status), int(getattr(res, "nit", 0))
             else:
@@ -444,7 +452,7 @@ def _run_start(problem, index, a0, method, opts, ev, As, bs, margin, ctol) -> St
                     return done
 
                 res = so.minimize(ev.f, a0, jac=ev.g, hess=ev.hess, method="trust-constr",
-                                  bounds=so.Bounds(np.zeros(n), np.ones(n)),
+                                  bounds=so.Bounds(np.zeros(n), ub),
                                   constraints=cons, callback=_kkt,
                                   options=dict(opts, gtol=0.0))
                 status, nit = int(res.status), int(getattr(res, "nit", 0))

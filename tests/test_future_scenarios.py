@@ -11,7 +11,7 @@ import pytest
 from spine_ref.errors import SpineRefInputError
 from spine_ref.ivd_calcs import ivd_calcs
 from spine_ref.kinematics import kinematics
-from spine_ref.optimize import optimize
+from spine_ref.optimize import evaluate_point, optimize
 from spine_ref.spine_main import (LoadSpec, Posture, Scenario, build_problem, loads_E,
                                   scenario_model, scenario_reference)
 
@@ -269,9 +269,15 @@ def test_exclusion_removes_the_group_from_every_part(exclusion):
 def test_excluded_muscle_zero_force_and_same_optimum(exclusion):
     """The model without latissimus dorsi and the full model with its fmax = 0 (started at α = 0
     there, the same starts elsewhere) reach the same optimum: zero force in the excluded
-    muscles, and every other result within the solver tolerances (P to 1e−6 relative, α to 1e−6,
-    the spectral abscissa to 2e−6 — twice the constraint tolerance; measured 3e−12, 2e−11,
-    3e−10: the two problems are the same numbers, the iterations the same up to round-off)."""
+    muscles, the same power (1e−6 relative, the solver's tolerance), and each solution lies in
+    the other problem's optimal set — feasible there (evaluate_point: bounds, equilibrium,
+    stability) at that same power and spectral abscissa. α and the spectral abscissa are not
+    compared between the two solutions: the optimum is not unique in α (flat directions at equal
+    power, as issue 20 found for the goldens) and the stability constraint is not active (max
+    Re λ ≈ −2.19 1/s); measured with scipy 1.17's SLSQP: P equal to 2e−10 relative, α apart by
+    up to 4e−5, max Re λ by 1.2e−5 1/s. The inert α of an fmax = 0 muscle
+    is fixed at 0 by optimize (left free, scipy 1.17's SLSQP walked that null direction to
+    another local optimum, 45.42 vs 38.43 W)."""
     sc, m_ex, p_ex, full, lat, m_z, p_z = exclusion
     X = np.random.default_rng(1).uniform(0, 1, (1, p_ex.n_muscles))
     Xz = np.zeros((1, full.n_muscles))
@@ -279,7 +285,14 @@ def test_excluded_muscle_zero_force_and_same_optimum(exclusion):
     o_ex = optimize(p_ex, start_points=X)
     o_z = optimize(p_z, start_points=Xz)
     assert o_ex.success and o_z.success
-    assert np.all(o_z.forces[lat] == 0.0)
+    assert np.all(o_z.forces[lat] == 0.0) and np.all(o_z.alpha[lat] == 0.0)
     assert abs(o_ex.power - o_z.power) <= 1e-6 * o_z.power
-    assert np.max(np.abs(o_ex.alpha - o_z.alpha[~lat])) <= 1e-6
-    assert abs(o_ex.max_real_eigenvalue - o_z.max_real_eigenvalue) <= 2e-6
+    lifted = np.zeros(full.n_muscles)
+    lifted[~lat] = o_ex.alpha
+    for prob, a, o in ((p_z, lifted, o_ex), (p_ex, o_z.alpha[~lat], o_z)):
+        pt = evaluate_point(prob, a)
+        assert pt["feasible"]
+        # the same numbers up to round-off: P to 1e-12 relative; the spectral abscissa (not
+        # active here, −2.19 1/s) to 1e-9 1/s, ~1e3·eps·‖J‖ of an eigenvalue of J(α)
+        assert abs(pt["power"] - o.power) <= 1e-12 * o.power
+        assert abs(pt["max_real_eigenvalue"] - o.max_real_eigenvalue) <= 1e-9
