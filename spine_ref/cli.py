@@ -28,21 +28,34 @@ def _progress(msg: str):
     print(msg, file=sys.stderr, flush=True)
 
 
+#: where a partial verify (--only, --candidate) writes when --out is not given: never over the
+#: repository's tracked full report (issue 19)
+PARTIAL_REPORT_DIR = "results/verify"
+
+
+def _verify_out(args) -> str:
+    """--out as given; else "." for a full run of spine_ref's own tasks and PARTIAL_REPORT_DIR
+    for a partial one (--only or --candidate)."""
+    if args.out is not None:
+        return args.out
+    return PARTIAL_REPORT_DIR if (args.only or getattr(args, "candidate", None)) else "."
+
+
 def cmd_verify(args) -> int:
     from verification_tasks.registry import all_tasks, run_all
 
     from .oracle import resolve_only
-    from .report import _summary, write_markdown, write_xlsx
+    from .report import _summary, write_report
 
     only = resolve_only(args.only)   # an unknown id is an error before anything runs or is written
+    out = _verify_out(args)
     if getattr(args, "candidate", None):
-        return _compare_and_report(args.candidate, only, args.out, args.markdown, args.xlsx,
+        return _compare_and_report(args.candidate, only, out, args.markdown, args.xlsx,
                                    allow_missing=getattr(args, "allow_missing", False))
-    out = _check_report_destination(args.out, args.markdown, args.xlsx)
+    out = _check_report_destination(out, args.markdown, args.xlsx)
     tasks = all_tasks()
     results = run_all(only=only, candidate=None, progress=_progress)
-    md = write_markdown(results, tasks, out / args.markdown, candidate="spine_ref")
-    xl = write_xlsx(results, tasks, out / args.xlsx, candidate="spine_ref")
+    md, xl, _ = write_report(results, tasks, out, args.markdown, args.xlsx, candidate="spine_ref")
     bad = [r for r in results if not r.ok and r.status != "not implemented"]
     # the report's own categories (report._summary), so console and report say the same
     print(f"{len(results)} tasks: {_summary(results)}")
@@ -80,7 +93,7 @@ def _compare_and_report(directory, only, out, markdown, xlsx, *, allow_missing=F
     from verification_tasks.registry import all_tasks
 
     from . import oracle
-    from .report import write_markdown, write_xlsx
+    from .report import write_report
 
     oracle.candidate_base(directory)          # a missing directory is an error, not "0 failed"
     _check_report_destination(out, markdown, xlsx)
@@ -94,9 +107,7 @@ def _compare_and_report(directory, only, out, markdown, xlsx, *, allow_missing=F
     if stray:
         name += f"; files of no known task ignored: {', '.join(stray)}"
     tasks = all_tasks()
-    outd = Path(out)
-    md = write_markdown(results, tasks, outd / markdown, candidate=name)
-    xl = write_xlsx(results, tasks, outd / xlsx, candidate=name)
+    md, xl, _ = write_report(results, tasks, out, markdown, xlsx, candidate=name)
     for r in results:
         if not r.ok and not (allow_missing and r.status == oracle.NOT_PROVIDED):
             print(f"  {r.task_id}: {r.status}: {_why(r)}")
@@ -280,12 +291,18 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     v = sub.add_parser("verify", help="run the 33 verification tasks and write the report")
-    v.add_argument("--out", default=".", help="folder for VERIFICATION.md and the .xlsx (default .)")
+    v.add_argument("--out", default=None,
+                   help="folder for VERIFICATION.md, the .xlsx and the run information "
+                        "VERIFICATION.run.json (default: . for a full run; "
+                        f"{PARTIAL_REPORT_DIR} for a partial one, --only or --candidate, so it "
+                        "never replaces the repository's full report)")
     v.add_argument("--markdown", default="VERIFICATION.md")
     v.add_argument("--xlsx", default="verification_report.xlsx")
-    v.add_argument("--only", nargs="+", metavar="TASK", help="only these task ids, e.g. 4.1 9.3a")
+    v.add_argument("--only", nargs="+", metavar="TASK", help="only these task ids, e.g. 4.1 9.3a (a partial report: written "
+                        f"to {PARTIAL_REPORT_DIR} unless --out is given)")
     v.add_argument("--candidate", metavar="DIR",
-                   help="check another implementation's exported outputs instead of spine_ref's")
+                   help="check another implementation's exported outputs instead of spine_ref's "
+                        f"(report written to {PARTIAL_REPORT_DIR} unless --out is given)")
     v.add_argument("--allow-missing", action="store_true",
                    help="(with --candidate) a partial candidate: tasks without files are reported "
                         "'not provided' and do not make the exit status non-zero")

@@ -52,6 +52,11 @@ def _region(text: str, name: str, new: str | None = None):
     return text[:m.start(2)] + new + text[m.end(2):]
 
 
+def _cells(line: str) -> list[str]:
+    """The cells of a markdown table row; ``\\|`` is a pipe inside a cell (spine_ref.report)."""
+    return [c.strip() for c in re.split(r"(?<!\\)\|", line.strip()[1:-1])]
+
+
 def verification_verdicts(md: str) -> list[tuple[str, str]]:
     """(task id, verdict) of every row of the task table of a VERIFICATION.md (the first table,
     columns spine_ref.report.COLUMNS), in the report's order. A row that does not split into those
@@ -61,7 +66,7 @@ def verification_verdicts(md: str) -> list[tuple[str, str]]:
 
     lines = md.splitlines()
     head = next((i for i, ln in enumerate(lines)
-                 if ln.startswith("|") and [c.strip() for c in ln.strip("|").split("|")] == COLUMNS),
+                 if ln.startswith("|") and _cells(ln) == COLUMNS),
                 None)
     if head is None:
         raise SystemExit("VERIFICATION.md has no task table (header " + " | ".join(COLUMNS) + ")")
@@ -69,7 +74,7 @@ def verification_verdicts(md: str) -> list[tuple[str, str]]:
     for ln in lines[head + 2:]:
         if not ln.startswith("|"):
             break
-        cells = [c.strip() for c in ln.strip().strip("|").split("|")]
+        cells = _cells(ln)
         if len(cells) != len(COLUMNS):
             raise SystemExit(f"VERIFICATION.md task table: row does not have {len(COLUMNS)} "
                              f"cells: {ln[:80]}")

@@ -89,7 +89,10 @@ def compare(name: str, candidate, reference, tol: float, tol_reason: str, *,
         scale = float(np.abs(r).max()) or 1.0
         err = err / scale
     where = np.unravel_index(int(diff.argmax()), diff.shape)
-    d = detail or f"largest at index {tuple(int(i) for i in where)} of shape {c.shape}"
+    # where the largest error sits is told only when it is above a tenth of the tolerance: below,
+    # it is round-off's choice, and would make the report differ between machines (issue 19)
+    d = detail or (f"largest at index {tuple(int(i) for i in where)} of shape {c.shape}"
+                   if err * 10.0 > tol else f"shape {c.shape}")
     return CheckResult(name, err, tol, tol_reason, bool(err <= tol), d, rel)
 
 
