@@ -51,31 +51,56 @@ def diff_arrays(old: dict, new: dict) -> list[str]:
     return lines
 
 
+def same_arrays(old: dict, new: dict) -> bool:
+    """The same names, shapes, kinds and values (NaN equal to NaN): nothing to rewrite."""
+    if set(old) != set(new):
+        return False
+    for k in old:
+        a, b = np.asarray(old[k]), np.asarray(new[k])
+        if a.shape != b.shape or a.dtype.kind != b.dtype.kind:
+            return False
+        if not np.array_equal(a, b, equal_nan=a.dtype.kind in "fc"):
+            return False
+    return True
+
+
 def regenerate(only=None, progress=print) -> list[str]:
     """Recompute the goldens of every implemented task (or ``only`` those), write them
     atomically and return a description of what changed. An unknown id in ``only`` is a
     :class:`~spine_ref.errors.SpineRefInputError` naming it and the known ids, raised before
-    anything is computed or written (the check of ``verify --only``, :func:`oracle.resolve_only`)."""
+    anything is computed or written (the check of ``verify --only``, :func:`oracle.resolve_only`).
+
+    A golden whose arrays are unchanged is not rewritten (an .npz written again differs in its
+    zip times, hence its SHA-256), and when no golden changed the manifest is not rewritten
+    either: its date and "generated_by" say when and how the goldens last changed (issue 19)."""
     from verification_tasks.registry import Context, all_tasks
 
     only = resolve_only(only)
     ctx = Context()
     manifest = read_manifest()
     changes = []
+    written = False
     tasks = [t for t in all_tasks() if t.implemented and (only is None or t.id in only)]
     for i, t in enumerate(tasks, 1):
         progress(f"[{i}/{len(tasks)}] golden for task {t.id}")
         new = {k: np.asarray(v) for k, v in t.outputs_fn(ctx).items()}
         p = golden_path(t.id)
+        entry = manifest["tasks"].get(t.id)
         if p.exists():
-            d = diff_arrays(load_arrays(p), new)
-            if d:
-                changes.append(f"task {t.id}:\n" + "\n".join(d))
+            old = load_arrays(p)
+            if same_arrays(old, new) and entry is not None and entry.get("sha256") == sha256(p):
+                continue
+            d = diff_arrays(old, new)
+            changes.append(f"task {t.id}:\n" + "\n".join(d) if d else
+                           f"task {t.id}: dtype or manifest entry changed")
         else:
             changes.append(f"task {t.id}: new golden file")
         save_arrays(p, new, "npz")
+        written = True
         manifest["tasks"][t.id] = {"file": p.name, "sha256": sha256(p),
                                    "arrays": {k: list(v.shape) for k, v in new.items()}}
+    if not written:
+        return changes
     manifest.update({
         "generated_by": "spine-ref golden --regenerate" + (f" --only {' '.join(only)}" if only else ""),
         "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
