@@ -39,17 +39,20 @@ from spine_ref.errors import SpineRefInputError
 
 __all__ = ["DDESolution", "solve_dde", "StitchedSolution", "deadline"]
 
-#: (monotonic deadline, exception type, budget s) of the enclosing :func:`deadline`, per thread.
+#: (deadline on ``clock``, exception type, budget s, clock) of the enclosing :func:`deadline`,
+#: per thread.
 _DEADLINE: contextvars.ContextVar = contextvars.ContextVar("spine_ref_dde_deadline", default=None)
 
 
 @contextlib.contextmanager
-def deadline(seconds: float, exc_type: type = TimeoutError):
+def deadline(seconds: float, exc_type: type = TimeoutError,
+             clock: Callable[[], float] = time.monotonic):
     """Cooperative time limit for :func:`solve_dde`: inside the block, the solver raises
-    ``exc_type`` at the first step after ``seconds`` of wall-clock time. Used by the verification
-    registry where a signal-based alarm is unavailable (not the main thread); it never changes a
-    result that finishes in time."""
-    token = _DEADLINE.set((time.monotonic() + float(seconds), exc_type, float(seconds)))
+    ``exc_type`` at the first step after ``seconds`` on ``clock`` (default wall-clock time; the
+    verification registry passes ``time.thread_time``, the CPU time of the calling thread). Used
+    by the verification registry where a signal-based alarm is unavailable (not the main thread);
+    it never changes a result that finishes in time."""
+    token = _DEADLINE.set((clock() + float(seconds), exc_type, float(seconds), clock))
     try:
         yield
     finally:
@@ -58,7 +61,7 @@ def deadline(seconds: float, exc_type: type = TimeoutError):
 
 def _check_deadline() -> None:
     d = _DEADLINE.get()
-    if d is not None and time.monotonic() > d[0]:
+    if d is not None and d[3]() > d[0]:
         raise d[1](f"time budget of {d[2]:g} s exceeded (cooperative deadline in solve_dde)")
 
 METHODS = {"RK45": RK45, "RK23": RK23, "DOP853": DOP853, "Radau": Radau, "BDF": BDF,

@@ -1,14 +1,23 @@
-"""Time budgets of the verification tasks (issue 13): a task running past its budget is an
-"error" result with the reason and where it stopped — never a hang; in the main thread by the
-SIGALRM alarm, elsewhere by the cooperative deadline of the DDE solver."""
+"""Time budgets of the verification tasks (issue 13; CPU time since issue 19): a task running past
+its budget is an "error" result with the reason and where it stopped — never a hang; in the main
+thread by the SIGPROF CPU-time timer (and a ten times looser SIGALRM wall-clock hang guard),
+elsewhere by the cooperative deadline of the DDE solver on the thread's CPU clock. The verdict does
+not depend on the machine's load: a task starved of CPU by competing processes keeps its verdict."""
+import json
+import os
 import signal
+import subprocess
+import sys
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 
-from verification_tasks.registry import (BUDGETS, DEFAULT_BUDGET_S, ERROR, Context, Task,
-                                         all_tasks, check, evaluate, time_limit)
+from verification_tasks.registry import (BUDGETS, DEFAULT_BUDGET_S, ERROR, PASS, Context, Task,
+                                         all_tasks, check, evaluate, time_limit, wall_guard_s)
+
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def _task(outputs_fn):
@@ -30,8 +39,88 @@ def test_every_task_has_a_budget():
 def test_runaway_task_is_an_error_within_its_budget():
     t0 = time.monotonic()
     r = evaluate(_task(_spin), Context(), budget_s=0.3)
-    assert time.monotonic() - t0 < 3.0
+    assert time.monotonic() - t0 < wall_guard_s(0.3) + 2.0     # the hang guard at the latest
     assert r.status == ERROR and "time budget" in r.message and "_spin" in r.message, r.message
+    assert r.cpu_seconds >= 0.25 or "hang guard" in r.message, (r.cpu_seconds, r.message)
+
+
+def _sleep(ctx):
+    time.sleep(1.0)        # waits without computing: costs no CPU time
+    return {}
+
+
+def test_the_budget_is_cpu_time_not_wall_clock():
+    """1 s of waiting is within a 0.5 s CPU budget (a wall-clock budget fails this)."""
+    r = evaluate(_task(_sleep), Context(), budget_s=0.5)
+    assert r.status == PASS, r.message
+    assert r.seconds >= 1.0 and r.cpu_seconds < 0.5
+
+
+def test_a_task_waiting_forever_is_stopped_by_the_wall_clock_guard():
+    def wait(ctx):
+        while True:
+            time.sleep(0.05)
+    t0 = time.monotonic()
+    r = evaluate(_task(wait), Context(), budget_s=0.1)      # guard: 10 × 0.1 s = 1 s of wall time
+    assert r.status == ERROR and "hang guard" in r.message and "wait" in r.message, r.message
+    assert 0.9 <= time.monotonic() - t0 < 10.0
+
+
+_LOADED = """
+import json, os, sys, time
+import spine_ref.dde  # noqa: F401  (imported before the clock starts: the task is the loop below)
+from verification_tasks import registry
+from verification_tasks.registry import Context, Task, check, evaluate
+
+def burn(ctx):                      # a fixed amount of CPU work: 0.1 s of this process's CPU
+    c0 = time.process_time()
+    while time.process_time() - c0 < 0.1:
+        sum(range(1000))
+    return {}
+
+t = Task("1.1", reference="test", kind="identity/property", outputs_fn=burn)
+t.checks_fn = lambda ctx, out: [check("x", 0.0, 1.0, "test")]
+registry.WALL_GUARD_FACTOR = 1000.0  # this test is about the CPU budget, not the hang guard
+os.sched_setaffinity(0, {CPU})
+os.nice(5)                          # below the competing busy loops' priority
+print("ready", flush=True)
+sys.stdin.readline()                # the busy loops run from here on
+r = evaluate(t, Context(), budget_s=BUDGET)
+print(json.dumps({"status": r.status, "wall": r.seconds, "cpu": getattr(r, "cpu_seconds", None),
+                  "message": r.message}))
+"""
+
+
+def test_same_verdict_under_a_competing_cpu_load():
+    """Three busy-loop processes share one core with the task (which runs at a lower priority),
+    so the task gets at most a quarter of the core: its wall time exceeds its budget — a
+    wall-clock budget would make it an error — while its CPU time, and so its verdict, stay the
+    same."""
+    if not hasattr(os, "sched_setaffinity"):
+        import pytest
+        pytest.skip("needs os.sched_setaffinity (Linux)")
+    cpu = min(os.sched_getaffinity(0))
+    budget = 0.3
+    spin = f"import os\nos.sched_setaffinity(0, {{{cpu}}})\nwhile True: pass\n"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    code = _LOADED.replace("CPU", str(cpu)).replace("BUDGET", str(budget))
+    child = subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, env=env, text=True,
+                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    spinners = []
+    try:
+        assert child.stdout.readline().strip() == "ready"      # imports done, pinned, niced
+        spinners = [subprocess.Popen([sys.executable, "-c", spin]) for _ in range(3)]
+        time.sleep(0.5)                                         # the busy loops are running
+        stdout, stderr = child.communicate("go\n", timeout=180)
+    finally:
+        for p in spinners + [child]:
+            p.kill()
+            p.wait()
+    assert child.returncode == 0, stderr
+    r = json.loads(stdout.strip().splitlines()[-1])
+    assert r["status"] == PASS, r["message"]
+    assert r["wall"] > budget, f"the load did not starve the task ({r}): the test proves nothing"
+    assert r["cpu"] < budget
 
 
 def test_enclosing_alarm_is_restored():
@@ -52,7 +141,7 @@ def test_enclosing_alarm_is_restored():
 def test_outside_main_thread_the_dde_solver_stops_at_the_deadline():
     from spine_ref.dde import solve_dde
 
-    def runaway(ctx):      # τ = 1e−6 s over 100 s: ≥ 1e8 steps
+    def runaway(ctx):      # τ = 1e−6 s over 100 s: ≥ 1e8 steps (of CPU time, on the thread's clock)
         return {"x": solve_dde(lambda t, x, xd: -xd, (0.0, 100.0), [1.0], 1e-6).y}
 
     box = {}

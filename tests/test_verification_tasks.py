@@ -7,7 +7,7 @@ it is listed as "not implemented" in the report, never as passed.
 import pytest
 
 from spine_ref.optimize import _BlasThreads, _openblas_thread_setters
-from verification_tasks.registry import Context, all_tasks, evaluate
+from verification_tasks.registry import Context, all_tasks, evaluate, wall_guard_s
 
 _CTX = Context()
 
@@ -33,7 +33,9 @@ def _params():
         marks = [getattr(pytest.mark, f"task_{t.group}"), getattr(pytest.mark, t.marker)]
         if t.slow:
             marks.append(pytest.mark.slow)
-        marks.append(pytest.mark.timeout(t.budget_s + 60))
+        # pytest-timeout is wall-clock: the task's own hang guard (registry.wall_guard_s, 10× its
+        # CPU budget) + 60 s, so that a loaded machine slows the test down but never fails it
+        marks.append(pytest.mark.timeout(wall_guard_s(t.budget_s) + 60))
         yield pytest.param(t, id=t.id, marks=marks)
 
 

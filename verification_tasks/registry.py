@@ -173,8 +173,9 @@ class Task:
 
     @property
     def budget_s(self) -> float:
-        """Wall-clock budget of the task in seconds (:data:`BUDGETS`, else
-        :data:`DEFAULT_BUDGET_S`); exceeding it makes the task an ``error``."""
+        """CPU-time budget of the task in seconds (:data:`BUDGETS`, else
+        :data:`DEFAULT_BUDGET_S`); exceeding it (or the far looser wall-clock hang guard,
+        :func:`wall_guard_s`) makes the task an ``error``."""
         return BUDGETS.get(self.id, DEFAULT_BUDGET_S)
 
     def checks(self, fn):
@@ -205,7 +206,8 @@ class TaskResult:
     status: str
     checks: list = field(default_factory=list)
     message: str = ""
-    seconds: float = 0.0
+    seconds: float = 0.0        # wall-clock time of the task
+    cpu_seconds: float = 0.0    # CPU time of the process during the task (its budget's clock)
 
     @property
     def max_error(self) -> float | None:
@@ -235,16 +237,28 @@ class TaskResult:
 
 # ---------------------------------------------------------------------------------------------
 # time budgets
-#: Per-task wall-clock budgets, s, for a task run alone in a fresh Context (so including the
-#: shared work it memoises: the four optimisations of 12.2, the delay margins and simulations of
-#: 15.1 and 16.1). Measured alone on the 2-core project machine under ``nice -n 10`` with other
-#: jobs running: 12.2 ≈ 20 s (72 s with three processes on the two cores), 15.1 ≈ 65 s
-#: (89 s), 16.1 ≈ 90 s alone, every other task ≤ 5 s. A budget is ≈ 4× the time measured under
-#: load, at least 60 s. A wrong port that makes a task run away (a τm of 1e−5 s makes the 5 s
-#: delay simulation take ~10⁶ steps) is an ``error`` with the reason, never a hang.
+#: Per-task budgets of CPU time of the verifying process, s (ITIMER_PROF: user + system time of
+#: all its threads), for a task run alone in a fresh Context (so including the shared work it
+#: memoises: the four optimisations of 12.2, the delay margins and simulations of 15.1 and 16.1).
+#: CPU time, unlike wall-clock time, does not grow when other processes compete for the cores, so
+#: a verdict never depends on the machine's load (issue 19; wall-clock budgets turned a
+#: CPU-starved verify into error verdicts). The values were set as wall-clock budgets, ≈ 4× the
+#: wall time of the task under load (12.2 72 s, 15.1 89 s, 16.1 ~90 s, the others ≤ 5 s), at
+#: least 60 s; as CPU budgets they are looser still (CPU time ≤ wall time with one BLAS thread).
+#: A wrong port that makes a task run away (a τm of 1e−5 s makes the 5 s delay simulation take
+#: ~10⁶ steps) is an ``error`` with the reason, never a hang.
 DEFAULT_BUDGET_S = 60.0
 BUDGETS: dict[str, float] = {"12.2": 300.0, "12.5": 300.0, "12.6": 300.0, "15.1": 600.0,
                              "16.1": 900.0}
+#: The wall-clock hang guard is this many times the CPU budget: it stops only a task that waits
+#: without computing (a lock, a dead pipe), and is far looser than the CPU budget so that a
+#: process getting a tenth of a core still finishes on its CPU budget.
+WALL_GUARD_FACTOR = 10.0
+
+
+def wall_guard_s(budget_s: float) -> float:
+    """The wall-clock hang guard of a task with CPU budget ``budget_s``, s."""
+    return WALL_GUARD_FACTOR * budget_s
 
 
 class TaskTimeout(BaseException):
@@ -253,17 +267,48 @@ class TaskTimeout(BaseException):
 
 
 @contextlib.contextmanager
-def time_limit(seconds: float):
-    """Interrupt the block after ``seconds`` of wall-clock time with :class:`TaskTimeout`.
+def _itimer(which, signum, seconds: float, message: str):
+    """Arm interval timer ``which`` (delivering ``signum``) to raise :class:`TaskTimeout` after
+    ``seconds``; an enclosing timer of the same kind that would fire first is left alone, a later
+    one is re-armed with its remaining time afterwards."""
+    prev_remaining, prev_interval = signal.getitimer(which)
+    if 0 < prev_remaining <= seconds:       # the enclosing timer fires first: let it
+        yield
+        return
+    clock = time.monotonic if which == signal.ITIMER_REAL else time.process_time
+    t0 = clock()
 
-    Mechanism: a SIGALRM timer (``signal.setitimer``) in the main thread — it interrupts any
-    Python code between two bytecodes, wherever the task hangs (the DDE solver, a scipy
-    optimiser, a Python loop), without each long loop having to cooperate; a single BLAS/LAPACK
-    call is not interrupted, but each one here takes milliseconds. An enclosing timer (e.g.
-    pytest-timeout's, which uses the same signal) is respected: if it would fire first it is left
-    alone, else it is re-armed with its remaining time afterwards. Outside the main thread (no
-    signals there) the cooperative deadline of :func:`spine_ref.dde.deadline` — checked at every
-    step of the DDE solver, where the runaway cases spend their time — is used instead."""
+    def _alarm(signum, frame):
+        raise TaskTimeout(message)
+
+    prev_handler = signal.signal(signum, _alarm)
+    signal.setitimer(which, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(which, 0)
+        signal.signal(signum, prev_handler)
+        if prev_remaining > 0:
+            left = prev_remaining - (clock() - t0)
+            signal.setitimer(which, max(left, 1e-3), prev_interval)
+
+
+@contextlib.contextmanager
+def time_limit(seconds: float, wall_s: float | None = None):
+    """Interrupt the block with :class:`TaskTimeout` after ``seconds`` of CPU time of this
+    process, or after ``wall_s`` (default :func:`wall_guard_s`) of wall-clock time, whichever
+    comes first.
+
+    Mechanism: in the main thread two interval timers — ``ITIMER_PROF`` (SIGPROF, counts the
+    process's user + system CPU time) for the budget and ``ITIMER_REAL`` (SIGALRM) for the hang
+    guard. A signal interrupts any Python code between two bytecodes, wherever the task hangs (the
+    DDE solver, a scipy optimiser, a Python loop), without each long loop having to cooperate; a
+    single BLAS/LAPACK call is not interrupted, but each one here takes milliseconds. Enclosing
+    timers (pytest-timeout's SIGALRM, a profiler's SIGPROF) are respected: if one would fire first
+    it is left alone, else it is re-armed with its remaining time afterwards. Outside the main
+    thread (no signals there) the cooperative deadline of :func:`spine_ref.dde.deadline` on the
+    thread's CPU clock — checked at every step of the DDE solver, where the runaway cases spend
+    their time — is used instead."""
     from spine_ref.dde import deadline
 
     if seconds is None or not math.isfinite(seconds) or seconds <= 0:
@@ -271,28 +316,15 @@ def time_limit(seconds: float):
         return
     if threading.current_thread() is not threading.main_thread() or not hasattr(signal,
                                                                                  "setitimer"):
-        with deadline(seconds, TaskTimeout):
+        with deadline(seconds, TaskTimeout, clock=time.thread_time):
             yield
         return
-    t0 = time.monotonic()
-    prev_remaining, prev_interval = signal.getitimer(signal.ITIMER_REAL)
-    if 0 < prev_remaining <= seconds:       # the enclosing timer fires first: let it
+    wall = wall_guard_s(seconds) if wall_s is None else wall_s
+    with _itimer(signal.ITIMER_REAL, signal.SIGALRM, wall,
+                 f"wall-clock hang guard of {wall:g} s exceeded (CPU-time budget {seconds:g} s)"), \
+            _itimer(signal.ITIMER_PROF, signal.SIGPROF, seconds,
+                    f"CPU-time budget of {seconds:g} s exceeded"):
         yield
-        return
-
-    def _alarm(signum, frame):
-        raise TaskTimeout(f"time budget of {seconds:g} s exceeded")
-
-    prev_handler = signal.signal(signal.SIGALRM, _alarm)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, prev_handler)
-        if prev_remaining > 0:
-            left = prev_remaining - (time.monotonic() - t0)
-            signal.setitimer(signal.ITIMER_REAL, max(left, 1e-3), prev_interval)
 
 
 _REGISTRY: dict[str, Task] = {}
@@ -372,24 +404,28 @@ def evaluate(t: Task, ctx: Context, outputs: dict | None = None,
         if t.group in _IMPORT_ERRORS:
             return TaskResult(t.id, ERROR, message=_IMPORT_ERRORS[t.group])
         return TaskResult(t.id, NOT_IMPLEMENTED, message="no code for this task yet")
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     budget = t.budget_s if budget_s is None else budget_s
     try:
         with time_limit(budget):
             out = t.outputs_fn(ctx) if outputs is None else outputs
             checks = list(t.checks_fn(ctx, out))
     except TaskTimeout as exc:
-        dt = time.perf_counter() - t0
+        dt, dc = time.perf_counter() - t0, time.process_time() - c0
         where = [f for f in traceback.extract_tb(exc.__traceback__) if f.name != "_alarm"][-3:]
         loc = "; ".join(f"{f.name} ({f.filename.rsplit('/', 1)[-1]}:{f.lineno})" for f in where)
-        return TaskResult(t.id, ERROR, message=f"time budget exceeded: {exc} (ran {dt:.1f} s; "
-                          f"interrupted in {loc})", seconds=dt)
+        # the times of the run are in the run information (report.run_info), not in the message:
+        # the report stays a function of the results
+        return TaskResult(t.id, ERROR, message=f"time budget exceeded: {exc} (interrupted in "
+                          f"{loc})", seconds=dt, cpu_seconds=dc)
     except Exception as exc:  # reported, not raised: one broken task must not hide the rest
         return TaskResult(t.id, ERROR, message=f"{type(exc).__name__}: {exc}\n"
-                          + traceback.format_exc(limit=6), seconds=time.perf_counter() - t0)
-    dt = time.perf_counter() - t0
+                          + traceback.format_exc(limit=6), seconds=time.perf_counter() - t0,
+                          cpu_seconds=time.process_time() - c0)
+    dt, dc = time.perf_counter() - t0, time.process_time() - c0
     if not checks:
-        return TaskResult(t.id, ERROR, message="task produced no checks", seconds=dt)
+        return TaskResult(t.id, ERROR, message="task produced no checks", seconds=dt,
+                          cpu_seconds=dc)
     all_ok = all(c.passed for c in checks)
     failing = [c for c in checks if not c.passed]
     if failing and all(c.name.startswith("[pending]") for c in failing):
@@ -402,7 +438,8 @@ def evaluate(t: Task, ctx: Context, outputs: dict | None = None,
         status = LEGACY_UNAVAILABLE
     else:
         status = PASS
-    return TaskResult(t.id, status, checks, message=t.legacy_note, seconds=dt)
+    return TaskResult(t.id, status, checks, message=t.legacy_note, seconds=dt,
+                      cpu_seconds=dc)
 
 
 def run_all(ctx: Context | None = None, *, only: list[str] | None = None,
