@@ -46,6 +46,7 @@ from pathlib import Path
 import numpy as np
 
 from spine_ref.errors import SpineRefInputError
+from spine_ref.file_limits import check_file_size, check_xlsx
 
 __all__ = [
     "MuscleFile", "load_musclefile", "default_musclefile_path", "geometric_slot_order",
@@ -184,6 +185,7 @@ def _open_workbook(path: Path):
 
     if not path.exists():
         raise SpineRefInputError("file not found", file=str(path))
+    check_xlsx(path)   # zip bomb, DTD/entity declarations: refused before openpyxl parses
     try:
         return openpyxl.load_workbook(path, read_only=True, data_only=True)
     except Exception as exc:  # zip/XML errors of a non-xlsx file
@@ -203,6 +205,7 @@ _SHEET_CACHE_MAX = 32
 def _sheet_values(path: Path, sheet: str) -> tuple[tuple, ...]:
     """All rows of ``sheet`` as tuples of cell values (openpyxl ``values_only``), cached by the
     file's content hash (see ``_SHEET_CACHE``). Raises SpineRefInputError like a fresh read."""
+    check_file_size(path, what=".xlsx workbook")   # before the whole file is read to hash it
     try:
         digest = hashlib.sha256(path.read_bytes()).hexdigest()
     except OSError:

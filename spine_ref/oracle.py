@@ -43,6 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import SpineRefInputError
+from .file_limits import check_mat, check_npz, read_json
 from .report import atomic_write
 
 FORMATS = ("npz", "mat", "json")
@@ -245,15 +246,17 @@ def load_arrays(path: Path) -> dict:
     try:
         if kind == "mat":
             from scipy.io import loadmat
+            check_mat(path)     # declared sizes and compressed parts bounded before loadmat
             m = loadmat(path, squeeze_me=False, chars_as_strings=True)
             return {k: _from_mat(k, v, path) for k, v in m.items() if not k.startswith("__")}
         if kind == "json":
-            data = json.loads(path.read_text(encoding="utf-8"))
+            data = read_json(path, what="candidate .json")   # size limit, nesting depth
             if not isinstance(data, dict):
                 raise OracleFileError(f"{path.name}: expected a JSON object of named arrays, got "
                                       f"{type(data).__name__}")
             return {k: _from_json(k, v, path) for k, v in data.items()}
         if kind == "npz":
+            check_npz(path)     # zip bomb, declared array sizes: before np.load allocates
             with open(path, "rb") as fh:   # own handle: np.load leaks it on a bad zip
                 z = np.load(fh, allow_pickle=False)
                 if not hasattr(z, "files"):
@@ -263,6 +266,11 @@ def load_arrays(path: Path) -> dict:
                     return {k: z[k] for k in z.files}
     except OracleFileError:
         raise
+    except SpineRefInputError as exc:      # a limit of spine_ref.file_limits
+        raise OracleFileError(f"{path.name}: {exc.message}") from None
+    except RecursionError:
+        raise OracleFileError(f"{path.name}: nested too deeply to be an array of numbers "
+                              "or strings") from None
     except (OSError, ValueError, TypeError, KeyError, EOFError, zipfile.BadZipFile,
             NotImplementedError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]

@@ -55,6 +55,12 @@ from .errors import SpineRefInputError
 from .sweepstore import canonical_json, code_version, export_rows, open_store, point_key
 
 METHODS = ("grid", "random", "lhs", "morris", "sobol")
+#: The largest design a sweep may ask for, in scenarios (design points): refused above it, before
+#: the design is built (issue 19: a spec asking for 10⁹ scenarios would build a design matrix of
+#: 8·10⁹·k bytes). At ≥ 1 s per scenario, 10⁶ are ≥ 6 days on 2 cores — past any study here (the
+#: largest committed sweep, a 1000-trajectory Morris over 6 factors, is 7000 points); the design
+#: is then ≤ 8·k MB.
+MAX_POINTS = 1_000_000
 #: scalar results of a scenario row (units: W, N, s, 1/s, 1, —, N·m)
 SCENARIO_OUTPUTS = ("power_W", "muscle_force_N", "tau_m_s", "max_re_lambda", "stable")
 
@@ -94,6 +100,29 @@ class SweepSpec:
     seed: int = 0
     outputs: tuple[str, ...] = SCENARIO_OUTPUTS
     source: str = "<dict>"
+
+    @property
+    def n_points(self) -> int:
+        """The number of design points (scenarios) the design asks for, computed without building
+        it: grid Π levels; Morris n·(k + 1); Sobol (first and total order) n·(k + 2); random and
+        LHS n."""
+        k = len(self.factors)
+        if self.method == "grid":
+            return math.prod(len(f.levels) if f.levels else self.levels for f in self.factors)
+        if self.method == "morris":
+            return self.n * (k + 1)
+        if self.method == "sobol":
+            return self.n * (k + 2)
+        return self.n
+
+    def check_size(self) -> None:
+        """Refuse a design of more than :data:`MAX_POINTS` scenarios, naming the spec."""
+        n = self.n_points
+        if n > MAX_POINTS:
+            raise SpineRefInputError(
+                f"the {self.method} design asks for {n:,} scenarios, over the limit of "
+                f"{MAX_POINTS:,} (lower design.n or design.levels, or use fewer factors)",
+                file=self.source, parameter="design")
 
     @property
     def problem(self) -> dict:
@@ -174,6 +203,7 @@ def load_spec(spec, *, source: str | None = None) -> SweepSpec:
     sp = SweepSpec(name=str(d.get("name", "sweep")), base=dict(d.get("base", {})),
                    factors=tuple(factors), method=method, n=n, levels=levels, seed=seed,
                    outputs=outputs, source=src)
+    sp.check_size()
     return sp
 
 
@@ -182,6 +212,7 @@ def design_matrix(spec: SweepSpec) -> np.ndarray:
     """The design points (n_points, n_factors) in SALib's coordinates (bounds; level index for
     categorical factors): grid, uniform random, Latin hypercube (SALib), Morris trajectories
     (SALib, ``levels`` grid levels), Sobol/Saltelli (SALib, first and total order)."""
+    spec.check_size()     # before anything of the size of the design is allocated
     pr, k = spec.problem, len(spec.factors)
     if spec.method == "grid":
         axes = [np.arange(len(f.levels), dtype=float) if f.levels

@@ -80,7 +80,7 @@ def test_report_has_33_rows_and_never_calls_unimplemented_passed(tmp_path):
     p = write_xlsx(results, tasks, tmp_path / "r.xlsx")
     from openpyxl import load_workbook
     ws = load_workbook(p)["tasks"]
-    assert ws.max_row == 34 and [c.value for c in ws[1]] == COLUMNS
+    assert ws.max_row == 34 and [c.value for c in ws[1]] == COLUMNS + ["checks", "failed checks"]
 
 
 def test_report_write_is_atomic(tmp_path, monkeypatch):

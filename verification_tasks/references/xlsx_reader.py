@@ -1,10 +1,13 @@
 """A second, independent reader of the shipped spreadsheets (reference side of tasks 2.5 and 3.2).
 
 It stands in for the legacy loaders (``muscinput.m``, ``forcinput``/``format``) that are not
-available. Standard library only: the .xlsx is opened as a zip archive and its SpreadsheetML parts
-(``xl/workbook.xml``, ``xl/_rels/workbook.xml.rels``, ``xl/sharedStrings.xml``,
-``xl/worksheets/*.xml``) are parsed with ``xml.etree``; no openpyxl, no spine_ref code. Numbers are
-``float()`` of the cell's ``<v>`` text (ECMA-376 Part 1 §18.3.1.4, §18.18.11 ST_CellType).
+available. Standard library only, plus defusedxml: the .xlsx is opened as a zip archive and its
+SpreadsheetML parts (``xl/workbook.xml``, ``xl/_rels/workbook.xml.rels``, ``xl/sharedStrings.xml``,
+``xl/worksheets/*.xml``) are parsed with ``xml.etree`` through ``defusedxml`` (the same expat
+parser, refusing entity declarations: no "billion laughs"); no openpyxl, no spine_ref code. A zip
+declaring more than :data:`MAX_UNCOMPRESSED` bytes (a zip bomb) is refused before a part is read.
+Numbers are ``float()`` of the cell's ``<v>`` text (ECMA-376 Part 1 §18.3.1.4, §18.18.11
+ST_CellType).
 
 ``read_sheets(path)`` → {sheet name: {(row, col): value}} (1-based); ``legacy_M(path)`` → the
 (n, 35) anatomy matrix and ``legacy_E(path, sheet)`` → the (n, 9) force matrix in the layouts of
@@ -14,9 +17,10 @@ from __future__ import annotations
 
 import re
 import zipfile
-import xml.etree.ElementTree as ET
 
+import defusedxml.ElementTree as ET
 import numpy as np
+from defusedxml import DefusedXmlException
 
 _NS = {"m": "http://schemas.openxmlformats.org/spreadsheetml/2006/main",
        "r": "http://schemas.openxmlformats.org/officeDocument/2006/relationships",
@@ -36,10 +40,28 @@ def _text(el) -> str:
     return "".join(t.text or "" for t in el.iter(f"{{{_NS['m']}}}t"))
 
 
+#: the most this reader inflates from one workbook, bytes: the shipped spreadsheets are ~100 KB
+#: uncompressed, so 256 MiB refuses only a zip bomb
+MAX_UNCOMPRESSED = 256 << 20
+
+
 def read_sheets(path) -> dict[str, dict[tuple[int, int], object]]:
     """All sheets of an .xlsx as {name: {(row, col): value}} with 1-based row/col; values are
-    str, float or bool; empty cells are absent."""
+    str, float or bool; empty cells are absent. A zip bomb or an entity declaration is a
+    ValueError naming the file."""
+    try:
+        return _read_sheets(path)
+    except DefusedXmlException as exc:
+        raise ValueError(f"{path}: XML entity/DTD declarations refused ({type(exc).__name__}: "
+                         f"{exc})") from None
+
+
+def _read_sheets(path):
     with zipfile.ZipFile(path) as z:
+        declared = sum(i.file_size for i in z.infolist())
+        if declared > MAX_UNCOMPRESSED:
+            raise ValueError(f"{path}: declares {declared:,} bytes uncompressed, over the "
+                             f"limit of {MAX_UNCOMPRESSED:,} (a zip bomb?)")
         wb = ET.fromstring(z.read("xl/workbook.xml"))
         rels = ET.fromstring(z.read("xl/_rels/workbook.xml.rels"))
         targets = {r.get("Id"): r.get("Target") for r in rels.findall("pr:Relationship", _NS)}
