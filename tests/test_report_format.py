@@ -115,7 +115,7 @@ def test_verify_twice_gives_the_same_bytes(tmp_path):
     task's section identically."""
     r1 = _verify(["--only", "1.1", "4.1", "--out", "a"], tmp_path, 1)
     time.sleep(2.2)
-    r2 = _verify(["--only", "1.1", "4.1", "--out", "b"], tmp_path, 2)
+    r2 = _verify(["--only", "4.1", "1.1", "--out", "b"], tmp_path, 2)   # thesis order anyway
     r3 = _verify(["--only", "4.1", "5.1", "--out", "c"], tmp_path, 3)
     for r in (r1, r2, r3):
         assert r.returncode == 0, r.stderr

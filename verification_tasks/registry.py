@@ -244,7 +244,11 @@ class TaskResult:
 #: a verdict never depends on the machine's load (issue 19; wall-clock budgets turned a
 #: CPU-starved verify into error verdicts). The values were set as wall-clock budgets, ≈ 4× the
 #: wall time of the task under load (12.2 72 s, 15.1 89 s, 16.1 ~90 s, the others ≤ 5 s), at
-#: least 60 s; as CPU budgets they are looser still (CPU time ≤ wall time with one BLAS thread).
+#: least 60 s; as CPU budgets they are looser still: two full `spine-ref verify` runs on the
+#: project machine at load average ~9 (2026-12-21, VERIFICATION.run.json) measured CPU 16.1
+#: 5.9–6.2 s (wall 17–23 s), 12.2 4.4–5.6 s, 15.1 1.9–2.0 s, 11.1 1.2 s, every other task < 1 s,
+#: with warm numba caches; a fresh clone also compiles the kernels (tens of CPU seconds) within
+#: the first task that uses them, which the margin covers.
 #: A wrong port that makes a task run away (a τm of 1e−5 s makes the 5 s delay simulation take
 #: ~10⁶ steps) is an ``error`` with the reason, never a hang.
 DEFAULT_BUDGET_S = 60.0
