@@ -247,8 +247,8 @@ class TaskResult:
 #: least 60 s; as CPU budgets they are looser still: two full `spine-ref verify` runs on the
 #: project machine at load average ~9 (2026-12-21, VERIFICATION.run.json) measured CPU 16.1
 #: 5.9–6.2 s (wall 17–23 s), 12.2 4.4–5.6 s, 15.1 1.9–2.0 s, 11.1 1.2 s, every other task < 1 s,
-#: with warm numba caches; a fresh clone also compiles the kernels (tens of CPU seconds) within
-#: the first task that uses them, which the margin covers.
+#: with warm numba caches; in a fresh clone with an empty numba cache 15.1, the first task to run
+#: the compiled kernel, took 14.8 s of CPU (the compilation ≈ 13 s), which the margin covers.
 #: A wrong port that makes a task run away (a τm of 1e−5 s makes the 5 s delay simulation take
 #: ~10⁶ steps) is an ``error`` with the reason, never a hang.
 DEFAULT_BUDGET_S = 60.0
