@@ -20,12 +20,15 @@ The limits, and why they are generous for every legitimate file:
 """
 from __future__ import annotations
 
+import json
 import math
 import os
 import struct
 import zipfile
 import zlib
 from pathlib import Path
+
+from numpy.lib import format as npf
 
 from .errors import SpineRefInputError
 
@@ -112,7 +115,6 @@ def check_xlsx(path) -> None:
 # ------------------------------------------------------------------------------ .npz / .npy
 def npy_header(fh) -> tuple[tuple, bool, "object"]:
     """(shape, fortran_order, dtype) of an .npy stream, reading only its header."""
-    from numpy.lib import format as npf
 
     version = npf.read_magic(fh)
     if version == (1, 0):
@@ -238,8 +240,6 @@ def _refuse_mat_array(path, head: bytes, e: str, limit: int) -> None:
 def read_json(path, *, limit: int = MAX_JSON_BYTES, what: str = "JSON file"):
     """``json.loads`` of a file refused above ``limit`` bytes before it is read, with nesting
     too deep for the parser (RecursionError) reported as such."""
-    import json
-
     check_file_size(path, limit, what)
     text = Path(path).read_text(encoding="utf-8")
     try:

@@ -13,9 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .oracle import (inputs_hash, load_arrays, resolve_only, save_arrays, sha256, task_file_stem,
-                     versions)
-from .report import atomic_write
+from verification_tasks.registry import Context, all_tasks
+
+from .files import atomic_write, sha256
+from .taskfiles import (inputs_hash, load_arrays, resolve_only, save_arrays, task_file_stem,
+                        versions)
 
 GOLDEN_DIR = Path(__file__).resolve().parent.parent / "golden"
 MANIFEST = GOLDEN_DIR / "manifest.json"
@@ -73,7 +75,6 @@ def regenerate(only=None, progress=print) -> list[str]:
     A golden whose arrays are unchanged is not rewritten (an .npz written again differs in its
     zip times, hence its SHA-256), and when no golden changed the manifest is not rewritten
     either: its date and "generated_by" say when and how the goldens last changed (issue 19)."""
-    from verification_tasks.registry import Context, all_tasks
 
     only = resolve_only(only)
     ctx = Context()

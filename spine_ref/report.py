@@ -3,7 +3,7 @@
 Columns: task, purpose, reference used, largest absolute error, tolerance, verdict, thesis
 verdict, thesis error — then, per task, every check with its error, tolerance and the reason for
 the tolerance. Files are written atomically (temporary file + rename), so an interrupted run
-never leaves a half-written report (:func:`spine_ref.output.atomic_write`).
+never leaves a half-written report (:func:`spine_ref.files.atomic_write`).
 """
 from __future__ import annotations
 
@@ -11,10 +11,15 @@ import datetime as _dt
 import json
 import math
 import platform
+import re
+import sys
 import zipfile
+from collections import Counter
+from decimal import ROUND_CEILING, Decimal
+from importlib import metadata
 from pathlib import Path
 
-from .output import atomic_write  # noqa: F401  (re-export: the one home of writes is spine_ref.output)
+from .files import atomic_write  # noqa: F401  (re-export: the one home of writes is spine_ref.files)
 
 COLUMNS = ["task", "purpose", "reference used", "largest abs error", "tolerance", "verdict",
            "thesis verdict", "thesis error"]
@@ -47,7 +52,6 @@ def rows(results, tasks) -> list[list]:
 
 
 def _summary(results) -> str:
-    from collections import Counter
     c = Counter(r.status for r in results)
     return ", ".join(f"{n} {s}" for s, n in sorted(c.items(), key=lambda kv: -kv[1]))
 
@@ -59,7 +63,6 @@ MUTATION_SUMMARY = Path(__file__).resolve().parents[1] / "docs" / "mutation_summ
 def mutation_line(path=MUTATION_SUMMARY) -> str | None:
     """One line on the harness's mutation score, read from the committed summary JSON written by
     ``python -m tools.mutation`` (None when there is no summary)."""
-    import json
     try:
         s = json.loads(Path(path).read_text(encoding="utf-8"))
         n = s["non_equivalent"]
@@ -94,7 +97,6 @@ _MIN_DECADE = 6
 
 def _sig2_up(x: float) -> str:
     """x > 0 rounded up to 2 significant digits (decimal arithmetic: no binary rounding slip)."""
-    from decimal import ROUND_CEILING, Decimal
     d = Decimal(repr(float(x)))
     q = Decimal(1).scaleb(d.adjusted() - 1)
     return f"{float(d.quantize(q, rounding=ROUND_CEILING)):.2g}"
@@ -280,8 +282,6 @@ def _deterministic_zip(path: Path):
     """Rewrite the zip at ``path`` with fixed member times (1980-01-01) and without the document
     properties' creation/modification times, so that the same workbook is the same bytes
     (openpyxl stamps both with the time of writing)."""
-    import re
-
     with zipfile.ZipFile(path) as z:
         members = [(i.filename, z.read(i.filename)) for i in z.infolist()]
     members = [(n, re.sub(rb"<dcterms:(created|modified)\b[^>]*>[^<]*</dcterms:\1>", b"", d)
@@ -300,8 +300,6 @@ def write_xlsx(results, tasks, path, *, candidate="spine_ref", title="Verificati
     header frozen, auto-filters, verdicts coloured, errors and tolerances exact in scientific
     format, long text wrapped. No date or machine in it (document properties without times, zip
     members at a fixed time): the same results give the same bytes."""
-    from collections import Counter
-
     from openpyxl import Workbook
     from openpyxl.styles import Alignment, Font, PatternFill
 
@@ -366,9 +364,6 @@ def write_xlsx(results, tasks, path, *, candidate="spine_ref", title="Verificati
 def run_info(results, *, candidate="spine_ref", command=None) -> dict:
     """What is true of this run but not of its results: date, Python, machine, library
     versions, the command, and each task's wall and CPU time."""
-    import sys
-    from importlib import metadata
-
     def ver(name):
         try:
             return metadata.version(name)
