@@ -237,3 +237,40 @@ def test_discs_off_scenario_stands_and_falls_as_the_port_says():
     res = st.opensim_checks_12_5(model.params, st.stability_runs(model, sc, a, isolated=True),
                                  J, E)
     assert all(r.passed for r in res), [(r.name, r.error, r.tol, r.detail) for r in res]
+
+
+_PATHSPRING = """
+import json, opensim as osim
+m = osim.Model()
+b = osim.Body("b", 1.0, osim.Vec3(0), osim.Inertia(1e-3, 1e-3, 1e-3))
+m.addBody(b)
+j = osim.SliderJoint("j", m.getGround(), b)
+m.addJoint(j)
+sp = osim.PathSpring("sp", 1.0, 100.0, 0.5)        # resting length 1 m, K = 100 N/m, D = 0.5 s/m
+sp.updGeometryPath().appendNewPathPoint("p0", m.getGround(), osim.Vec3(-1, 0, 0))
+sp.updGeometryPath().appendNewPathPoint("p1", b, osim.Vec3(0))
+m.addForce(sp)
+s = m.initSystem()
+c = m.getCoordinateSet().get(0)
+out = []
+for x, v in ((0.01, 0.0), (-0.01, 0.0), (0.0, 0.2), (0.0, -0.2)):
+    c.setValue(s, x)
+    c.setSpeedValue(s, v)
+    m.realizeDynamics(s)
+    out.append(sp.getTension(s))
+print(json.dumps(out))
+"""
+
+
+def test_pathspring_is_one_sided_and_undamped_at_its_resting_length():
+    """Why the export does not use PathSpring (docs/opensim.md "The muscle force law"), checked in
+    OpenSim itself: with the resting length at the current length, a PathSpring pulls when
+    lengthened (K·0.01 = 1 N) but not when shortened (0), and its damping K·stretch·D·l̇ vanishes
+    at stretch 0 whatever the speed — not the port's two-sided spring–damper."""
+    import json
+
+    r = subprocess.run([sys.executable, "-c", _PATHSPRING], capture_output=True, text=True,
+                       check=True)
+    lengthened, shortened, lengthening, shortening = json.loads(r.stdout.strip().splitlines()[-1])
+    assert abs(lengthened - 1.0) <= 1e-12 and shortened == 0.0
+    assert lengthening == 0.0 and shortening == 0.0
