@@ -290,6 +290,11 @@ def build_osim_model(model, alpha=None, *, name: str = "spine_ref_trunk",
         if a is None:
             raise SpineRefInputError("the muscles' stiffness and damping need the optimal "
                                      "activations", parameter="stiffness")
+        if not hasattr(osim, "ExpressionBasedPathForce"):
+            raise SpineRefInputError(f"the muscles' stiffness and damping need OpenSim 4.6 "
+                                     f"(ExpressionBasedPathForce); this is OpenSim "
+                                     f"{osim.__version__} — use --stiffness none",
+                                     parameter="--stiffness")
         kc = stiffness.coefficients(model.fmax_N, a)
     acts = []
     for m, mname in enumerate(model.names):
