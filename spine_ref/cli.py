@@ -201,7 +201,7 @@ def _exit_codes_help() -> str:
 #: what each study does and how long it takes: wall times of `time spine-ref study NAME` with the
 #: defaults (--starts 5, no --simulate), measured on the shared 2-core machine at load average ~15
 #: (issue 9): qcritical 50 s, stiffness 245 s, lordosis 300 s; an idle machine is faster
-STUDY_HELP = """studies (SPEC §11; results in OUT/study_NAME/: CSV with a verdict per scenario, summary.json, plots):
+STUDY_HELP = """studies (docs/model.md §11; results in OUT/study_NAME/: CSV with a verdict per scenario, summary.json, plots):
   stiffness  q ∈ {0.9, 1, 2, 4, 5, 10, 15, 20, 25, 30, 35, 40} with 200 N at T4, Gp 10, Gd 0,
              b 2, normal lordosis → metabolic power and muscle force per q, and q_critical
              (12 optimisations + the q_critical search: about 4 minutes)
@@ -216,7 +216,7 @@ STUDY_HELP = """studies (SPEC §11; results in OUT/study_NAME/: CSV with a verdi
              200 N; every case with and without latissimus dorsi; constant vs series
              (activation-dependent) q over the stiffness study's q (5–25 minutes each)
 Times: 2-core machine under load, default --starts 5; fewer starts are faster.
-q_critical is the smallest q with a stable optimum; with SPEC's discs it is 0 (the discs alone
+q_critical is the smallest q with a stable optimum; with the discs of docs/model.md §6 it is 0 (the discs alone
 stabilise; ASSUMPTIONS.md A-11.2). The study exits 0 when it completed; each scenario's verdict
 is a column of the CSV."""
 
@@ -242,7 +242,7 @@ def cmd_export_osim(args) -> int:
     sc = Scenario(case=args.case, load_N=args.load, q=args.q, b=args.b, Gp=args.Gp, Gd=args.Gd,
                   n_starts=args.starts, seed=args.seed, readings=args.readings)
     files, opt = export_scenario(args.path, sc, optimise=not args.no_activations,
-                                 progress=_progress)
+                                 progress=_progress, stiffness=args.stiffness)
     print(f"wrote {files.osim}")
     for f in (files.controls, files.states):
         if f is not None:
@@ -418,7 +418,16 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--starts", type=int, default=5, help="optimiser starts (default 5)")
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--no-activations", action="store_true",
-                   help="export the model only (no optimisation, no .sto files)")
+                   help="export the model only (no optimisation, no .sto files, no muscle "
+                        "stiffness or damping)")
+    e.add_argument("--stiffness", choices=["reflex", "intrinsic", "none"], default=None,
+                   help="the muscles' stiffness and damping at the optimum, exported as one "
+                        "ExpressionBasedPathForce per muscle along its path (docs/opensim.md): "
+                        "reflex = Bergmark's q, b plus the reflex's Gp, Gd at zero delay (the "
+                        "port's Ji + Jd); intrinsic = q, b alone (Ji); none = constant-tension "
+                        "actuators only. Default: what the optimisation's stability constraint "
+                        "counts at τ = 0 — reflex under the spec readings, intrinsic under a "
+                        "reading whose stability_at_zero_delay is Ji")
     e.set_defaults(fn=cmd_export_osim)
     return p
 
