@@ -55,6 +55,7 @@ from typing import Callable
 import numpy as np
 
 from .errors import SpineRefInputError
+from .file_limits import check_file_size
 from .executor import DaskExecutor
 from .readings import Readings, get_readings
 from .spine_main import Scenario, run_scenario
@@ -70,6 +71,9 @@ METHODS = ("grid", "random", "lhs", "morris", "sobol")
 #: largest committed sweep, a 1000-trajectory Morris over 6 factors, is 7000 points); the design
 #: is then ≤ 8·k MB.
 MAX_POINTS = 1_000_000
+#: the largest sweep spec file, bytes: a spec is a few hundred bytes (docs/sensitivity.md's are
+#: < 1 KB); 1 MiB parses in milliseconds
+MAX_SPEC_BYTES = 1 << 20
 #: scalar results of a scenario row (units: W, N, s, 1/s, 1, —, N·m)
 SCENARIO_OUTPUTS = ("power_W", "muscle_force_N", "tau_m_s", "max_re_lambda", "stable")
 
@@ -152,6 +156,7 @@ def load_spec(spec, *, source: str | None = None) -> SweepSpec:
         except ImportError:  # Python 3.10
             import tomli as tomllib
         try:
+            check_file_size(path, MAX_SPEC_BYTES, "sweep spec")   # before it is read
             d = tomllib.loads(path.read_text(encoding="utf-8"))
         except FileNotFoundError:
             raise SpineRefInputError("no such sweep spec", file=str(path)) from None

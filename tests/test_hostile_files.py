@@ -108,6 +108,9 @@ def hostile(tmp_path_factory):
         fh.write("0.1]}")
     (d / "sweep.toml").write_text('[design]\nmethod = "random"\nn = 1000000000\n'
                                   '[factors]\nq = [5.0, 40.0]\n')
+    with open(d / "big.toml", "w") as fh:
+        fh.write('[design]\nmethod = "random"\nn = 10\n[factors]\nq = [5.0, 40.0]\n')
+        fh.write("# padding\n" * (200 << 10))
     (d / "grid.toml").write_text('[design]\nmethod = "grid"\nlevels = 100000\n'
                                  '[factors]\nq = [5.0, 40.0]\nb = [1.0, 3.0]\n')
     return d
@@ -145,7 +148,7 @@ cases = [("laughs.xlsx", load_musclefile), ("laughs.xlsx", xlsx_reader.read_shee
          ("task_4_1.npz", oracle.load_arrays), ("bomb.npz", oracle.load_arrays),
          ("huge.mat", oracle.load_arrays), ("bomb.mat", oracle.load_arrays),
          ("deep.json", oracle.load_arrays), ("huge.json", oracle.load_arrays),
-         ("sweep.toml", load_spec), ("grid.toml", load_spec)]
+         ("sweep.toml", load_spec), ("grid.toml", load_spec), ("big.toml", load_spec)]
 print(json.dumps({"defusedxml": openpyxl.xml.DEFUSEDXML}), flush=True)
 for name, fn in cases:
     t0 = time.perf_counter()
@@ -174,6 +177,7 @@ EXPECT = {  # (file, reader) -> words the one-line error must contain
     ("huge.json", "load_arrays"): ["huge.json", "over the limit of 16 MiB"],
     ("sweep.toml", "load_spec"): ["sweep.toml", "1,000,000,000 scenarios", "limit"],
     ("grid.toml", "load_spec"): ["grid.toml", "10,000,000,000 scenarios", "limit"],
+    ("big.toml", "load_spec"): ["big.toml", "sweep spec is 2 MiB, over the limit of 1 MiB"],
 }
 
 
