@@ -247,6 +247,9 @@ def cmd_reproduce(args) -> int:
     print(f"readings {args.readings}: {s['numbers_within']} of {s['numbers']} published numbers "
           f"within tolerance, {s['qualitative_hold']} of {s['qualitative']} qualitative claims hold "
           f"({doc['elapsed_s']:.0f} s); report in {out}/REPRODUCTION.md")
+    if s.get("not_computed"):
+        print(f"{s['not_computed']} entries not computed: their results are not in the cache "
+              "(run without --report-only to compute them)")
     return 0
 def cmd_sweep(args) -> int:
     from .executor import make_executor

@@ -54,6 +54,8 @@ SAME_OPTIMUM_REL = 1e-5
 SAME_ALPHA_ABS = 1e-6
 #: q grid step of the thesis's critical-stiffness search (SPEC §11)
 Q_STEP = 0.1
+#: the value reported for a result that is not in the cache (``compute=False``, --report-only)
+NOT_COMPUTED = "not computed"
 #: unloaded runs of the lordosis study that the thesis published (plus the normal case, which it
 #: plots but does not give a number for)
 CASES = ("hypolordosis_10", "hypolordosis_32.1", "normal_58.1", "hyperlordosis_84.1",
@@ -386,7 +388,8 @@ def compare_number(row: dict, obtained, readings_name: str, spread: float = 0.0,
     ok_num = isinstance(obtained, (int, float)) and math.isfinite(float(obtained))
     tol, why = number_tolerance(row["value"], float(obtained) if ok_num else pub, spread, grid)
     dev = (float(obtained) - pub) / pub if ok_num and pub != 0 else None
-    within = bool(ok_num and abs(float(obtained) - pub) <= tol)
+    within = (None if obtained == NOT_COMPUTED   # not judged: not in the cache (--report-only)
+              else bool(ok_num and abs(float(obtained) - pub) <= tol))
     return Entry(row["id"], row["quantity"], row["case"], row["load_N"], row["q"], row["unit"], pub,
                  float(obtained) if ok_num else obtained, dev, tol, why, within, readings_name,
                  row["source"], detail)
@@ -459,29 +462,58 @@ QUALITATIVE = {
 }
 
 
+def _has_not_computed(v) -> bool:
+    if isinstance(v, dict):
+        return any(_has_not_computed(x) for x in v.values())
+    return v == NOT_COMPUTED
+
+
 def compare_qualitative(qid: str, row: dict | None, values: dict, readings_name: str,
                         rules=None) -> Entry:
     rules = QUALITATIVE if rules is None else rules
     rule, fn = rules[qid]
+    seen = _Seen(values)
     try:
-        ok, detail = fn(values)
+        ok, detail = fn(seen)
     except (KeyError, TypeError, ValueError) as exc:   # a missing / failed computation
         ok, detail = False, f"could not be evaluated: {exc!r}"
     row = row or {}
+    missing = any(_has_not_computed(values[k]) for k in seen.keys_read if k in values)
+    if missing:   # a claim on results not in the cache (--report-only) is not evaluated
+        ok, detail = None, f"{NOT_COMPUTED}: results missing from the cache"
     return Entry(qid, row.get("quantity", "trend"), row.get("case", ""), row.get("load_N", ""),
-                 row.get("q", ""), "-", None, "holds" if ok else "does not hold", None, None,
-                 rule, bool(ok), readings_name, row.get("source", "derived from row notes"),
-                 detail)
+                 row.get("q", ""), "-", None,
+                 NOT_COMPUTED if missing else "holds" if ok else "does not hold", None, None,
+                 rule, None if missing else bool(ok), readings_name,
+                 row.get("source", "derived from row notes"), detail)
+
+
+class _Seen(dict):
+    """The values of a claim, recording which top-level keys the claim's rule reads."""
+
+    def __init__(self, d):
+        super().__init__(d)
+        self.keys_read = set()
+
+    def __getitem__(self, k):
+        self.keys_read.add(k)
+        return super().__getitem__(k)
 
 
 def gather(rows: list[dict], results: dict, rd: Readings) -> tuple[list[Entry], dict]:
     """Entries for every published row (plus the note-derived checks) from computed results."""
-    def opt(case, L, q):
-        return results[_job_key("optimum", {"case": case, "load_N": float(L), "q": float(q)}, rd)]
+    def opt(case, L, q):   # not (yet) computed (--report-only on a fresh cache): reported so
+        r = results.get(_job_key("optimum", {"case": case, "load_N": float(L), "q": float(q)}, rd))
+        return r or {"status": NOT_COMPUTED, "power_W": NOT_COMPUTED,
+                     "muscle_force_N": NOT_COMPUTED, "optimum_spread": None}
+
+    def sim(case, L):
+        r = results.get(_job_key("simulation", {"case": case, "load_N": L}, rd))
+        return r or {"D_verdict": NOT_COMPUTED, "status": NOT_COMPUTED}
 
     def qc(case, counts):   # a search not (yet) computed is reported, never within tolerance
         r = results.get(_job_key("qcrit", {"case": case, "load_N": 200.0, "counts": counts}, rd))
-        return r or {"q_critical": "not computed", "message": "not computed",
+        return r or {"q_critical": NOT_COMPUTED, "message": NOT_COMPUTED,
                      "counts": counts or rd.stability_at_zero_delay,
                      "reflex_limit_in_stable": rd.reflex_limit_in_stable}
     t52 = None if rd.qcrit_table_5_2_counts == "as_stability" else rd.qcrit_table_5_2_counts
@@ -492,8 +524,7 @@ def gather(rows: list[dict], results: dict, rd: Readings) -> tuple[list[Entry], 
         "loaded_P": {c: opt(c, 200, 20)["power_W"] for c in CASES},
         "unloaded_P": {c: opt(c, 0, 20)["power_W"] for c in CASES},
         "table_5_2": {c: qc(c, t52)["q_critical"] for c in QCRIT_CASES},
-        "simulations": {f"{c}_{L:g}N": results[_job_key("simulation", {"case": c, "load_N": L}, rd)]
-                        for c in QCRIT_CASES for L in (0.0, 200.0)},
+        "simulations": {f"{c}_{L:g}N": sim(c, L) for c in QCRIT_CASES for L in (0.0, 200.0)},
     }
     entries = []
     for row in rows:
@@ -558,6 +589,11 @@ def entries_table(entries: list[Entry], md_links: bool = False) -> str:
     return "\n".join(lines)
 
 
+def _num(v) -> float:
+    """A plotted value: the number, or NaN (not drawn) for a result not computed / not found."""
+    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else np.nan
+
+
 def figures(values: dict, rd: Readings, folder: Path, published: list[dict]) -> list[str]:
     """power vs q, power per lordosis case (unloaded / loaded), critical gain per case — spine_ref
     and the published points. Returns the file names."""
@@ -570,12 +606,12 @@ def figures(values: dict, rd: Readings, folder: Path, published: list[dict]) -> 
     F = values["stiffness_F"]
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
     qs = sorted(P)
-    a1.plot(qs, [P[q] for q in qs], "o-", label=f"spine_ref ({rd.name})")
+    a1.plot(qs, [_num(P[q]) for q in qs], "o-", label=f"spine_ref ({rd.name})")
     a1.plot([0.9, 40], [pub.get("ch4_P_q0.9"), pub.get("ch4_P_q40")], "rs", label="thesis")
     a1.set_xlabel("stiffness gain q")
     a1.set_ylabel("metabolic power (W)")
     a1.legend()
-    a2.plot(qs, [F[q] for q in qs], "o-", label=f"spine_ref ({rd.name})")
+    a2.plot(qs, [_num(F[q]) for q in qs], "o-", label=f"spine_ref ({rd.name})")
     a2.plot([0.9, 40], [pub.get("ch4_F_q0.9"), pub.get("ch4_F_q40")], "rs", label="thesis")
     a2.set_xlabel("stiffness gain q")
     a2.set_ylabel("total muscle force (N)")
@@ -587,7 +623,7 @@ def figures(values: dict, rd: Readings, folder: Path, published: list[dict]) -> 
     x = np.arange(len(CASES))
     w = 0.2
     for k, (L, key, pref) in enumerate(((0, "unloaded_P", "ch5_P0_"), (200, "loaded_P", "ch5_P200_"))):
-        ax.bar(x + (2 * k - 1.5) * w, [values[key][c] for c in CASES], w,
+        ax.bar(x + (2 * k - 1.5) * w, [_num(values[key][c]) for c in CASES], w,
                label=f"spine_ref {L} N")
         ax.bar(x + (2 * k - 0.5) * w, [pub.get(pref + c.rsplit("_", 1)[1], np.nan) for c in CASES],
                w, label=f"thesis {L} N", hatch="//", alpha=0.6)
@@ -601,7 +637,7 @@ def figures(values: dict, rd: Readings, folder: Path, published: list[dict]) -> 
     fig, ax = plt.subplots(figsize=(6, 4))
     Q = values["table_5_2"]
     x = np.arange(len(QCRIT_CASES))
-    ax.bar(x - 0.2, [v if isinstance(v, (int, float)) else np.nan for v in Q.values()], 0.4,
+    ax.bar(x - 0.2, [_num(v) for v in Q.values()], 0.4,
            label=f"spine_ref ({rd.name})")
     ax.bar(x + 0.2, [pub.get("ch5_qcrit_" + c.rsplit("_", 1)[1], np.nan) for c in QCRIT_CASES],
            0.4, label="thesis Table 5-2", hatch="//", alpha=0.6)
@@ -631,7 +667,9 @@ def write_report(entries, values, results, rd: Readings, folder: Path, elapsed_s
     doc = {"readings": rd.to_dict(), "readings_differences_from_spec":
            {k: list(v) for k, v in rd.differences().items()},
            "elapsed_s": elapsed_s, "compute_s": compute_s, "summary": {"numbers": len(n_num), "numbers_within": n_ok,
-                                               "qualitative": q_all, "qualitative_hold": q_ok},
+                                               "qualitative": q_all, "qualitative_hold": q_ok,
+                                               "not_computed": sum(e.spine_ref == NOT_COMPUTED
+                                                                   for e in entries)},
            "tolerance_rule": TOLERANCE_RULE, "entries": [e.to_dict() for e in entries],
            "non_unique_optimum": spreads,
            "values": _clean(values)}
@@ -648,7 +686,9 @@ def write_report(entries, values, results, rd: Readings, folder: Path, elapsed_s
           "Readings different from `spec`: " + (", ".join(f"`{k}` = {v[0]!r}" for k, v in
                                                           diffs.items()) or "none") + ".", "",
           f"**{n_ok} of {len(n_num)} published numbers within tolerance; {q_ok} of {q_all} "
-          "qualitative claims hold.**", "",
+          "qualitative claims hold.**" + (
+              f" {doc['summary']['not_computed']} entries not computed (not in the cache: "
+              "written with `--report-only`)." if doc["summary"]["not_computed"] else ""), "",
           "Tolerance: " + doc["tolerance_rule"].replace("\n", " "), "",
           entries_table(entries), "", "## Details", ""]
     for e in entries:
