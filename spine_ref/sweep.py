@@ -12,11 +12,11 @@ A sweep spec (TOML, ``spine-ref sweep SPEC.toml``; or a dict for :func:`load_spe
     [base.readings]              # reading fields (spine_ref.readings), or readings = "spec"
     load_kind = "dead"
 
-    [design]
+    [design]                     # required: method; n (every method but grid); levels (grid)
     method = "morris"            # grid | random | lhs | morris | sobol
     n = 20                       # morris trajectories; sobol base samples; random/lhs samples
-    levels = 4                   # morris grid levels; grid: points per range factor
-    seed = 0
+    levels = 4                   # morris grid levels (default 4); grid: points per range factor
+    seed = 0                     # default 0 (the design line on stderr marks defaults used)
 
     [factors]                    # Scenario field or nested reading field "readings.<field>"
     q = [5.0, 40.0]                                   # a range (uniform)
@@ -94,6 +94,20 @@ class SweepSpec:
     seed: int = 0
     outputs: tuple[str, ...] = SCENARIO_OUTPUTS
     source: str = "<dict>"
+    #: design keys the spec did not give (their defaults were used; said by :meth:`describe`)
+    defaulted: tuple[str, ...] = ()
+
+    def describe(self, n_points: int) -> str:
+        """One line: the method, its size keys (defaults marked) and the number of points."""
+        parts = [self.method] + ([] if self.method == "grid" else [f"n = {self.n}"])
+        if self.method in ("grid", "morris"):
+            parts.append(f"levels = {self.levels}" + (" (default)" if "levels" in self.defaulted
+                                                       else ""))
+        if self.method != "grid":
+            parts.append(f"seed = {self.seed}" + (" (default)" if "seed" in self.defaulted
+                                                   else ""))
+        return (f"design of {self.source}: {', '.join(parts)}; {len(self.factors)} factors → "
+                f"{n_points} design points")
 
     @property
     def problem(self) -> dict:
@@ -131,20 +145,40 @@ def load_spec(spec, *, source: str | None = None) -> SweepSpec:
     known = {"name", "base", "design", "factors", "outputs"}
     if set(d) - known:
         raise bad(f"unknown keys {sorted(set(d) - known)}; known: {sorted(known)}", "spec")
-    design = dict(d.get("design", {}))
-    method = design.pop("method", "morris")
+    design = d.get("design")
+    if not isinstance(design, dict) or not design:
+        raise bad("missing: a sweep needs a [design] table with method = "
+                  f"{' | '.join(repr(m) for m in METHODS)} (and n = the sample size)", "design")
+    design = dict(design)
+    if "method" not in design:
+        raise bad(f"missing: method = one of {', '.join(repr(m) for m in METHODS)}",
+                  "design.method")
+    method = design.pop("method")
     if method not in METHODS:
         raise bad(f"must be one of {METHODS}, got {method!r}", "design.method")
-    n, levels, seed = design.pop("n", 10), design.pop("levels", 4), design.pop("seed", 0)
-    if design:
-        raise bad(f"unknown keys {sorted(design)} (n, levels, seed, method)", "design")
-    for k, v in (("n", n), ("levels", levels), ("seed", seed)):
-        if isinstance(v, bool) or not isinstance(v, int) or v < (0 if k == "seed" else 1):
-            raise bad(f"must be a positive integer, got {v!r}", f"design.{k}")
-    factors = []
     raw = d.get("factors", {})
     if not raw:
         raise bad("a sweep needs at least one factor", "factors")
+    # the keys that set the design's size are never silently defaulted: n for every method but
+    # grid (it has none), levels for a grid with a range factor (its points per range)
+    if method != "grid" and "n" not in design:
+        raise bad(f"missing: n = {N_MEANING[method]} (no default: it sets the design's size)",
+                  "design.n")
+    if method == "grid" and "levels" not in design and any(
+            not (isinstance(fv, dict) and "levels" in fv) for fv in raw.values()):
+        raise bad("missing: levels = points per range factor of the grid (no default: it sets "
+                  "the design's size)", "design.levels")
+    defaulted = tuple(k for k in ("levels", "seed") if k not in design
+                      and not (k == "levels" and method not in ("grid", "morris")))
+    n, levels, seed = design.pop("n", 0), design.pop("levels", 4), design.pop("seed", 0)
+    if design:
+        raise bad(f"unknown keys {sorted(design)} (n, levels, seed, method)", "design")
+    for k, v in (("n", n), ("levels", levels), ("seed", seed)):
+        if k == "n" and method == "grid" and v == 0:
+            continue
+        if isinstance(v, bool) or not isinstance(v, int) or v < (0 if k == "seed" else 1):
+            raise bad(f"must be a positive integer, got {v!r}", f"design.{k}")
+    factors = []
     for name, fv in raw.items():
         key = f"factors.{name}"
         if isinstance(fv, (list, tuple)):
@@ -173,8 +207,14 @@ def load_spec(spec, *, source: str | None = None) -> SweepSpec:
     outputs = tuple(d.get("outputs", SCENARIO_OUTPUTS))
     sp = SweepSpec(name=str(d.get("name", "sweep")), base=dict(d.get("base", {})),
                    factors=tuple(factors), method=method, n=n, levels=levels, seed=seed,
-                   outputs=outputs, source=src)
+                   outputs=outputs, source=src, defaulted=defaulted)
     return sp
+
+
+#: what ``n`` of a design is, per method (messages and :meth:`SweepSpec.describe`)
+N_MEANING = {"random": "the number of random samples", "lhs": "the number of Latin-hypercube "
+             "samples", "morris": "the number of Morris trajectories (each k + 1 points)",
+             "sobol": "the number of Sobol base samples (each k + 2 points)"}
 
 
 # ------------------------------------------------------------------------------------ design
@@ -406,11 +446,12 @@ def run_sweep(spec, store, executor=None, *, evaluator: Evaluator = SCENARIO, pr
     Points already stored (same definition, evaluator and code version) are not computed again.
     ``should_stop()`` true stops early (in-flight points are finished and stored)."""
     spec = load_spec(spec)
-    store = open_store(store)
     version = version or code_version()
     X = design_matrix(spec)
+    say = progress if progress is not None else (lambda m: print(m, file=sys.stderr, flush=True))
+    say(spec.describe(len(X)))
     defs, keys = {}, []
-    for i, u in enumerate(X):
+    for i, u in enumerate(X):   # every point is checked before the store is created
         try:
             dfn = evaluator.canon(point_definition(spec, u))
         except SpineRefInputError as exc:
@@ -418,9 +459,10 @@ def run_sweep(spec, store, executor=None, *, evaluator: Evaluator = SCENARIO, pr
         k = point_key(dfn, evaluator.name, version)
         keys.append(k)
         defs.setdefault(k, dfn)
+    store = open_store(store)
     stored = store.known(defs)
     todo = [k for k in defs if k not in stored]
-    prog = Progress(len(defs), len(defs) - len(todo), out=progress)
+    prog = Progress(len(defs), len(defs) - len(todo), out=say)
     prog.update(None, force=True)
     host = socket.gethostname()
 

@@ -48,3 +48,54 @@ def test_reproduce_report_only_uses_what_is_cached(tmp_path):
     assert by_id["ch4_P_q0.9"]["spine_ref"] == "not computed"
     assert by_id["ch4_trend"]["spine_ref"] == "not computed"      # needs all 12 gains
     assert doc["summary"]["not_computed"] == 21 - 2
+
+
+# ------------------------------------------------------------------- 6. sweeps
+@pytest.mark.parametrize("design, key", [
+    ("", r"parameter 'design'.*missing.*\[design\]"),            # no table at all
+    ("[design]\n", r"parameter 'design'.*missing"),              # the issue's empty table
+    ('[design]\nn = 5\n', r"parameter 'design\.method'.*missing"),
+    ('[design]\nmethod = "morris"\n', r"parameter 'design\.n'.*missing.*trajectories"),
+    ('[design]\nmethod = "sobol"\nseed = 1\n', r"parameter 'design\.n'.*missing"),
+    ('[design]\nmethod = "grid"\n', r"parameter 'design\.levels'.*missing"),
+])
+def test_sweep_design_without_its_size_is_refused(tmp_path, capsys, design, key):
+    """Item 6: an empty ``[design]`` exited 0 after silently running Morris with n = 10. Now a
+    missing method / size key is one error naming the file and the key, exit 2, nothing
+    written."""
+    import re
+    spec = tmp_path / "s.toml"
+    spec.write_text('name = "s"\n' + design + '[factors]\nq = [15.0, 25.0]\n', encoding="utf-8")
+    out = tmp_path / "out"
+    assert main(["sweep", str(spec), "--serial", "--out", str(out), "--no-plots"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1, err
+    assert str(spec) in err and re.search(key, err), err
+    assert not out.exists()
+
+
+def test_sweep_grid_of_categorical_factors_needs_no_levels_and_defaults_are_said(tmp_path):
+    """A grid over levels only has its size from the levels; a Morris design's unstated levels and
+    seed are used and said (the design line marks them '(default)')."""
+    from spine_ref.sweep import design_matrix, load_spec
+    sp = load_spec({"design": {"method": "grid"},
+                    "factors": {"readings.load_kind": {"levels": ["dead", "follower"]}}})
+    assert len(design_matrix(sp)) == 2
+    sp = load_spec({"design": {"method": "morris", "n": 3},
+                    "factors": {"q": [1.0, 2.0], "b": [1.0, 2.0]}})
+    line = sp.describe(len(design_matrix(sp)))
+    assert "levels = 4 (default)" in line and "seed = 0 (default)" in line
+    assert "→ 9 design points" in line      # 3 trajectories × (2 factors + 1)
+
+
+def test_sweep_typo_in_a_scenario_field_leaves_no_store(tmp_path, capsys):
+    """Item 6: a typo'd scenario field exited 2 but left ``<out>/<name>.sqlite`` behind. Every
+    design point is checked before the store is created."""
+    spec = tmp_path / "typo.toml"
+    spec.write_text('name = "typo"\n[base]\nsimulat = false\n[design]\nmethod = "grid"\n'
+                    'levels = 2\n[factors]\nq = [15.0, 25.0]\n', encoding="utf-8")
+    out = tmp_path / "out"
+    assert main(["sweep", str(spec), "--serial", "--out", str(out), "--no-plots"]) == 2
+    err = capsys.readouterr().err
+    assert "simulat" in err and "typo.toml" in err
+    assert not (out / "typo.sqlite").exists() and not out.exists()

@@ -207,10 +207,10 @@ def test_bad_spec_names_the_file_and_key(tmp_path):
     p.write_text('[design]\nmethod = "fancy"\n[factors]\nq = [1, 2]\n')
     with pytest.raises(SpineRefInputError, match=r"bad\.toml.*design\.method"):
         load_spec(p)
-    p.write_text('[factors]\nq = [2, 1]\n')
+    p.write_text('[design]\nmethod = "grid"\nlevels = 2\n[factors]\nq = [2, 1]\n')
     with pytest.raises(SpineRefInputError, match=r"factors\.q.*lo < hi"):
         load_spec(p)
-    p.write_text('[factors]\nnot_a_field = [1, 2]\n')
+    p.write_text('[design]\nmethod = "grid"\nlevels = 2\n[factors]\nnot_a_field = [1, 2]\n')
     with pytest.raises(SpineRefInputError, match="design point 0.*not_a_field"):
         run_sweep(p, SQLiteStore(":memory:"), SerialExecutor())
 
