@@ -26,7 +26,7 @@ import numpy as np
 
 from legacy_fixtures import legacy_kinematics as lk
 
-from .vectorised import anatomy, loads, read_sheet
+from .vectorised import anatomy, loads, read_sheet, run_main
 
 FRANKLIN_XLSX = Path(lk.__file__).resolve().parent / "franklin_musclefile.xlsx"
 
@@ -163,13 +163,7 @@ def write(outputs: dict[str, dict], out_dir: Path):
 
 
 def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    if len(argv) != 2:
-        print(__doc__.strip().splitlines()[-1].strip(), file=sys.stderr)
-        return 2
-    write(compute(Path(argv[0])), Path(argv[1]))
-    print(f"wrote {len(EXPECTED)} task files to {argv[1]}")
-    return 0
+    return run_main(argv, compute, write, tuple(EXPECTED), __doc__, "candidates.franklin_legacy")
 
 
 if __name__ == "__main__":

@@ -178,14 +178,32 @@ def write(outputs: dict[str, dict], out_dir: Path):
         savemat(out_dir / f"task_{t.replace('.', '_')}.mat", arrays, format="5")
 
 
-def main(argv=None) -> int:
+def run_main(argv, compute_fn, write_fn, tasks, doc: str, prog: str) -> int:
+    """The command line of a candidate: ``EXPORT_DIR OUT_DIR`` → task files; a partial or
+    damaged export is one line naming the file (exit 2), never a traceback."""
     argv = sys.argv[1:] if argv is None else argv
     if len(argv) != 2:
-        print(__doc__.strip().splitlines()[-1].strip(), file=sys.stderr)
+        print(doc.strip().splitlines()[-1].strip(), file=sys.stderr)
         return 2
-    write(compute(Path(argv[0])), Path(argv[1]))
-    print(f"wrote {len(TASKS)} task files to {argv[1]}")
+    export = Path(argv[0])
+    try:
+        outputs = compute_fn(export)
+    except FileNotFoundError as exc:
+        print(f"{prog}: error: '{exc.filename}' is missing: {export} is not an oracle export "
+              f"of this candidate's tasks (write one with `spine-ref oracle export {export} "
+              f"--only {' '.join(tasks)}`)", file=sys.stderr)
+        return 2
+    except (ValueError, KeyError, IndexError) as exc:   # JSONDecodeError is a ValueError
+        print(f"{prog}: error: {export} is not a readable oracle export "
+              f"({type(exc).__name__}: {exc})", file=sys.stderr)
+        return 2
+    write_fn(outputs, Path(argv[1]))
+    print(f"wrote {len(tasks)} task files to {argv[1]}")
     return 0
+
+
+def main(argv=None) -> int:
+    return run_main(argv, compute, write, TASKS, __doc__, "candidates.vectorised")
 
 
 if __name__ == "__main__":

@@ -99,3 +99,26 @@ def test_sweep_typo_in_a_scenario_field_leaves_no_store(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "simulat" in err and "typo.toml" in err
     assert not (out / "typo.sqlite").exists() and not out.exists()
+
+
+# ------------------------------------------------------------------- 8. candidates
+@pytest.mark.parametrize("module", ["candidates.vectorised", "candidates.franklin_legacy"])
+def test_candidate_on_a_partial_export_is_one_line(tmp_path, module):
+    """Item 8: ``python -m candidates.vectorised EXPORT OUT`` on a partial export (here: task 4.1
+    only) was a raw FileNotFoundError traceback. Now one line naming the missing file, exit 2,
+    nothing written."""
+    import os
+    import subprocess
+    import sys
+
+    from spine_ref import oracle
+    exp = tmp_path / "export"
+    oracle.export(exp, only=["4.1"], formats=("json",), progress=lambda m: None)
+    out = tmp_path / "cand"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    p = subprocess.run([sys.executable, "-m", module, str(exp), str(out)], capture_output=True,
+                       text=True, cwd=ROOT, env=env, timeout=120)
+    assert p.returncode == 2, p.stderr
+    assert "Traceback" not in p.stderr and len(p.stderr.strip().splitlines()) == 1, p.stderr
+    assert "task_5_1.json" in p.stderr and "is missing" in p.stderr
+    assert not out.exists()
