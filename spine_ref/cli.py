@@ -154,9 +154,12 @@ def cmd_run(args) -> int:
     for w in sc.warnings:
         print(f"spine-ref: warning: {w}", file=sys.stderr)
     res = run_scenario(sc, progress=_progress)
+    # same inputs (every field is in the hash) → same folder: replaced, and said so
+    earlier = (Path(args.out) / sc.folder_name).is_dir()
     folder = write_results(res, args.out, plots=not args.no_plots)
     print(res.summary())
-    print(f"results in {folder}")
+    print(f"results in {folder}" + (" (replaced the earlier results of the same inputs)"
+                                    if earlier else ""))
     if res.verdict == STABLE or args.allow_unstable:
         return 0
     return exit_code(res.verdict)

@@ -433,8 +433,9 @@ class Scenario:
     def label(self) -> str:
         rd = "" if self.readings.name == "spec" else f"_{self.readings.name}"
         load = "fileN" if self.load_N is None else f"{self.load_N:g}N"
+        nosim = "" if self.simulate else "_nosim"   # a run without D(t) says so in its name
         return (f"{self.case}_{load}_q{self.q:g}_b{self.b:g}_Gp{self.Gp:g}_Gd{self.Gd:g}"
-                f"{rd}{self._future_label}".replace("/", "-"))
+                f"{rd}{self._future_label}{nosim}".replace("/", "-"))
 
     @property
     def _future_label(self) -> str:

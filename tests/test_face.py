@@ -281,7 +281,7 @@ def test_readme_scenario_output_is_generated(thesis):
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     block = re.search(r"<!-- readme_numbers:scenario -->\n```\n(.*?)```", readme, re.S).group(1)
     r = thesis
-    assert block.startswith(f"scenario {r.scenario.label}: stable")
+    assert block.startswith(f"scenario {replace(r.scenario, simulate=True).label}: stable")
     assert f"metabolic power {r.optimization.power:.4g} W" in block
     assert f"τm = {r.delay.tau_m:.4g} s" in block
     assert "<!-- readme_numbers:test_time -->" in readme

@@ -122,3 +122,25 @@ def test_candidate_on_a_partial_export_is_one_line(tmp_path, module):
     assert "Traceback" not in p.stderr and len(p.stderr.strip().splitlines()) == 1, p.stderr
     assert "task_5_1.json" in p.stderr and "is missing" in p.stderr
     assert not out.exists()
+
+
+# ------------------------------------------------------------------- 9. output folders
+def test_rerun_says_it_replaces_and_no_simulation_is_in_the_name(tmp_path, capsys):
+    """Item 9: a rerun with the same inputs replaced ``<label>_<hash>/`` without a word, and runs
+    with and without ``--no-simulation`` had names differing only by the hash."""
+    from dataclasses import replace
+
+    from spine_ref.spine_main import Scenario
+    args = ["run", "--no-simulation", "--no-spread", "--starts", "1", "--no-plots",
+            "--out", str(tmp_path)]
+    assert main(args) == 0
+    first = capsys.readouterr().out
+    assert "replaced" not in first
+    assert main(args) == 0
+    second = capsys.readouterr().out.splitlines()[-1]
+    folders = [p.name for p in tmp_path.iterdir()]
+    assert len(folders) == 1 and "_nosim_" in folders[0]
+    assert second == (f"results in {tmp_path / folders[0]} "
+                      "(replaced the earlier results of the same inputs)")
+    sc = Scenario()
+    assert "nosim" not in sc.label and replace(sc, simulate=False).label == sc.label + "_nosim"
