@@ -186,27 +186,64 @@ def _exit_codes_help() -> str:
         "results.json).")
 
 
-#: what each study does and how long it takes: wall times of `time spine-ref study NAME` with the
-#: defaults (--starts 5, no --simulate), measured on the shared 2-core machine at load average ~15
-#: (issue 9): qcritical 50 s, stiffness 245 s, lordosis 300 s; an idle machine is faster
-STUDY_HELP = """studies (SPEC §11; results in OUT/study_NAME/: CSV with a verdict per scenario, summary.json, plots):
-  stiffness  q ∈ {0.9, 1, 2, 4, 5, 10, 15, 20, 25, 30, 35, 40} with 200 N at T4, Gp 10, Gd 0,
-             b 2, normal lordosis → metabolic power and muscle force per q, and q_critical
-             (12 optimisations + the q_critical search: about 4 minutes)
+#: what each study does; its time is stated from a measurement (spine_ref/data/study_times.json,
+#: written by tools/study_times.py), never typed
+STUDY_HELP = """studies (docs/model.md §11; results in OUT/study_NAME/: a CSV, summary.json, plots):
+  stiffness  q ∈ {{0.9, 1, 2, 4, 5, 10, 15, 20, 25, 30, 35, 40}} with 200 N at T4, Gp 10, Gd 0,
+             b 2, normal lordosis → metabolic power and muscle force per q (stiffness.csv, a
+             verdict per scenario), and q_critical (12 optimisations + the q_critical search;
+             {stiffness})
   lordosis   the five lordosis cases unloaded and with 200 N, q 20 → power per case, right-side
-             activations, power share per muscle group, left/right asymmetry; q_critical for
-             32.1°, 58.1°, 84.1° with 200 N (10 optimisations + 3 searches: about 5 minutes;
-             --simulate adds the D(t) simulations of 32.1°, 58.1°, 84.1°, each ~1 minute)
-  qcritical  q_critical of the normal case with 200 N (about 1 minute)
+             activations, power share per muscle group, left/right asymmetry (lordosis.csv);
+             q_critical for 32.1°, 58.1°, 84.1° with 200 N (10 optimisations + 3 searches;
+             {lordosis}; --simulate adds the D(t) simulations of 32.1°, 58.1°, 84.1°)
+  qcritical  q_critical of the normal case with 200 N (qcritical.csv: every q the search tried
+             and whether it has a stable optimum; {qcritical})
   lateral, flexion, latissimus, stiffness_law
              the thesis's future work (spine_ref/studies_future.py; findings in
-             docs/future_work.md): the 200 N load moved right by 0–0.2 m; 0–40° flexion with
-             200 N; every case with and without latissimus dorsi; constant vs series
-             (activation-dependent) q over the stiffness study's q (5–25 minutes each)
-Times: 2-core machine under load, default --starts 5; fewer starts are faster.
-q_critical is the smallest q with a stable optimum; with SPEC's discs it is 0 (the discs alone
-stabilise; ASSUMPTIONS.md A-11.2). The study exits 0 when it completed; each scenario's verdict
-is a column of the CSV."""
+             docs/future_work.md): the 200 N load moved right by 0–0.2 m ({lateral}); 0–40°
+             flexion with 200 N ({flexion}); every case with and without latissimus dorsi
+             ({latissimus}); constant vs series (activation-dependent) q over the stiffness
+             study's q ({stiffness_law}); NAME.csv, a verdict per run
+{times}
+q_critical is the smallest q with a stable optimum; with the model's discs it is 0 (the discs
+alone stabilise; ASSUMPTIONS.md A-11.2). The study exits 0 when it completed; each scenario's
+verdict is a column of the CSV."""
+
+#: the study times' file (tools/study_times.py)
+STUDY_TIMES = Path(__file__).resolve().parent / "data" / "study_times.json"
+
+
+def _study_help() -> str:
+    """:data:`STUDY_HELP` with each study's measured time (or "time not measured")."""
+    import json
+    try:
+        times = json.loads(STUDY_TIMES.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        times = {}
+
+    def t(name):
+        m = times.get(name)
+        return "time not measured" if not m else f"≈ {_duration(m['cpu_s'])} of computing"
+    names = ("stiffness", "lordosis", "qcritical", "lateral", "flexion", "latissimus",
+             "stiffness_law")
+    ms = [times[n] for n in names if n in times]
+    how = ""
+    if ms:
+        how = (f"Times: CPU time with the defaults (--starts 5, no --simulate), measured "
+               f"{max(m['date'] for m in ms)} on a {ms[0]['machine']} machine by "
+               "tools/study_times.py; one core is used, so on an idle machine the wall time is "
+               "about the same (on a busy one longer: "
+               + ", ".join(f"{n} {times[n]['wall_s']:.0f} s at load average "
+                           f"{times[n]['load_average']:g}" for n in names if n in times)
+               + "); fewer --starts are faster.")
+    import textwrap
+    return STUDY_HELP.format(times=textwrap.fill(how, 96, break_on_hyphens=False), **{n: t(n) for n in names})
+
+
+def _duration(s: float) -> str:
+    """A measured duration in words: '4 s', '50 s', '3 min'."""
+    return f"{s:.0f} s" if s < 90 else f"{s / 60:.0f} min"
 
 
 def _starts(text: str) -> int:
@@ -280,18 +317,85 @@ def cmd_sweep(args) -> int:
     return 0 if run.complete else 2
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line usage error plus a hint (not its six-line usage block)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+class _Version(argparse.Action):
+    """``--version``: the package version and, in a git checkout, the commit (computed only when
+    asked, so start-up does not pay for git)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
+                 help="print the version (and the git commit of a checkout) and exit"):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(version_text())
+        parser.exit(0)
+
+
+def version_text() -> str:
+    """``spine-ref 0.1.0 (commit abc1234[, modified])`` — the commit where the package runs from a
+    git checkout, "(not a git checkout)" otherwise."""
+    import subprocess
+
+    from . import __version__
+    root = Path(__file__).resolve().parent.parent
+    if not (root / ".git").exists():
+        return f"spine-ref {__version__} (not a git checkout)"
+    try:
+        git = ["git", "-C", str(root)]
+        commit = subprocess.run([*git, "rev-parse", "--short=12", "HEAD"], capture_output=True,
+                                text=True, timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run([*git, "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return f"spine-ref {__version__} (git commit unknown)"
+    return f"spine-ref {__version__} (commit {commit}{', modified' if dirty else ''})"
+
+
+_READINGS_HELP = ("named reading set of the OPEN points (spine_ref.readings.READING_SETS: spec, "
+                  "thesis; default spec)")
+_ONLY_HELP = "only these task ids, e.g. 4.1 9.3a (default: all 33)"
+
+
+def _add_gains(x, *, optimisation_only=False):
+    what = " of the optimisation" if optimisation_only else ""
+    x.add_argument("--q", type=float, default=20.0,
+                   help=f"short-range stiffness gain q{what} (default 20)")
+    x.add_argument("--b", type=float, default=2.0, help=f"damping gain b{what} (default 2)")
+    x.add_argument("--Gp", type=float, default=10.0,
+                   help=f"reflex position gain Gp{what} (default 10)")
+    x.add_argument("--Gd", type=float, default=0.0,
+                   help=f"reflex velocity gain Gd{what} (default 0)")
+
+
+def _add_case(x):
+    x.add_argument("--case", default="normal_58.1",
+                   help="lordosis case (hypolordosis_10, hypolordosis_32.1, normal_58.1, "
+                        "hyperlordosis_84.1, hyperlordosis_89) or total lordosis in degrees, "
+                        "e.g. 32.1 (default normal_58.1)")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="spine-ref", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = p.add_subparsers(dest="command", required=True)
+    p = _Parser(prog="spine-ref", description=__doc__,
+                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--version", action=_Version)
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     v = sub.add_parser("verify", help="run the 33 verification tasks and write the report")
     v.add_argument("--out", default=".", help="folder for VERIFICATION.md and the .xlsx (default .)")
-    v.add_argument("--markdown", default="VERIFICATION.md")
-    v.add_argument("--xlsx", default="verification_report.xlsx")
-    v.add_argument("--only", nargs="+", metavar="TASK", help="only these task ids, e.g. 4.1 9.3a")
+    v.add_argument("--markdown", default="VERIFICATION.md",
+                   help="name of the Markdown report in --out (default VERIFICATION.md)")
+    v.add_argument("--xlsx", default="verification_report.xlsx",
+                   help="name of the Excel report in --out (default verification_report.xlsx)")
+    v.add_argument("--only", nargs="+", metavar="TASK", help=_ONLY_HELP)
     v.add_argument("--candidate", metavar="DIR",
-                   help="check another implementation's exported outputs instead of spine_ref's")
+                   help="check another implementation's exported outputs instead of spine_ref's "
+                        "(default: none, spine_ref itself)")
     v.add_argument("--allow-missing", action="store_true",
                    help="(with --candidate) a partial candidate: tasks without files are reported "
                         "'not provided' and do not make the exit status non-zero")
@@ -299,24 +403,24 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("run", help="run one scenario", epilog=_exit_codes_help(),
                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    r.add_argument("--case", default="normal_58.1", help="lordosis case or total lordosis (e.g. 32.1)")
+    _add_case(r)
     r.add_argument("--load", type=float, default=None,
                    help="load at T4, N (default 200; with --forcefile: every load's magnitude, "
                         "default the sheet's)")
-    r.add_argument("--q", type=float, default=20.0, help="stiffness gain q (default 20)")
-    r.add_argument("--b", type=float, default=2.0, help="damping gain b (default 2)")
-    r.add_argument("--Gp", type=float, default=10.0, help="reflex position gain (default 10)")
-    r.add_argument("--Gd", type=float, default=0.0, help="reflex velocity gain (default 0)")
+    _add_gains(r)
     r.add_argument("--starts", type=_starts, default=5, help=_STARTS_HELP)
-    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--seed", type=int, default=0,
+                   help="seed of the optimiser's random starts (default 0: the same starts, the "
+                        "same result, every run)")
     r.add_argument("--time", type=float, default=5.0, help="simulated time, s (default 5)")
-    r.add_argument("--no-simulation", action="store_true")
+    r.add_argument("--no-simulation", action="store_true",
+                   help="skip the nonlinear delay simulation D(t): optimum, eigenvalues and "
+                        "delay margin only (much faster; the verdict says D(t) was not "
+                        "simulated, the folder name ends in _nosim)")
     r.add_argument("--no-spread", action="store_true",
                    help="skip the delay margins of the other starts that reach the optimum's "
                         "power (results.json optimum_spread; one delay margin per such start)")
-    r.add_argument("--readings", default="spec", metavar="NAME",
-                   help="named reading set of the OPEN points (spine_ref.readings.READING_SETS; "
-                        "default spec)")
+    r.add_argument("--readings", default="spec", metavar="NAME", help=_READINGS_HELP)
     r.add_argument("--musclefile", metavar="X.xlsx",
                    help="your muscle anatomy spreadsheet (sheets 'paths' and 'coordinates', "
                         "metres; default the shipped musclefile_Cholewicki.xlsx)")
@@ -326,39 +430,43 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--scenario", metavar="FILE",
                    help="a scenario as JSON (Scenario.to_dict(), or a results.json): every field, "
                         "including loads, posture, exclude and stiffness_law; the options above "
-                        "are then not used")
-    r.add_argument("--no-plots", action="store_true")
+                        "are then not used (default: none, the options above)")
+    r.add_argument("--no-plots", action="store_true",
+                   help="write the JSON and CSV files only (no PNG figures; faster)")
     r.add_argument("--allow-unstable", action="store_true",
                    help="exit 0 whatever the verdict")
     r.add_argument("--out", default="results",
                    help="parent folder of the results folder <label>_<hash> (default results)")
     r.set_defaults(fn=cmd_run)
 
-    s = sub.add_parser("study", help="run one of the thesis's studies (minutes each)",
-                       description=STUDY_HELP,
+    s = sub.add_parser("study", help="run one of the thesis's studies (spine-ref study --help: "
+                       "what each computes and how long it takes)",
+                       description=_study_help(),
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     from .studies_future import FUTURE_STUDIES
     s.add_argument("name", choices=["stiffness", "lordosis", "qcritical", *FUTURE_STUDIES],
                    help="which study (see above)")
     s.add_argument("--out", default="results", help="parent folder of study_NAME (default results)")
     s.add_argument("--starts", type=_starts, default=5, help=_STARTS_HELP)
-    s.add_argument("--simulate", action="store_true", help="also run the nonlinear delay simulations")
-    s.add_argument("--readings", default="spec", metavar="NAME",
-                   help="named reading set of the OPEN points (default spec)")
+    s.add_argument("--simulate", action="store_true",
+                   help="(lordosis) also run the nonlinear delay simulations of 32.1°, 58.1°, "
+                        "84.1°")
+    s.add_argument("--readings", default="spec", metavar="NAME", help=_READINGS_HELP)
     s.set_defaults(fn=cmd_study)
 
     rp = sub.add_parser("reproduce", help="recompute the thesis's published results and compare")
-    rp.add_argument("--readings", default="spec", metavar="NAME",
-                    help="named reading set of the OPEN points (spec, thesis, ...; default spec)")
+    rp.add_argument("--readings", default="spec", metavar="NAME", help=_READINGS_HELP)
     rp.add_argument("--out", default=None,
                     help="folder for REPRODUCTION.md, reproduction.json, figures and the cache "
                          "(default results/reproduction/<readings>, so sets never overwrite "
                          "each other)")
     rp.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
-    rp.add_argument("--no-cache", action="store_true", help="recompute everything")
+    rp.add_argument("--no-cache", action="store_true",
+                    help="recompute everything (default: reuse the cache in --out)")
     rp.add_argument("--report-only", action="store_true",
                     help="write the report from the cache only (missing results: not computed)")
     rp.set_defaults(fn=cmd_reproduce)
+
     w = sub.add_parser("sweep", help="a sensitivity sweep from a TOML spec (spine_ref/sweep.py)")
     w.add_argument("spec", help="sweep spec (TOML; format in spine_ref/sweep.py)")
     w.add_argument("--scheduler", metavar="ADDRESS",
@@ -368,40 +476,58 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--store", help="results store (default OUT/<name>.sqlite)")
     w.add_argument("--out", default="sweeps", help="parent folder of the outputs (default sweeps)")
     w.add_argument("--export", metavar="FILE.csv", help="also export the rows (.csv; .parquet "
-                   "needs pyarrow)")
-    w.add_argument("--no-plots", action="store_true")
+                   "needs pyarrow; default: no export)")
+    w.add_argument("--no-plots", action="store_true", help="no PNG figures of the indices")
     w.set_defaults(fn=cmd_sweep)
 
     g = sub.add_parser("golden", help="regenerate the golden arrays (prints what changed)")
-    g.add_argument("--regenerate", action="store_true", required=True)
-    g.add_argument("--only", nargs="+", metavar="TASK")
+    g.add_argument("--regenerate", action="store_true", required=True,
+                   help="required: rewrite golden/*.npz from the current code (a deliberate act)")
+    g.add_argument("--only", nargs="+", metavar="TASK",
+                   help="only these tasks' arrays (default: all)")
     g.set_defaults(fn=cmd_golden)
 
-    o = sub.add_parser("oracle", help="export reference inputs/outputs, or compare a candidate")
-    o.add_argument("action", choices=["export", "compare"])
-    o.add_argument("directory")
-    o.add_argument("--only", nargs="+", metavar="TASK")
-    o.add_argument("--out", default=".", help="(compare) folder for the comparison report")
-    o.add_argument("--allow-missing", action="store_true",
-                   help="(compare) a partial candidate: tasks without files are 'not provided' "
-                        "and do not fail the run (the report says so)")
+    o = sub.add_parser("oracle", help="export reference inputs/outputs, or compare a candidate",
+                       description="spine_ref as an oracle for another implementation "
+                                   "(docs/oracle.md): 'export DIR' writes the inputs and "
+                                   "spine_ref's outputs of every task; 'compare DIR' checks a "
+                                   "candidate's outputs against the task's references.")
+    osub = o.add_subparsers(dest="action", required=True, metavar="ACTION")
+    oe = osub.add_parser("export", help="write every task's inputs and spine_ref's outputs",
+                         description="Write DIR/inputs (parameters, spreadsheets, each task's "
+                                     "inputs), DIR/outputs (spine_ref's outputs per task as .npz, "
+                                     ".mat v5 and .json), schema.json and a README (docs/oracle.md)"
+                                     ". A candidate reads DIR/inputs and writes task_<id> files.")
+    oe.add_argument("directory", metavar="DIR",
+                    help="folder to write (created; an earlier export there is replaced)")
+    oe.add_argument("--only", nargs="+", metavar="TASK", help=_ONLY_HELP)
+    oc = osub.add_parser("compare", help="check a candidate's task files",
+                         description="Run each task's reference checks on the candidate's "
+                                     "task_<id>.npz/.mat/.json files in DIR and write "
+                                     "ORACLE_COMPARISON.md and oracle_comparison.xlsx to --out.")
+    oc.add_argument("directory", metavar="DIR",
+                    help="the candidate's folder of task_<id>.npz/.mat/.json files")
+    oc.add_argument("--only", nargs="+", metavar="TASK", help=_ONLY_HELP)
+    oc.add_argument("--out", default=".",
+                    help="folder for ORACLE_COMPARISON.md and oracle_comparison.xlsx (default ., "
+                         "the current folder)")
+    oc.add_argument("--allow-missing", action="store_true",
+                    help="a partial candidate: tasks without files are 'not provided' and do not "
+                         "fail the run (the report says so)")
     o.set_defaults(fn=cmd_oracle)
 
     e = sub.add_parser("export-osim", help="write the scenario's model as an OpenSim .osim file "
                        "(+ its optimal activations as controls/states .sto)")
     e.add_argument("path", metavar="PATH", help="output file, must end in .osim")
-    e.add_argument("--case", default="normal_58.1", help="lordosis case or total lordosis")
+    _add_case(e)
     e.add_argument("--readings", default="spec", metavar="NAME",
-                   help="named reading set of the OPEN points (spine_ref.readings.READING_SETS; "
-                        "default spec); its load kind and point are exported")
+                   help=_READINGS_HELP + "; its load kind and point are exported")
     e.add_argument("--load", type=_nonneg_float, default=200.0, metavar="N",
                    help="load magnitude, N (default 200)")
-    e.add_argument("--q", type=float, default=20.0, help="stiffness gain of the optimisation")
-    e.add_argument("--b", type=float, default=2.0, help="damping gain of the optimisation")
-    e.add_argument("--Gp", type=float, default=10.0)
-    e.add_argument("--Gd", type=float, default=0.0)
-    e.add_argument("--starts", type=int, default=5, help="optimiser starts (default 5)")
-    e.add_argument("--seed", type=int, default=0)
+    _add_gains(e, optimisation_only=True)
+    e.add_argument("--starts", type=_starts, default=5, help=_STARTS_HELP)
+    e.add_argument("--seed", type=int, default=0,
+                   help="seed of the optimiser's random starts (default 0)")
     e.add_argument("--no-activations", action="store_true",
                    help="export the model only (no optimisation, no .sto files)")
     e.set_defaults(fn=cmd_export_osim)
@@ -423,6 +549,44 @@ def _nonneg_float(text):
     return v
 
 
+#: Scenario / Readings field → the option that sets it (errors name what the user typed)
+FIELD_OPTIONS = {"load_N": "--load", "t_end": "--time", "n_starts": "--starts", "seed": "--seed",
+                 "case": "--case", "q": "--q", "b": "--b", "Gp": "--Gp", "Gd": "--Gd",
+                 "readings": "--readings", "musclefile": "--musclefile",
+                 "forcefile": "--forcefile", "simulate": "--no-simulation",
+                 "spread": "--no-spread"}
+#: positional arguments by the name their errors use
+POSITIONALS = {"PATH": "PATH", "directory": "DIR", "name": "NAME"}
+
+
+def in_users_words(exc, args) -> str:
+    """The message of a :class:`~spine_ref.errors.SpineRefInputError` with the parameter named as
+    the user gave it: the option (``--load``, not ``load_N``), the positional argument, or — for
+    ``run --scenario FILE`` — the field of that file."""
+    import re
+
+    text, par = str(exc), exc.parameter
+    if par is None:
+        return text
+    head = f"parameter '{par}'"
+    scenario = getattr(args, "scenario", None)
+    if scenario and exc.file is None and par in FIELD_OPTIONS:   # the user's JSON names fields
+        return text.replace(head, f"file '{scenario}', field '{par}'", 1)
+    if par.startswith("--"):
+        name = f"option {par}"
+    elif par in FIELD_OPTIONS and args.command in ("run", "export-osim", "study", "reproduce"):
+        name = f"option {FIELD_OPTIONS[par]}"
+        body = text.split(head, 1)[1] if head in text else ""
+        if "_" in par:   # a distinctive field name inside the message: the option too
+            body = re.sub(rf"\|{par}\||\b{par}\b", FIELD_OPTIONS[par], body)
+        return text.split(head, 1)[0] + name + body
+    elif par in POSITIONALS:
+        name = f"argument {POSITIONALS[par]}"
+    else:
+        return text
+    return text.replace(head, name, 1)
+
+
 def main(argv=None) -> int:
     """The console script. Bad input → a one-line error naming the parameter/file and exit 2;
     a file system error (disk full, permission) → one line and exit 2; anything unforeseen →
@@ -434,7 +598,7 @@ def main(argv=None) -> int:
     try:
         return args.fn(args)
     except SpineRefInputError as exc:
-        print(f"spine-ref: error: {exc}", file=sys.stderr)
+        print(f"spine-ref: error: {in_users_words(exc, args)}", file=sys.stderr)
         return 2
     except OSError as exc:
         where = f" '{exc.filename}'" if getattr(exc, "filename", None) else ""

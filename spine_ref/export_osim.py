@@ -166,10 +166,22 @@ def _load_forces(model):
     return out
 
 
+def import_opensim():
+    """``opensim``, with OpenSim's own logging off: its ``[info]`` lines went to stdout (which
+    carries only spine_ref's own lines) and into an ``opensim.log`` in the working folder.
+    OpenSim's errors still reach the caller, as Python exceptions. (A function-local import:
+    opensim is a heavy optional dependency, and never in the same process as casadi.)"""
+    import opensim as osim
+
+    osim.Logger.removeFileSink()
+    osim.Logger.setLevelString("off")
+    return osim
+
+
 def build_osim_model(model, alpha=None, *, name: str = "spine_ref_trunk"):
     """The ``opensim.Model`` of ``model`` (see the module docstring). ``alpha`` (90,) in [0, 1]:
     optional activations, added as a PrescribedController with constant controls."""
-    import opensim as osim
+    osim = import_opensim()
 
     p = model.params
     lam = np.asarray(p.lordosis_rad, float)
@@ -299,7 +311,7 @@ def _check_destination(path) -> Path:
 def export_osim(path, model, alpha=None, *, name: str = "spine_ref_trunk") -> ExportedFiles:
     """Write ``model`` (a Model) as an OpenSim model to ``path`` (``.osim``), atomically. With
     ``alpha`` (90,) also ``<stem>_controls.sto`` and ``<stem>_states.sto`` beside it."""
-    import opensim as osim
+    osim = import_opensim()
 
     from .report import atomic_write
 

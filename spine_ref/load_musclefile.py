@@ -479,9 +479,11 @@ MAX_COORDINATE_M = 1.0
 MAX_HEIGHT_SPACINGS = 2.0
 
 
-def check_coordinate_scale(xyz, names, *, file=None, sheet=None, what="point"):
+def check_coordinate_scale(xyz, names, *, file=None, sheet=None, what="point", prefixes=None):
     """Refuse coordinates that cannot be metres of a human trunk (:data:`MAX_COORDINATE_M`),
-    naming the largest one and the likely unit. ``xyz`` (n, 3) m, ``names`` (n,)."""
+    naming the largest one, its column and the likely unit. ``xyz`` (n, 3) m, ``names`` (n,);
+    ``prefixes`` (n,) the column-name prefix of each row's coordinates (e.g. ``"origin_"`` for
+    the load sheet's ``origin_z_m``; default none: ``x_m``, ``y_m``, ``z_m``)."""
     xyz = np.asarray(xyz, float).reshape(-1, 3)
     if not xyz.size:
         return
@@ -492,7 +494,8 @@ def check_coordinate_scale(xyz, names, *, file=None, sheet=None, what="point"):
         raise SpineRefInputError(
             f"{what} '{names[i]}' has |{'xyz'[j]}| = {big:g} m; a trunk is under "
             f"{MAX_COORDINATE_M:g} m, so the coordinates look typed in {unit} — give them in "
-            f"metres (column '{'xyz'[j]}_m')", file=file, sheet=sheet)
+            f"metres (column '{'' if prefixes is None else prefixes[i]}{'xyz'[j]}_m')",
+            file=file, sheet=sheet)
 
 
 def check_plausible(mf: MuscleFile, params) -> None:

@@ -94,12 +94,24 @@ def atomic_folder(folder: Path):
             shutil.rmtree(tmp, ignore_errors=True)
 
 
-def _probe_writable(d: Path, option: str):
+def _probe_writable(d: Path, option: str, target: Path | None = None):
+    """Create and remove a file in ``d``; if that fails, say why in words (and that ``target``,
+    below ``d``, cannot be created), not only the system's errno text."""
+    import errno
     try:
         fd, p = tempfile.mkstemp(dir=d, prefix=".spine_ref-write-check-")
     except OSError as exc:
-        raise SpineRefInputError(f"folder '{d}' is not writable ({exc.strerror or exc})",
-                                 parameter=option) from None
+        why = {errno.EACCES: f"no permission to write in '{d}'",
+               errno.EPERM: f"no permission to write in '{d}'",
+               errno.EROFS: f"'{d}' is on a read-only file system",
+               errno.ENOSPC: f"no space left on the device of '{d}'",
+               errno.EDQUOT: f"disk quota exceeded on the device of '{d}'",
+               }.get(exc.errno, f"'{d}' exists but does not accept new files (creating one "
+                                f"there fails with '{exc.strerror or exc}', as in a virtual "
+                                "file system such as /proc or /sys)")
+        what = (f"folder '{d}' is not writable" if target is None or target == d
+                else f"'{target}' cannot be created")
+        raise SpineRefInputError(f"{what}: {why}", parameter=option) from None
     os.close(fd)
     os.unlink(p)
 
@@ -119,7 +131,7 @@ def check_output_dir(path, option: str = "--out") -> Path:
     if p.exists() and not p.is_dir():
         what = "is a file, not a folder" if p == path else f"cannot be created: '{p}' is a file"
         raise SpineRefInputError(f"'{path}' {what}", parameter=option)
-    _probe_writable(p, option)
+    _probe_writable(p, option, path)
     return path
 
 

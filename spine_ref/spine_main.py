@@ -603,7 +603,9 @@ def _thesis_model(sc: Scenario):
         pts = np.concatenate([model.E[:, 1:4], model.E[:, 5:8]])
         check_coordinate_scale(pts, [f"{n} ({w})" for w in ("origin", "terminal")
                                      for n in model.load_names],
-                               file=sc.forcefile, what="load point")
+                               file=sc.forcefile, what="load point",
+                               prefixes=[f"{w}_" for w in ("origin", "terminal")
+                                         for _ in model.load_names])
         return model
     if sc.loads is not None:   # the loads replace the thesis load
         return model

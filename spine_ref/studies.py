@@ -262,7 +262,11 @@ def _run_study(name, folder: Path, base: Scenario, simulate, progress, gains, ca
             ax.legend(fontsize=7, ncol=2)
             save(fig, folder / "power_shares.png")
     else:  # "qcritical" (the name is checked by run_study)
-        summary["q_critical"] = q_critical(base, step=q_step, progress=progress)
+        summary["q_critical"] = qc = q_critical(base, step=q_step, progress=progress)
+        # the search's runs, so the bracketing can be checked: one row per q tried
+        _write_rows(folder / "qcritical.csv", [
+            {"case": base.case, "load_N": base.load_N, "q": q, "stable_optimum": bool(ok),
+             "q_critical": qc["q_critical"]} for q, ok in sorted(qc["runs"].items())])
 
     atomic_write(folder / "summary.json",
                  lambda p: p.write_text(json.dumps(json_clean(summary), indent=2), encoding="utf-8"))

@@ -163,7 +163,7 @@ def test_nonsense_numbers_are_refused_up_front(tmp_path, capsys, monkeypatch, fl
     monkeypatch.setattr("spine_ref.spine_main.run_scenario", _never)
     code = main(["run", flag, value, "--out", str(tmp_path)])
     err = capsys.readouterr().err
-    assert code == 2 and f"parameter '{flag[2:].replace('time', 't_end').replace('load', 'load_N')}'" in err
+    assert code == 2 and f"option {flag}:" in err   # the option typed (issue 19), not the field
     assert "Traceback" not in err and _entries(tmp_path) == []
 
 
@@ -311,7 +311,8 @@ def test_study_help_says_what_and_how_long(capsys):
     out = capsys.readouterr().out
     for name in ("stiffness", "lordosis", "qcritical"):
         assert f"  {name} " in out
-    assert out.count("minute") >= 3 and ">= 5" not in out
+    # each time from a measurement (spine_ref/data/study_times.json; issue 19)
+    assert out.count("of computing") >= 3 and ">= 5" not in out
 
 
 @pytest.mark.parametrize("cmd", [["run"], ["study", "qcritical"]])

@@ -144,3 +144,196 @@ def test_rerun_says_it_replaces_and_no_simulation_is_in_the_name(tmp_path, capsy
                       "(replaced the earlier results of the same inputs)")
     sc = Scenario()
     assert "nosim" not in sc.label and replace(sc, simulate=False).label == sc.label + "_nosim"
+
+
+# ------------------------------------------------------------------- 7. help and messages
+def _all_parsers(parser, path=("spine-ref",)):
+    """(command path, parser) of the parser and every subparser below it."""
+    import argparse
+    yield path, parser
+    for a in parser._actions:
+        if isinstance(a, argparse._SubParsersAction):
+            for name, sp in a.choices.items():
+                yield from _all_parsers(sp, path + (name,))
+
+
+def test_every_option_has_help_and_states_its_default():
+    """Item 7: `run`'s --seed, --no-simulation, --no-plots had no help, --case no stated default,
+    export-osim's gains no defaults. Every action of every (sub)command now has a help text, and
+    every option taking a value says what it is when not given ("default …", or required)."""
+    import argparse
+
+    from spine_ref.cli import build_parser
+    missing, no_default, seen = [], [], 0
+    for path, parser in _all_parsers(build_parser()):
+        for a in parser._actions:
+            if isinstance(a, (argparse._HelpAction, argparse._SubParsersAction)):
+                continue
+            seen += 1
+            name = " ".join(path) + " " + (a.option_strings[0] if a.option_strings else a.dest)
+            if not (a.help or "").strip():
+                missing.append(name)
+            elif a.option_strings and a.nargs != 0 and not a.required \
+                    and "default" not in a.help:
+                no_default.append(name)
+    assert seen > 60                         # the walk reached every subcommand's options
+    assert not missing, f"options without help: {missing}"
+    assert not no_default, f"options whose help does not state the default: {no_default}"
+
+
+def test_version_names_the_commit(capsys):
+    """Item 7: there was no ``spine-ref --version``."""
+    import re
+    import subprocess
+
+    import spine_ref
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0
+    out = capsys.readouterr().out.strip()
+    assert out.startswith(f"spine-ref {spine_ref.__version__} (")
+    if (ROOT / ".git").exists():
+        head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True,
+                              text=True).stdout.strip()
+        m = re.search(r"commit ([0-9a-f]{12})", out)
+        assert m and head.startswith(m.group(1)), out
+
+
+def test_oracle_export_and_compare_have_their_own_help():
+    """Item 7: `oracle export --help` and `oracle compare --help` printed the same text, with
+    DIR, --only and compare's default --out (the current folder) unexplained."""
+    from spine_ref.cli import build_parser
+    parsers = dict(_all_parsers(build_parser()))
+    ex = parsers[("spine-ref", "oracle", "export")].format_help()
+    co = parsers[("spine-ref", "oracle", "compare")].format_help()
+    assert ex != co
+    assert "--out" not in ex and "--allow-missing" not in ex      # compare's options only there
+    assert "the current folder" in co and "ORACLE_COMPARISON.md" in co
+    assert "default: all 33" in ex and "default: all 33" in co
+    assert "candidate's folder" in co and "folder to write" in ex
+
+
+def test_usage_error_is_one_line_with_a_hint(capsys):
+    """Item 7: argparse usage errors were six lines (the usage block) where the README promises
+    one line."""
+    with pytest.raises(SystemExit) as e:
+        main(["run", "--starts", "0"])
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    assert err.startswith("spine-ref run: error: argument --starts: must be between 1 and")
+    assert "see 'spine-ref run --help'" in err
+    with pytest.raises(SystemExit):
+        main(["nonsense"])
+    assert capsys.readouterr().err.count("\n") == 1
+
+
+@pytest.mark.parametrize("argv, flag, field", [
+    (["run", "--load", "-5"], "option --load", "load_N"),
+    (["run", "--time", "1e9"], "option --time", "t_end"),
+    (["run", "--seed", "-1"], "option --seed", "'seed'"),
+    (["export-osim", "x.txt", "--no-activations"], "argument PATH", "'PATH'"),
+])
+def test_errors_name_the_option_the_user_typed(tmp_path, capsys, argv, flag, field):
+    """Item 7: errors named internal fields ('load_N', 't_end') instead of the flags."""
+    assert main([*argv] + (["--out", str(tmp_path)] if argv[0] == "run" else [])) == 2
+    err = capsys.readouterr().err
+    assert flag in err and field not in err, err
+
+
+def test_scenario_file_errors_name_the_file_and_its_field(tmp_path, capsys):
+    """With --scenario FILE the user typed field names, so the error names the file and field."""
+    sc = tmp_path / "sc.json"
+    sc.write_text('{"load_N": -3}', encoding="utf-8")
+    assert main(["run", "--scenario", str(sc), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert f"file '{sc}', field 'load_N'" in err
+
+
+@pytest.mark.skipif(not Path("/proc/self").exists(), reason="needs a /proc file system")
+def test_out_in_proc_says_what_is_wrong(capsys):
+    """Item 7: ``--out /proc/foo`` said "not writable (No such file or directory)" — /proc
+    exists, and it is not missing: it does not accept new files."""
+    assert main(["run", "--out", "/proc/foo"]) == 2
+    err = capsys.readouterr().err
+    assert "'/proc/foo' cannot be created" in err and "does not accept new files" in err
+    assert "not writable (No such file" not in err
+
+
+def test_load_sheet_in_cm_names_its_column(tmp_path):
+    """Item 7: a load sheet typed in cm was refused "(column 'z_m')" — its column is
+    ``origin_z_m`` (the shipped load's origin is at z = 0.2302 m, so 23.02 in cm)."""
+    import openpyxl
+
+    from spine_ref.errors import SpineRefInputError
+    from spine_ref.load_forcefile import default_forcefile_path
+    from spine_ref.spine_main import Scenario, scenario_model
+    wb = openpyxl.load_workbook(default_forcefile_path())
+    for ws in wb:
+        for row in ws.iter_rows(min_row=2):
+            for c in row[3:6] + row[7:10]:
+                c.value = 100 * c.value
+    p = tmp_path / "load_cm.xlsx"
+    wb.save(p)
+    with pytest.raises(SpineRefInputError) as e:
+        scenario_model(Scenario(forcefile=str(p)))
+    assert "column 'origin_z_m'" in str(e.value) and "23.02 m" in str(e.value)
+
+
+def test_study_help_times_are_the_measured_ones():
+    """Item 7: `study --help` stated times 6–15× too high ("about 4 minutes" for a study measured
+    at 30 s). The times now come from spine_ref/data/study_times.json (tools/study_times.py),
+    with its date and machine."""
+    from spine_ref.cli import STUDY_TIMES, _duration, build_parser
+    times = json.loads(STUDY_TIMES.read_text(encoding="utf-8"))
+    parsers = dict(_all_parsers(build_parser()))
+    text = " ".join(parsers[("spine-ref", "study")].description.split())
+    for name in ("stiffness", "lordosis", "qcritical"):
+        m = times[name]
+        assert {"cpu_s", "wall_s", "date", "machine", "load_average"} <= set(m)
+        assert f"≈ {_duration(m['cpu_s'])} of computing" in text
+    assert "about 4 minutes" not in text and "about 5 minutes" not in text
+    assert times["qcritical"]["date"] in text and times["qcritical"]["machine"] in text
+    assert _duration(4.2) == "4 s" and _duration(150) == "2 min" and _duration(30) == "30 s"
+
+
+def test_qcritical_study_writes_the_promised_csv(tmp_path):
+    """Item 7: the qcritical study promised a CSV and wrote only summary.json. qcritical.csv has
+    one row per q the search tried; q_critical is the smallest stable q tried."""
+    import csv
+
+    from spine_ref.studies import run_study
+    folder = run_study("qcritical", tmp_path, n_starts=1, progress=lambda m: None)
+    with (folder / "qcritical.csv").open(encoding="utf-8", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+    qc = summary["q_critical"]["q_critical"]
+    assert len(rows) == len(summary["q_critical"]["runs"]) >= 2
+    qs = [float(r["q"]) for r in rows]
+    assert qs == sorted(qs)
+    stable = [float(r["q"]) for r in rows if r["stable_optimum"] == "True"]
+    assert stable and min(stable) == qc == float(rows[0]["q_critical"])
+
+
+def test_opensim_logs_stay_off_stdout(tmp_path):
+    """Item 7: OpenSim printed "[info] Loaded model …" on stdout (and wrote opensim.log into the
+    working folder) when an exported model was loaded back (verify's OpenSim checks)."""
+    import os
+    import subprocess
+    import sys
+
+    pytest.importorskip("opensim")
+    osim_path = tmp_path / "m.osim"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    p = subprocess.run([sys.executable, "-m", "spine_ref.cli", "export-osim", str(osim_path),
+                        "--no-activations"], capture_output=True, text=True, cwd=tmp_path,
+                       env=env, timeout=300)
+    assert p.returncode == 0 and p.stdout == f"wrote {osim_path}\n", p.stdout
+    code = ("from verification_tasks.references.opensim_model import ExportedOsim; "
+            "from spine_ref.model_parameters import lordosis_case; "
+            f"ExportedOsim({str(osim_path)!r}, lordosis_case('normal_58.1'))")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       cwd=tmp_path, env=env, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout == "" and "[info]" not in p.stderr
+    assert not (tmp_path / "opensim.log").exists()
