@@ -19,6 +19,9 @@ Public API (imported lazily on first use, so ``import spine_ref`` stays fast):
   with ``verdict`` (a code of :data:`VERDICTS`) and ``verdict_reason``; optimum at the
   reference state θ = 0, θ̇ = 0 (metabolic power W, forces N), eigenvalues (1/s), delay margin τm
   (s), D(t) of the nonlinear delay simulation. :func:`write_results` writes its folder.
+* :func:`plot_trunk` (a ``ScenarioResult``, or ``model, alpha, x``) → the trunk drawn in two views
+  (sagittal, frontal): bodies, discs, the muscle lines coloured by activation, the load and its
+  line of action (``trunk.png`` of every results folder).
 * :func:`run_study` (``"stiffness"``, ``"lordosis"``, ``"qcritical"``; SPEC §11) and
   :func:`q_critical`.
 * :func:`run_verification` (the 33 thesis tasks → task results; ``only=[...]``) and
@@ -44,6 +47,7 @@ _API = {
     "VERDICTS": ("spine_ref.spine_main", "VERDICTS"),
     "Readings": ("spine_ref.readings", "Readings"),
     "write_results": ("spine_ref.output", "write_results"),
+    "plot_trunk": ("spine_ref.plots", "plot_trunk"),
     "run_study": ("spine_ref.studies", "run_study"),
     "q_critical": ("spine_ref.studies", "q_critical"),
     "run_verification": ("verification_tasks.registry", "run_all"),

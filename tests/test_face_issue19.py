@@ -6,6 +6,7 @@ the fix it fails (the failure it would show is noted in the docstring).
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from spine_ref.cli import main
@@ -337,3 +338,141 @@ def test_opensim_logs_stay_off_stdout(tmp_path):
     assert p.returncode == 0, p.stderr
     assert p.stdout == "" and "[info]" not in p.stderr
     assert not (tmp_path / "opensim.log").exists()
+
+
+# ------------------------------------------------------------------- 11. a picture of the trunk
+@pytest.fixture(scope="module")
+def thesis_optimum():
+    """The thesis scenario's optimum (one start: the figure's properties do not depend on which
+    optimum; no simulation)."""
+    from spine_ref.spine_main import Scenario, run_scenario
+    return run_scenario(Scenario(simulate=False, spread=False, n_starts=1))
+
+
+def _by_gid(fig, gid):
+    hits = [a for ax in fig.axes for a in ax.get_children() if a.get_gid() == gid]
+    assert len(hits) == 1, (gid, len(hits))
+    return hits[0]
+
+
+def test_trunk_figure_draws_the_kinematics(thesis_optimum):
+    """Item 11: nothing drew the model. plot_trunk's muscle lines run through the path points
+    of the posture — each muscle's origin (slot 0 of its M row), nodes (slots 2…) and terminal
+    (slot 1), placed here by R_b·p + O_b from the kinematics (docs/model.md §3), not by the
+    plotting code's path arrays — and their colours are ordered by activation; the bodies run
+    from origin to origin; the load arrow starts at its point and points along the force."""
+    import matplotlib.pyplot as plt
+
+    import spine_ref
+    from spine_ref.kinematics import kinematics
+    from spine_ref.plots import LOAD_ARROW_M_PER_N, plot_trunk
+    from spine_ref.spine_main import scenario_model
+    res = thesis_optimum
+    model = scenario_model(res.scenario)
+    alpha = np.asarray(res.optimization.alpha)
+    fig = spine_ref.plot_trunk(res)            # the API: exported from spine_ref
+    assert spine_ref.plot_trunk is plot_trunk
+    kin = kinematics(model.params, np.zeros(36))
+    R, O = kin.R, kin.O
+
+    def placed(m):                              # the muscle's points in geometric order
+        k = int(round(model.M[m, 0]))
+        slots = [0, *range(2, k), 1]
+        return np.array([R[int(model.M[m, 4 + 4 * s])] @ model.M[m, 1 + 4 * s:4 + 4 * s]
+                         + O[int(model.M[m, 4 + 4 * s])] for s in slots])
+
+    order = np.argsort(alpha, kind="stable")
+    for view, h in (("sagittal", 1), ("frontal", 0)):
+        lc = _by_gid(fig, f"muscles_{view}")
+        segs, drawn_alpha = lc.get_segments(), np.asarray(lc.get_array())
+        assert len(segs) == model.n_muscles == 90
+        assert np.all(np.diff(drawn_alpha) >= 0)              # most active drawn last (on top)
+        np.testing.assert_array_equal(drawn_alpha, alpha[order])
+        for i, m in enumerate(order):
+            np.testing.assert_allclose(segs[i], placed(m)[:, [h, 2]], atol=1e-12)
+        # colours: the colour map at α/max α, so the most active is the map's top colour
+        assert lc.norm.vmin == 0 and lc.norm.vmax == pytest.approx(alpha.max())
+        rgba = lc.to_rgba(drawn_alpha)
+        np.testing.assert_allclose(rgba[-1], lc.cmap(1.0))
+        np.testing.assert_allclose(rgba[0], lc.cmap(lc.norm(alpha.min())))
+        # bodies 1…6 span from their origin to the origin of the body above
+        for b in range(1, 7):
+            xy = _by_gid(fig, f"body{b}_{view}").get_xy()[:4]
+            axis_mid = (xy[0] + xy[1]) / 2, (xy[2] + xy[3]) / 2
+            np.testing.assert_allclose(axis_mid[0], O[b][[h, 2]], atol=1e-12)
+            np.testing.assert_allclose(axis_mid[1], O[b - 1][[h, 2]], atol=1e-12)
+        np.testing.assert_allclose(_by_gid(fig, f"discs_{view}").get_xydata(),
+                                   O[:6][:, [h, 2]], atol=1e-12)
+        # the thesis load: 200 N straight down at its point on body 0 (docs/model.md §4)
+        arrow = _by_gid(fig, f"load0_{view}")
+        p = R[0] @ model.E[0, 1:4] + O[0]
+        np.testing.assert_allclose(arrow.xyann, p[[h, 2]], atol=1e-12)
+        tip = p + np.array([0.0, 0.0, -200.0]) * LOAD_ARROW_M_PER_N
+        np.testing.assert_allclose(arrow.xy, tip[[h, 2]], atol=1e-12)
+    plt.close(fig)
+
+
+def test_run_writes_the_trunk_figure(tmp_path, capsys):
+    """Item 11: `spine-ref run` writes trunk.png into the results folder."""
+    assert main(["run", "--no-simulation", "--no-spread", "--starts", "1",
+                 "--out", str(tmp_path)]) == 0
+    (folder,) = tmp_path.iterdir()
+    png = folder / "trunk.png"
+    assert png.is_file() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    from matplotlib.image import imread
+    img = imread(png)
+    assert img.shape[0] > 600 and img.shape[1] > 900     # two views side by side
+
+
+# ------------------------------------------------------------------- 10. README
+def _readme_numbers():
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("readme_numbers_t19",
+                                                  ROOT / "tools" / "readme_numbers.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_readme_scenario_block_keeps_the_printed_timings_and_results_lines(monkeypatch, tmp_path):
+    """Item 10: the README's scenario block left out the ``timings:`` and ``results in …``
+    lines the command prints. The generator keeps every printed line (the results folder as the
+    README's command, with the default --out, names it), and --check masks only the seconds."""
+    import spine_ref.cli
+    rn = _readme_numbers()
+    printed = ["scenario X: stable — fake", "  timings: optimisation 0.56 s, total 3.95 s"]
+
+    def fake_main(argv):
+        out = Path(argv[argv.index("--out") + 1])
+        (out / "X_0123456789ab").mkdir(parents=True)
+        print("\n".join(printed))
+        print(f"results in {out / 'X_0123456789ab'}")
+        return 0
+    monkeypatch.setattr(spine_ref.cli, "main", fake_main)
+    block, _, folder = rn.run_scenario_cli()
+    assert block.splitlines() == printed + ["results in results/X_0123456789ab"]
+    assert folder.name == "X_0123456789ab"
+    other = block.replace("0.56 s", "0.71 s").replace("3.95 s", "12.10 s")
+    assert rn.without_seconds(other) == rn.without_seconds(block) != block
+    assert rn.without_seconds(block.replace("stable", "unstable")) != rn.without_seconds(block)
+
+
+def test_readme_install_size_and_venv(tmp_path):
+    """Item 10: no word on a virtual environment or the install's size. The size is measured
+    (readme_numbers.install_size: the installed files of spine_ref's dependency closure) and is at
+    least numpy's and scipy's installed files, counted here directly."""
+    from importlib import metadata
+    rn = _readme_numbers()
+    gb, n = rn.install_size()
+
+    def size(name):
+        d = metadata.distribution(name)
+        return sum(Path(d.locate_file(f)).stat().st_size for f in d.files
+                   if Path(d.locate_file(f)).is_file())
+    assert gb * 1e9 >= size("numpy") + size("scipy") and n >= 12
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert "python -m venv" in readme and "<!-- readme_numbers:install_size -->" in readme
+    assert "docs/figures/thesis_scenario_trunk.png" in readme
+    assert (ROOT / "docs" / "figures" / "thesis_scenario_trunk.png").is_file()
+    walk = (ROOT / "tools" / "oracle_walkthrough.py").read_text(encoding="utf-8")
+    assert "take minutes" not in walk and "timed_full_export" in walk

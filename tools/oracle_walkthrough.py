@@ -38,10 +38,18 @@ def run(cmd: str, cwd: Path) -> tuple[str, int]:
     elif argv[0] == "python":
         argv[0] = sys.executable
     p = subprocess.run(argv, cwd=cwd, env=env, capture_output=True, text=True)
-    # OpenSim's C++ logger prints "[info] Loaded model ... /tmp/<random>/model.osim" to stdout
-    # (task 7.1's third-party check): dropped, as the README text says
-    out = "\n".join(ln for ln in p.stdout.splitlines() if not ln.startswith("[info]"))
-    return out.rstrip("\n"), p.returncode
+    # stdout as printed: spine_ref keeps OpenSim's own log off it (spine_ref.export_osim)
+    return p.stdout.rstrip("\n"), p.returncode
+
+
+def timed_full_export(cwd: Path) -> float:
+    """Wall time (s) of ``spine-ref oracle export`` of all 33 tasks (the README states it)."""
+    import time
+    t0 = time.perf_counter()
+    _, rc = run("spine-ref oracle export full_export", cwd)
+    if rc != 0:
+        raise SystemExit(f"spine-ref oracle export of all tasks exited {rc}")
+    return time.perf_counter() - t0
 
 
 def shell(cmd: str, cwd: Path) -> str:
@@ -75,11 +83,13 @@ def walkthrough() -> str:
     parts = []
     with tempfile.TemporaryDirectory() as tmp:
         cwd = Path(tmp)
+        full_s = timed_full_export(cwd)
         cmd = f"spine-ref oracle export oracle_export --only {ONLY}"
         out, rc = run(cmd, cwd)
         parts.append("**1. Export** the inputs, the reference outputs and the schema (drop "
-                     "`--only` for all 33 tasks; the optimisation and delay tasks take minutes):\n\n"
-                     + block(cmd, out))
+                     f"`--only` for all 33 tasks: {full_s:.0f} s on the {os.cpu_count()}-core "
+                     "machine this was generated on, load average "
+                     f"{os.getloadavg()[0]:.0f}):\n\n" + block(cmd, out))
         tree = shell("ls oracle_export oracle_export/inputs | head -n 24", cwd)
         parts.append(block("ls oracle_export oracle_export/inputs | head -n 24", tree))
         schema = json.loads((cwd / "oracle_export" / "schema.json").read_text())
@@ -223,7 +233,7 @@ unknown or missing array or an unreadable file fails its task with a one-line re
 status is non-zero unless every requested task passed. Conventions and the name map are in
 [docs/oracle.md](docs/oracle.md), every task's arrays in [docs/oracle_tasks.md](docs/oracle_tasks.md).
 The commands below were run by `python tools/oracle_walkthrough.py`, which pasted their output
-(OpenSim's `[info]` log lines, printed by task 7.1's third-party check, left out).
+as printed.
 """
 
 if __name__ == "__main__":

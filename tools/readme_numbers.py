@@ -9,10 +9,13 @@
                                               # VERIFICATION.md (no run; after `spine-ref verify`)
 
 The README regions between ``<!-- readme_numbers:NAME -->`` and ``<!-- /readme_numbers:NAME -->``
-are owned by this script (NAME = scenario, scenario_time, test_time, status); do not edit them by
-hand. The scenario block is the console output of ``spine-ref run`` for the thesis scenario
-without its ``timings`` and ``results in`` lines (those change from run to run); the run time is
-measured wall time of the same call, rounded to a second. The status line is the task count and
+are owned by this script (NAME = scenario, scenario_time, test_time, status, install_size);
+do not edit them by hand. The scenario block is the console output of ``spine-ref run`` for the thesis scenario,
+every line as printed — its ``results in`` line with the default ``--out results`` in place of the
+temporary folder the script runs in; ``--check`` compares it with a fresh run with the seconds of
+the ``timings`` line masked (they change from run to run). The run time is measured wall time of
+the same call, rounded to a second. The figures are that run's activations.png, D_t.png and
+trunk.png, copied to docs/figures/thesis_scenario_*.png. The status line is the task count and
 the verdict categories of VERIFICATION.md's task table (the report ``spine-ref verify`` writes,
 spine_ref/report.py), with the task ids of every category other than plain ``pass``; every run of
 this script rewrites it (``--check`` also fails when it is stale).
@@ -91,6 +94,38 @@ def status_line(md: str) -> str:
     return f"{sum(map(len, by.values()))} tasks — " + "; ".join(parts)
 
 
+def install_size(extras=("test",)) -> tuple[float, int]:
+    """(GB, number of packages) the installed dependencies of spine_ref occupy — the closure of
+    its requirements (with ``extras``) in this environment, summed over each distribution's
+    installed files (its RECORD), spine_ref itself and the interpreter not included."""
+    from importlib import metadata
+
+    from packaging.requirements import Requirement
+
+    seen, todo, total = set(), [("spine_ref", set(extras))], 0
+    while todo:
+        name, ex = todo.pop()
+        try:
+            dist = metadata.distribution(name)
+        except metadata.PackageNotFoundError:
+            continue
+        key = dist.metadata["Name"].lower().replace("_", "-")
+        if key in seen:
+            continue
+        seen.add(key)
+        if key != "spine-ref":
+            for f in dist.files or ():
+                path = Path(dist.locate_file(f))
+                if path.is_file():
+                    total += path.stat().st_size
+        for r in dist.requires or ():
+            req = Requirement(r)
+            envs = [{"extra": e} for e in ex] or [{"extra": ""}]
+            if req.marker is None or any(req.marker.evaluate(e) for e in envs):
+                todo.append((req.name, set(req.extras)))
+    return total / 1e9, len(seen) - 1
+
+
 def run_scenario_cli() -> tuple[str, float, Path]:
     """Console output of the README's scenario command, its wall time (s) and its folder."""
     sys.path.insert(0, str(ROOT))
@@ -107,9 +142,16 @@ def run_scenario_cli() -> tuple[str, float, Path]:
         raise SystemExit(f"the README's scenario exited {code}:\n{out}")
     folder = Path(next(line.split("results in ", 1)[1] for line in out.splitlines()
                        if line.startswith("results in ")))
-    kept = [line for line in out.splitlines()
-            if not line.startswith("  timings:") and not line.startswith("results in ")]
-    return "\n".join(kept) + "\n", seconds, folder
+    # the README's command writes into the default --out: its line, not the temporary folder
+    shown = [f"results in {Path('results') / folder.name}" if line.startswith("results in ")
+             else line for line in out.splitlines()]
+    return "\n".join(shown) + "\n", seconds, folder
+
+
+def without_seconds(block: str) -> str:
+    """``block`` with the seconds of its ``timings:`` line masked (for ``--check``)."""
+    return "\n".join(re.sub(r"\d+(\.\d+)? s\b", "# s", ln) if ln.startswith("  timings:")
+                     else ln for ln in block.splitlines())
 
 
 def main(argv=None) -> int:
@@ -133,7 +175,7 @@ def main(argv=None) -> int:
     block = f"```\n{out}```\n"
     if args.check:
         stale = [name for name, new in (("scenario", block), ("status", status))
-                 if _region(text, name) != new]
+                 if without_seconds(_region(text, name)) != without_seconds(new)]
         if stale:
             print(f"README.md {' and '.join(stale)} stale; run python tools/readme_numbers.py")
             print(block if "scenario" in stale else status)
@@ -142,12 +184,16 @@ def main(argv=None) -> int:
         return 0
     text = _region(text, "scenario", block)
     text = _region(text, "status", status)
+    gb, n = install_size()
+    text = _region(text, "install_size",
+                   f"about {gb:.1f} GB in {n} packages (measured by `python tools/readme_numbers.py`"
+                   f" in a Python {platform.python_version()} environment)")
     text = _region(text, "scenario_time",
                    f"≈ {seconds:.0f} s on a {os.cpu_count()}-core {platform.machine()} machine "
                    f"at load average {os.getloadavg()[0]:.0f}; measured by "
                    "`python tools/readme_numbers.py`")
     FIGURES.mkdir(parents=True, exist_ok=True)
-    for name in ("activations", "D_t"):
+    for name in ("activations", "D_t", "trunk"):
         shutil.copyfile(folder / f"{name}.png", FIGURES / f"thesis_scenario_{name}.png")
     shutil.rmtree(folder.parent, ignore_errors=True)
     if args.tests:
