@@ -197,7 +197,9 @@ def test_write_results_of_failed_run(infeasible, tmp_path):
     js = json.loads((folder / "results.json").read_text(encoding="utf-8"))
     assert js["status"] == "no optimum: infeasible equilibrium"
     assert js["optimization"]["alpha"] is None and js["optimization"]["power_W"] == "nan"
-    assert sorted(p.name for p in folder.iterdir()) == ["results.json"]
+    # no optimum: no activations, eigenvalue or D(t) plot; the model itself is still drawn
+    # (trunk.png, muscles grey: issue 19)
+    assert sorted(p.name for p in folder.iterdir()) == ["results.json", "trunk.png"]
 
 
 def test_write_results_short_simulation(thesis_sim, tmp_path):
@@ -235,5 +237,5 @@ def test_cli_run_bad_case(tmp_path, capsys):
     code = main(["run", "--case", "banana", "--no-simulation", "--out", str(tmp_path)])
     err = capsys.readouterr().err
     assert code == 2
-    assert "parameter 'case'" in err and "banana" in err
+    assert "option --case" in err and "banana" in err   # the option typed (issue 19)
     assert not any(tmp_path.iterdir())
