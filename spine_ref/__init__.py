@@ -48,7 +48,7 @@ _API = {
     "Readings": ("spine_ref.readings", "Readings"),
     "write_results": ("spine_ref.output", "write_results"),
     "plot_trunk": ("spine_ref.plots", "plot_trunk"),
-    "run_study": ("spine_ref.studies", "run_study"),
+    "run_study": ("spine_ref.study_runner", "run_study"),
     "q_critical": ("spine_ref.studies", "q_critical"),
     "run_verification": ("verification_tasks.registry", "run_all"),
     "write_markdown": ("spine_ref.report", "write_markdown"),

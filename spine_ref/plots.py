@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .files import atomic_write
 from .kinematics import kinematics, point_kinematics
 from .rotateforce import load_vectors
-from .spine_main import scenario_model, scenario_x_ref
 
 
 def _plt():
@@ -19,7 +19,6 @@ def _plt():
 
 
 def save(fig, path: Path):
-    from .output import atomic_write
     atomic_write(Path(path), lambda p: fig.savefig(p, format="png", dpi=120, bbox_inches="tight"))
     _plt().close(fig)
 
@@ -132,14 +131,18 @@ def plot_trunk(model, alpha=None, x=None, *, title: str | None = None, path=None
     :class:`~spine_ref.spine_main.ScenarioResult`: then its scenario's model at its reference
     posture, its optimal activations and its label and verdict as the title, e.g.
     ``spine_ref.plot_trunk(spine_ref.run_scenario(spine_ref.Scenario()), path="trunk.png")``."""
-    if hasattr(model, "scenario"):   # a ScenarioResult
+    if hasattr(model, "scenario"):   # a ScenarioResult (duck-typed: the pipeline is a layer up)
         res = model
         sc = res.scenario
-        model = scenario_model(sc)
+        if res.model is None:
+            raise ValueError("this ScenarioResult carries no model (it was not made by "
+                             "run_scenario): pass the Model, the activations and the state")
+        model = res.model
         o = res.optimization
         if alpha is None and o is not None and getattr(o, "alpha", None) is not None:
             alpha = o.alpha
-        x = scenario_x_ref(sc) if x is None else x
+        if x is None:   # the scenario's reference posture (spine_ref.scenario.scenario_x_ref)
+            x = np.zeros(36) if sc.posture is None else sc.posture.x_ref()
         if title is None:
             power = "" if alpha is None else f"; metabolic power {o.power:.4g} W"
             title = f"{sc.label}: {res.verdict}{power}"
@@ -234,7 +237,8 @@ def scenario_plots(res, folder: Path):
         activation_plot(res.muscle_names, np.asarray(o.alpha),
                         f"optimal activations — {sc.label}\nP = {o.power:.4g} W",
                         folder / "activations.png")
-    plot_trunk(res, path=folder / "trunk.png")
+    if getattr(res, "model", None) is not None:
+        plot_trunk(res, path=folder / "trunk.png")
     s = res.simulation
     if s is not None and len(s.t) > 1:
         distance_plot(s.t, s.D, s.D_robust, s.trend.verdict,
