@@ -303,7 +303,7 @@ def test_qcritical_study_writes_the_promised_csv(tmp_path):
     one row per q the search tried; q_critical is the smallest stable q tried."""
     import csv
 
-    from spine_ref.studies import run_study
+    from spine_ref.study_runner import run_study
     folder = run_study("qcritical", tmp_path, n_starts=1, progress=lambda m: None)
     with (folder / "qcritical.csv").open(encoding="utf-8", newline="") as fh:
         rows = list(csv.DictReader(fh))
