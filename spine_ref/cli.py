@@ -203,12 +203,14 @@ STUDY_HELP = """studies (docs/model.md §11; results in OUT/study_NAME/: a CSV, 
              {lordosis}; --simulate adds the D(t) simulations of 32.1°, 58.1°, 84.1°)
   qcritical  q_critical of the normal case with 200 N (qcritical.csv: every q the search tried
              and whether it has a stable optimum; {qcritical})
-  lateral, flexion, latissimus, stiffness_law
-             the thesis's future work (spine_ref/studies_future.py; findings in
-             docs/future_work.md): the 200 N load moved right by 0–0.2 m ({lateral}); 0–40°
-             flexion with 200 N ({flexion}); every case with and without latissimus dorsi
-             ({latissimus}); constant vs series (activation-dependent) q over the stiffness
-             study's q ({stiffness_law}); NAME.csv, a verdict per run
+  the thesis's future work (spine_ref/studies_future.py; findings in docs/future_work.md;
+  NAME.csv, a verdict per run):
+  lateral    the 200 N load moved right by 0–0.2 m ({lateral})
+  flexion    0–40° flexion with 200 N ({flexion})
+  latissimus every case with and without latissimus dorsi ({latissimus})
+  stiffness_law
+             constant vs series (activation-dependent) q over the stiffness study's q
+             ({stiffness_law})
 {times}
 q_critical is the smallest q with a stable optimum; with the model's discs it is 0 (the discs
 alone stabilise; ASSUMPTIONS.md A-11.2). The study exits 0 when it completed; each scenario's
@@ -234,13 +236,14 @@ def _study_help() -> str:
     ms = [times[n] for n in names if n in times]
     how = ""
     if ms:
+        ratio = [m["wall_s"] / m["cpu_s"] for m in ms if m["cpu_s"] > 0]
+        load = [m["load_average"] for m in ms]
         how = (f"Times: CPU time with the defaults (--starts 5, no --simulate), measured "
                f"{max(m['date'] for m in ms)} on a {ms[0]['machine']} machine by "
-               "tools/study_times.py; one core is used, so on an idle machine the wall time is "
-               "about the same (on a busy one longer: "
-               + ", ".join(f"{n} {times[n]['wall_s']:.0f} s at load average "
-                           f"{times[n]['load_average']:g}" for n in names if n in times)
-               + "); fewer --starts are faster.")
+               "tools/study_times.py. A study runs in one process, so on an idle machine its "
+               "wall time is about its CPU time; on a busy one it is longer (there, at load "
+               f"average {min(load):.0f}–{max(load):.0f}, {min(ratio):.0f}–{max(ratio):.0f} "
+               "times longer). Fewer --starts are faster.")
     import textwrap
     return STUDY_HELP.format(times=textwrap.fill(how, 96, break_on_hyphens=False), **{n: t(n) for n in names})
 

@@ -111,7 +111,8 @@ class SweepSpec:
         if self.method != "grid":
             parts.append(f"seed = {self.seed}" + (" (default)" if "seed" in self.defaulted
                                                    else ""))
-        return (f"design of {self.source}: {', '.join(parts)}; {len(self.factors)} factors → "
+        k = len(self.factors)
+        return (f"design of {self.source}: {', '.join(parts)}; {k} factor{'s' * (k != 1)} → "
                 f"{n_points} design points")
 
     @property
