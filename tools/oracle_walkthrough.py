@@ -42,14 +42,19 @@ def run(cmd: str, cwd: Path) -> tuple[str, int]:
     return p.stdout.rstrip("\n"), p.returncode
 
 
-def timed_full_export(cwd: Path) -> float:
-    """Wall time (s) of ``spine-ref oracle export`` of all 33 tasks (the README states it)."""
+def timed_full_export(cwd: Path) -> tuple[float, float]:
+    """(CPU s, wall s) of ``spine-ref oracle export`` of all 33 tasks (the README states them;
+    the CPU time, user + system of the subprocess, does not depend on the machine's load)."""
+    import resource
     import time
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     _, rc = run("spine-ref oracle export full_export", cwd)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if rc != 0:
         raise SystemExit(f"spine-ref oracle export of all tasks exited {rc}")
-    return time.perf_counter() - t0
+    return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime), wall
 
 
 def shell(cmd: str, cwd: Path) -> str:
@@ -83,13 +88,14 @@ def walkthrough() -> str:
     parts = []
     with tempfile.TemporaryDirectory() as tmp:
         cwd = Path(tmp)
-        full_s = timed_full_export(cwd)
+        load = os.getloadavg()[0]
+        cpu_s, wall_s = timed_full_export(cwd)
         cmd = f"spine-ref oracle export oracle_export --only {ONLY}"
         out, rc = run(cmd, cwd)
         parts.append("**1. Export** the inputs, the reference outputs and the schema (drop "
-                     f"`--only` for all 33 tasks: {full_s:.0f} s on the {os.cpu_count()}-core "
-                     "machine this was generated on, load average "
-                     f"{os.getloadavg()[0]:.0f}):\n\n" + block(cmd, out))
+                     f"`--only` for all 33 tasks: {cpu_s:.0f} s of CPU time, {wall_s:.0f} s wall "
+                     f"on the {os.cpu_count()}-core machine this was generated on at load "
+                     f"average {load:.0f}):\n\n" + block(cmd, out))
         tree = shell("ls oracle_export oracle_export/inputs | head -n 24", cwd)
         parts.append(block("ls oracle_export oracle_export/inputs | head -n 24", tree))
         schema = json.loads((cwd / "oracle_export" / "schema.json").read_text())
