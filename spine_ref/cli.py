@@ -212,8 +212,8 @@ STUDY_HELP = """studies (docs/model.md §11; results in OUT/study_NAME/: a CSV, 
              constant vs series (activation-dependent) q over the stiffness study's q
              ({stiffness_law})
 {times}
-q_critical is the smallest q with a stable optimum; with the model's discs it is 0 (the discs
-alone stabilise; ASSUMPTIONS.md A-11.2). The study exits 0 when it completed; each scenario's
+q_critical is the smallest q with a stable optimum; with the discs of docs/model.md §6 it is 0
+(the discs alone stabilise; ASSUMPTIONS.md A-11.2). The study exits 0 when it completed; each scenario's
 verdict is a column of the CSV."""
 
 #: the study times' file (tools/study_times.py)
@@ -245,7 +245,8 @@ def _study_help() -> str:
                f"average {min(load):.0f}–{max(load):.0f}, {min(ratio):.0f}–{max(ratio):.0f} "
                "times longer). Fewer --starts are faster.")
     import textwrap
-    return STUDY_HELP.format(times=textwrap.fill(how, 96, break_on_hyphens=False), **{n: t(n) for n in names})
+    return STUDY_HELP.format(times=textwrap.fill(how, 96, break_on_hyphens=False),
+                             **{n: t(n) for n in names})
 
 
 def _duration(s: float) -> str:
