@@ -175,7 +175,7 @@ def test_every_option_has_help_and_states_its_default():
             if not (a.help or "").strip():
                 missing.append(name)
             elif a.option_strings and a.nargs != 0 and not a.required \
-                    and "default" not in a.help:
+                    and "default" not in a.help.lower():
                 no_default.append(name)
     assert seen > 60                         # the walk reached every subcommand's options
     assert not missing, f"options without help: {missing}"
