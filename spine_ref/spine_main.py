@@ -67,6 +67,8 @@ class ScenarioResult:
     #: non-unique optimum: τm and eigenvalues over the starts reaching the optimum
     #: (spine_ref.reproduce.optimum_spread), None when not computed
     optimum_spread: dict | None = None
+    #: the scenario's Model (what spine_ref.plots.plot_trunk draws), None when not built
+    model: object = None
 
     @property
     def ok(self) -> bool:
@@ -179,7 +181,9 @@ def _thesis_model(sc: Scenario):
         pts = np.concatenate([model.E[:, 1:4], model.E[:, 5:8]])
         check_coordinate_scale(pts, [f"{n} ({w})" for w in ("origin", "terminal")
                                      for n in model.load_names],
-                               file=sc.forcefile, what="load point")
+                               file=sc.forcefile, what="load point",
+                               prefixes=[f"{w}_" for w in ("origin", "terminal")
+                                         for _ in model.load_names])
         return model
     if sc.loads is not None:   # the loads replace the thesis load
         return model
@@ -389,7 +393,7 @@ def run_scenario(sc: Scenario, progress=lambda msg: None) -> ScenarioResult:
     timings = {}
     t0 = time.perf_counter()
     model = scenario_model(sc)
-    res = ScenarioResult(sc, status="ok", muscle_names=model.names)
+    res = ScenarioResult(sc, status="ok", muscle_names=model.names, model=model)
     res.messages.extend(sc.warnings)
 
     def finish():

@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from spine_ref.dynam import dynam
-from spine_ref.export_osim import export_osim
+from spine_ref.export_osim import export_osim, import_opensim
 from spine_ref.generalized_force import disc_Q, generalized_force, load_Q
 from spine_ref.ivd_calcs import ivd_calcs
 from spine_ref.kinematics import kinematics
@@ -68,7 +68,7 @@ class ExportedOsim:
     the order body 0 (x, y, z) … body 5; ``mob`` maps them to Simbody's mobility indices."""
 
     def __init__(self, path, params):
-        import opensim as osim
+        osim = import_opensim()
 
         self.osim = osim
         self.params = params
@@ -546,7 +546,7 @@ def forward_drift(times=(0.5, 1.0, 2.0)):
     """[(t, max |q_osim|)]: OpenSim forward simulation (Manager, accuracy 1e-8) of the exported
     thesis scenario (normal lordosis, 200 N, one-start optimum as PrescribedController) from the
     reference posture — in equilibrium, but without the muscles' short-range stiffness."""
-    import opensim as osim
+    osim = import_opensim()
 
     sc = Scenario(n_starts=1)
     m = scenario_model(sc)
