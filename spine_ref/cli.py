@@ -153,8 +153,11 @@ def cmd_run(args) -> int:
         import json
 
         from .errors import SpineRefInputError
+        from .file_limits import read_json
         try:
-            d = json.loads(Path(args.scenario).read_text(encoding="utf-8"))
+            d = read_json(args.scenario, what="scenario file")   # size limit, nesting depth
+        except SpineRefInputError:
+            raise
         except (OSError, ValueError) as exc:
             raise SpineRefInputError(f"cannot read {args.scenario}: {exc}",
                                      parameter="--scenario") from None

@@ -142,12 +142,23 @@ def openpyxl_alone(p):          # defusedxml must be what openpyxl parses with
             x = x.__cause__ or x.__context__
         raise RuntimeError(" <- ".join(chain)) from None
 
+def run_scenario_cli(p):      # spine-ref run --scenario FILE: exit 2 and one line on stderr
+    import contextlib, io, tempfile
+    from spine_ref import cli
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        code = cli.main(["run", "--scenario", str(p), "--out", tempfile.mkdtemp()])
+    if code != 2:
+        return
+    raise RuntimeError(err.getvalue().strip())
+
 cases = [("laughs.xlsx", load_musclefile), ("laughs.xlsx", xlsx_reader.read_sheets),
          ("laughs.xlsx", openpyxl_alone),
          ("bomb.xlsx", load_musclefile), ("bomb.xlsx", xlsx_reader.read_sheets),
          ("task_4_1.npz", oracle.load_arrays), ("bomb.npz", oracle.load_arrays),
          ("huge.mat", oracle.load_arrays), ("bomb.mat", oracle.load_arrays),
          ("deep.json", oracle.load_arrays), ("huge.json", oracle.load_arrays),
+         ("deep.json", run_scenario_cli), ("huge.json", run_scenario_cli),
          ("sweep.toml", load_spec), ("grid.toml", load_spec), ("big.toml", load_spec)]
 print(json.dumps({"defusedxml": openpyxl.xml.DEFUSEDXML}), flush=True)
 for name, fn in cases:
@@ -175,6 +186,8 @@ EXPECT = {  # (file, reader) -> words the one-line error must contain
     ("bomb.mat", "load_arrays"): ["bomb.mat", "inflate", "over"],
     ("deep.json", "load_arrays"): ["deep.json", "nested too deeply"],
     ("huge.json", "load_arrays"): ["huge.json", "over the limit of 16 MiB"],
+    ("deep.json", "run_scenario_cli"): ["deep.json", "nested too deeply"],
+    ("huge.json", "run_scenario_cli"): ["huge.json", "over the limit of 16 MiB"],
     ("sweep.toml", "load_spec"): ["sweep.toml", "1,000,000,000 scenarios", "limit"],
     ("grid.toml", "load_spec"): ["grid.toml", "10,000,000,000 scenarios", "limit"],
     ("big.toml", "load_spec"): ["big.toml", "sweep spec is 2 MiB, over the limit of 1 MiB"],
