@@ -46,6 +46,17 @@ from .errors import SpineRefInputError
 from .report import atomic_write
 
 FORMATS = ("npz", "mat", "json")
+#: the vector rule (schema.json conventions, docs/oracle.md)
+VECTORS = ("inputs: every vector is written as a column, n-by-1 in .mat and a flat list in .json "
+           "(jsondecode gives n-by-1), a scalar 1-by-1; outputs: an array with at most one "
+           "dimension not 1 — schema shape [n], [1, n] or [n, 1] — may be written (n), (1, n) or "
+           "(n, 1) in every format (jsonencode writes rows and columns alike as a flat list); "
+           "a matrix is never reshaped or transposed")
+JSON_RULE = ("nested lists, first index outermost (jsondecode/jsonencode order); non-finite "
+             "numbers as the strings \"Inf\", \"-Inf\", \"NaN\" (or Python's bare "
+             "Infinity/NaN); null — what MATLAB's and Octave's jsonencode write for NaN, Inf and "
+             "-Inf alike — is accepted only where the reference value is not finite and stands for "
+             "it; a null where the reference is finite fails naming the array and index")
 NOT_PROVIDED = "not provided"
 SCHEMA_VERSION = "spine_ref-oracle-schema/2"
 MATLAB_NAMELENGTHMAX = 63
@@ -139,8 +150,116 @@ def inputs_hash() -> str:
     return h.hexdigest()
 
 
+def parameter_sets() -> dict[str, dict]:
+    """The parameter sets by their one exported name (:func:`matlab_name` of the registry name:
+    ``lordosis_normal_58.1`` → ``lordosis_normal_58p1``, in .json and .mat alike); each a flat
+    struct of numbers, ``Lord_Angs`` a 7-vector (deg), and ``registry_name`` the name spine_ref's
+    command line uses (``spine-ref run --case normal_58.1``)."""
+    from . import model_parameters as mp
+    sets = {name: fn() for name, fn in mp.PRESETS.items()}
+    for case in mp.lordosis_cases():
+        sets[f"lordosis_{case}"] = mp.lordosis_case(case)
+    out = {}
+    for k, v in name_map(sets).items():
+        d = sets[k].as_dict()
+        d.pop("name")
+        out[v] = {kk: np.asarray(vv, dtype=float) for kk, vv in d.items()}
+        out[v]["registry_name"] = k
+    return out
+
+
+def sheet_table(path: Path, sheet: str) -> dict[str, np.ndarray]:
+    """One spreadsheet sheet as a table: header cell → column (a column of numbers as float64,
+    any other column as strings with blank cells ''), rows in sheet order, blank rows dropped."""
+    from .load_musclefile import _sheet_values
+    rows = [r for r in _sheet_values(Path(path), sheet)]
+    header = [str(h).strip() for h in rows[0]]
+    body = [r for r in rows[1:] if any(c is not None and str(c).strip() != "" for c in r)]
+    table = {}
+    for j, h in enumerate(header):
+        if not h:
+            continue
+        col = [r[j] if j < len(r) else None for r in body]
+        numeric = all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in col)
+        table[matlab_name(h)] = (np.array(col, dtype=float) if numeric and col
+                                 else np.array(["" if c is None else str(c) for c in col]))
+    return table
+
+
+def input_structs() -> dict[str, dict]:
+    """The inputs other than the task files, as named arrays and structs, written as .mat and
+    .json beside the original files (docs/oracle.md "The export"): the random draws, the
+    parameter sets, the muscle file (M and its two sheets) and the load file (E of each sheet and
+    the sheets)."""
+    from .load_forcefile import load_forcefile
+    from .load_musclefile import load_musclefile
+    files = input_files()
+    st = load_arrays(files["Stateo_Pango_Rand.mat"])
+    mf_path, lf_path = files["musclefile_Cholewicki.xlsx"], files["LoadLift.xlsx"]
+    mf = load_musclefile(mf_path)
+    dead, follower = load_forcefile(lf_path, "LoadLift"), load_forcefile(lf_path, "LoadLift_follower")
+    return {
+        "Stateo_Pango_Rand": {k: (v.ravel() if v.size > 1 else v.reshape(())) for k, v in st.items()},
+        "parameters": parameter_sets(),
+        "musclefile_Cholewicki": {"M": mf.M, "muscle_names": np.array(mf.names),
+                                  "paths": sheet_table(mf_path, "paths"),
+                                  "coordinates": sheet_table(mf_path, "coordinates")},
+        "LoadLift": {"E": dead.E, "E_follower": follower.E,
+                     "LoadLift": sheet_table(lf_path, "LoadLift"),
+                     "LoadLift_follower": sheet_table(lf_path, "LoadLift_follower")},
+    }
+
+
+def input_file_schema() -> dict:
+    """schema.json "input_files": per file stem, its formats and every array (shape, dtype, what
+    it is) and struct (its fields' shapes) — from the very content :func:`input_structs` writes."""
+    from verification_tasks.oracle_inputs import INPUT_NOTES
+
+    def entry(v):
+        a = np.asarray(v)
+        return {"shape": list(a.shape), "dtype": "string" if a.dtype.kind == "U" else a.dtype.name}
+    out = {}
+    for stem, content in input_structs().items():
+        arrays, structs = {}, {}
+        for k, v in content.items():
+            if isinstance(v, dict):
+                structs[k] = {kk: entry(vv) for kk, vv in v.items()}
+            else:
+                arrays[k] = entry(v)
+        out[stem] = {"formats": ["mat", "json"] + (["xlsx"] if stem in ("musclefile_Cholewicki",
+                                                                          "LoadLift") else []),
+                     "what": INPUT_NOTES[stem]["what"],
+                     "arrays": {k: {**e, "description": INPUT_NOTES[stem].get(k, "")}
+                                for k, e in arrays.items()},
+                     "structs": {k: {"description": INPUT_NOTES[stem].get(k, ""), "fields": f}
+                                 for k, f in structs.items()}}
+    return out
+
+
 # ---------------------------------------------------------------------------------------------
 # files
+def save_structs(path: Path, content: dict, fmt: str):
+    """Write named arrays and (one level of) structs of arrays atomically as .mat (v5: a dict
+    becomes a MATLAB struct, a vector an n-by-1 column) or .json (a dict an object, a vector a flat
+    list — jsondecode gives n-by-1)."""
+    def leaf(v):
+        return v if isinstance(v, str) else np.asarray(v)
+    if fmt == "mat":
+        from scipy.io import savemat
+        data = {k: ({kk: _mat_value(leaf(vv)) if not isinstance(vv, str) else vv
+                     for kk, vv in v.items()} if isinstance(v, dict) else _mat_value(leaf(v)))
+                for k, v in content.items()}
+        atomic_write(path, lambda p: savemat(p, data, format="5", oned_as="column"))
+    elif fmt == "json":
+        data = {k: ({kk: (vv if isinstance(vv, str) else _to_json(np.asarray(vv)))
+                     for kk, vv in v.items()} if isinstance(v, dict) else _to_json(np.asarray(v)))
+                for k, v in content.items()}
+        atomic_write(path, lambda p: p.write_text(json.dumps(data, indent=1, allow_nan=False),
+                                                  encoding="utf-8"))
+    else:
+        raise ValueError(f"format must be mat or json, got {fmt!r}")
+
+
 def _to_json(v: np.ndarray):
     if v.dtype.kind == "U":
         return v.tolist()
@@ -161,16 +280,31 @@ def _to_json(v: np.ndarray):
     return np.vectorize(f, otypes=[object])(v).tolist()
 
 
+#: JSON spellings of the non-finite numbers read as such (Python's json writes NaN/Infinity bare,
+#: which json.loads also accepts); ``null`` is handled separately (:func:`_from_json`)
+_JSON_NONFINITE = {"Inf": math.inf, "+Inf": math.inf, "Infinity": math.inf, "-Inf": -math.inf,
+                   "-Infinity": -math.inf, "NaN": math.nan}
+
+
+class JsonArray(np.ndarray):
+    """A JSON array read by :func:`load_arrays`: the values (``null`` read as NaN) and, in
+    ``nulls``, where the file had ``null`` (MATLAB's and Octave's jsonencode write NaN, Inf and
+    -Inf all as ``null``, so a null says only "not finite"; :func:`resolve_nulls` decides)."""
+
+    nulls: np.ndarray | None = None
+
+
 def _from_json(name: str, value, path: Path) -> np.ndarray:
+    nulls = []
+
     def fix(x):
         if isinstance(x, list):
             return [fix(y) for y in x]
         if x is None:
+            nulls.append(True)
             return math.nan
-        if x in ("Inf", "Infinity"):
-            return math.inf
-        if x in ("-Inf", "-Infinity"):
-            return -math.inf
+        if isinstance(x, str) and x in _JSON_NONFINITE:
+            return _JSON_NONFINITE[x]
         return x
     try:
         a = np.array(fix(value))
@@ -179,7 +313,37 @@ def _from_json(name: str, value, path: Path) -> np.ndarray:
     if a.dtype == object:
         raise OracleFileError(f"{path.name}: array '{name}' is not a rectangular array of numbers "
                               "or strings")
+    if nulls:
+        mask = np.array(_null_mask(value), dtype=bool).reshape(a.shape)
+        a = a.astype(float).view(JsonArray)
+        a.nulls = mask
     return a
+
+
+def _null_mask(x):
+    return [_null_mask(y) for y in x] if isinstance(x, list) else x is None
+
+
+def resolve_nulls(name: str, value, nulls, reference, where: str):
+    """A candidate JSON array with ``null`` entries against the reference array (the golden,
+    same shape): MATLAB's and Octave's jsonencode write NaN, +Inf and -Inf all as ``null``, so a
+    null is *accepted where the reference is not finite* and stands for the reference's own
+    non-finite value there (the kind is the only thing the file cannot say); a null where the
+    reference is finite is an error naming the array and the first such index (1-based, as in
+    MATLAB). ``value`` is already conformed to the reference's shape, ``nulls`` the file's null
+    mask (any layout of the same size, reshaped like the value). Returns (array, problem)."""
+    v = np.asarray(value, dtype=float)
+    nulls = np.asarray(nulls, dtype=bool).reshape(v.shape)
+    ref = np.asarray(reference, dtype=float).reshape(v.shape)
+    bad = nulls & np.isfinite(ref)
+    if bad.any():
+        i = tuple(int(j) + 1 for j in np.argwhere(bad)[0])
+        return None, (f"{where}: array '{name}' has null at index {i} (1-based) where the "
+                      f"reference is finite ({int(bad.sum())} such entries; jsonencode writes "
+                      "NaN and ±Inf as null — write .mat to keep them)")
+    out = v.copy()
+    out[nulls] = ref[nulls]
+    return out, ""
 
 
 def _mat_value(v: np.ndarray):
@@ -297,20 +461,34 @@ def expected_arrays(task_id: str) -> dict[str, tuple[tuple, str]]:
             for k, v in load_arrays(p).items()}
 
 
+def is_vector_shape(shape: tuple) -> bool:
+    """A vector in MATLAB's sense: at most two dimensions, at most one of them not 1 — numpy's
+    (n,), (1, n) and (n, 1), and the scalar shapes."""
+    return len(shape) <= 2 and sum(1 for d in shape if d != 1) <= 1
+
+
+def golden_values(task_id: str) -> dict[str, np.ndarray]:
+    """registry name → the golden array of the task (what the export wrote to outputs/)."""
+    from .golden import golden_path
+    return load_arrays(golden_path(task_id))
+
+
 def _matlab_shapes(shape: tuple) -> list[tuple]:
-    """The shapes MATLAB may write for a numpy array of ``shape``: itself; (1, 1) for a scalar;
-    (1, n) or (n, 1) for a vector; trailing singleton dimensions dropped beyond 2-D."""
+    """The shapes accepted for an expected numpy array of ``shape``: itself; for a vector
+    (:func:`is_vector_shape`: (n,), (1, n), (n, 1)) any of the three with the same n — what
+    MATLAB writes to .mat (always 2-D), what jsonencode writes (a 1-by-n or n-by-1 matrix alike as
+    a flat list) — and for a scalar also () and (1,); beyond 2-D trailing singleton dimensions
+    dropped (MATLAB drops them). A matrix (two dimensions not 1) is never reshaped."""
     out = [tuple(shape)]
-    if len(shape) == 0:
-        out += [(1,), (1, 1)]
-    elif len(shape) == 1:
-        out += [(1, shape[0]), (shape[0], 1)] + ([()] if shape[0] == 1 else [])
+    if is_vector_shape(tuple(shape)):
+        n = int(np.prod(shape)) if len(shape) else 1
+        out += [(n,), (1, n), (n, 1)] + ([(), (1, 1)] if n == 1 else [])
     else:
         s = list(shape)
         while len(s) > 2 and s[-1] == 1:
             s.pop()
             out.append(tuple(s))
-    return out
+    return list(dict.fromkeys(out))
 
 
 def conform(name: str, value, shape: tuple, dtype: str, where: str):
@@ -386,8 +564,6 @@ def export(directory, *, only=None, formats=FORMATS, progress=print) -> Path:
     from verification_tasks.oracle_inputs import FRAME, R_CONVENTION, STATE, task_inputs
     from verification_tasks.registry import Context, all_tasks
 
-    from . import model_parameters as mp
-
     only = resolve_only(only)
     bad = [f for f in formats if f not in FORMATS]
     if bad:
@@ -397,15 +573,9 @@ def export(directory, *, only=None, formats=FORMATS, progress=print) -> Path:
     (d / "outputs").mkdir(parents=True, exist_ok=True)
     for name, p in input_files().items():
         shutil.copyfile(p, d / "inputs" / name)
-    params = {name: fn().as_dict() for name, fn in mp.PRESETS.items()}
-    for case in mp.lordosis_cases():
-        params[f"lordosis_{case}"] = mp.lordosis_case(case).as_dict()
-    atomic_write(d / "inputs" / "parameters.json",
-                 lambda p: p.write_text(json.dumps(params, indent=2), encoding="utf-8"))
-    from scipy.io import savemat
-    structs = {matlab_name(k): {kk: (np.asarray(vv, float) if kk != "name" else vv)
-                                for kk, vv in v.items()} for k, v in params.items()}
-    atomic_write(d / "inputs" / "parameters.mat", lambda p: savemat(p, structs, format="5"))
+    for stem, content in input_structs().items():
+        for fmt in ("mat", "json"):
+            save_structs(d / "inputs" / f"{stem}.{fmt}", content, fmt)
     ctx = Context()
     schema_tasks = {}
     tasks = [t for t in all_tasks() if t.implemented and (only is None or t.id in only)]
@@ -429,15 +599,18 @@ def export(directory, *, only=None, formats=FORMATS, progress=print) -> Path:
                         "names": "valid MATLAB identifiers: '.' -> 'p', '-' -> 'm', other "
                                  "invalid characters -> '_', leading non-letter prefixed 'x'; "
                                  "registry_name gives the original",
-                        "vectors": "a vector of shape [n] may be written (1,n) or (n,1), a "
-                                   "scalar (1,1); nothing else is reshaped",
+                        "vectors": VECTORS,
                         "strings": "cell arrays of char (.mat), lists of strings (.json)",
-                        "json": "nested lists, first index outermost; NaN as null, +-Inf as "
-                                "\"Inf\"/\"-Inf\""},
+                        "json": JSON_RULE},
         "files": {"inputs": "inputs/task_<id>.{npz,mat,json} (id with '.' -> '_')",
                   "outputs": "write outputs/task_<id>.{npz,mat,json} (one format per task)"},
-        "parameter_sets": "inputs/parameters.json (registry names) and inputs/parameters.mat "
-                          "(MATLAB structs, names mapped as the arrays)",
+        "parameter_sets": {"files": "inputs/parameters.mat and inputs/parameters.json (the same "
+                                    "structs under the same names)",
+                           "names": {v["registry_name"]: k for k, v in parameter_sets().items()},
+                           "lordosis_case": "a task's lordosis_case input C is the set "
+                                            "matlab_name('lordosis_' + C), e.g. normal_58.1 -> "
+                                            "lordosis_normal_58p1"},
+        "input_files": input_file_schema(),
         "tasks": schema_tasks,
     }
     atomic_write(d / "schema.json", lambda p: p.write_text(json.dumps(schema, indent=1),
@@ -491,6 +664,9 @@ def read_candidate(task_id: str, files: list[Path]) -> tuple[dict | None, list[s
                 probs.append(f"{f.name}: unknown array '{name}'{hint}")
                 continue
             v, why = conform(name, value, *expected[legacy], where=f.name)
+            if not why and getattr(value, "nulls", None) is not None:
+                v, why = resolve_nulls(name, v, value.nulls, golden_values(task_id)[legacy],
+                                       f.name)
             if why:
                 probs.append(why)
             else:
@@ -581,9 +757,13 @@ Reference inputs and outputs of the 18-DOF trunk model for {n} verification task
   (`inputs/task_<id>.*`) and every output array with shape, dtype, unit, index order, the input
   it is evaluated at and the legacy convention. docs/oracle.md of the spine_ref repository explains
   it in prose.
-* `inputs/` — `Stateo_Pango_Rand.mat` (Stateo 36x1, Pango 18x1), `parameters.json` /
-  `parameters.mat` (the parameter sets), `musclefile_Cholewicki.xlsx`, `LoadLift.xlsx`, and
-  `task_<id>.npz|.mat|.json` with every input of that task.
+* `inputs/` — every input as `.mat` and `.json` (schema.json "input_files" lists their arrays
+  and structs): `Stateo_Pango_Rand` (Stateo 36x1, Pango 18x1), `parameters` (the parameter sets,
+  one struct each, the same name in both formats), `musclefile_Cholewicki` (M 90x35 and the two
+  sheets as structs of columns; also the original `.xlsx`), `LoadLift` (E and E_follower 1x9 and
+  the two sheets; also the original `.xlsx`), and `task_<id>.npz|.mat|.json` with every input of
+  that task. Vectors are columns (n-by-1). From Octave read `.mat` (`load`): its jsondecode
+  rounds about one double in ten by one ulp.
 * `outputs/` — spine_ref's outputs `task_<id>.npz|.mat|.json`, exactly what a candidate writes.
 
 Conventions: N axis 1 right, 2 anterior, 3 up; bodies 0 = thorax/cervical, 1..5 = L1..L5,

@@ -36,6 +36,38 @@ E_LAYOUT = ("legacy load matrix, one row per load: col 0 = 2 (points per load); 
             "origin x, y, z (m, body-fixed); col 4 = origin body (0-based); cols 5..7 = terminal "
             "x, y, z; col 8 = terminal body; the force points from origin to terminal")
 STATE = "x = [theta; theta_dot] (36): theta = body 0 (q1,q2,q3), body 1 (q1,q2,q3) .. body 5; rad, rad/s"
+LOADLIFT_COLUMNS = ("one row per load: name; magnitude_N (N, >= 0; the force's size — E holds only "
+                    "the two points); kind ('dead': the direction origin -> terminal at theta = 0, "
+                    "then fixed in N; 'follower': the current origin -> terminal direction); "
+                    "origin_x_m, origin_y_m, origin_z_m (body-fixed, m) and origin_body (0..6): "
+                    "the point the force acts on; terminal_x_m, terminal_y_m, terminal_z_m and terminal_body: "
+                    "the point it pulls towards; note (text). Tasks 8.1 and 11.1 use sheet LoadLift (E)")
+
+#: what each non-task input file holds (schema.json "input_files"; docs/oracle.md "The export")
+INPUT_NOTES = {
+    "Stateo_Pango_Rand": {
+        "what": "the one seeded U(0, 1) draw of the verification inputs",
+        "Stateo": "state x (36): [theta; theta_dot], rad, rad/s",
+        "Pango": "angles (18), rad", "seed": "the seed it was drawn with"},
+    "parameters": {
+        "what": "the parameter sets, one struct per set, the same name in .mat and .json "
+                "(registry_name: the name spine_ref's command line uses)",
+        "verification": "the verification set (every parameter non-zero except cent1 = cent2 = 0)"},
+    "musclefile_Cholewicki": {
+        "what": "the muscle file: the anatomy matrix M and the spreadsheet's two sheets as "
+                "structs of columns (text columns cell arrays of char, blank cells '')",
+        "M": M_LAYOUT, "muscle_names": "muscle (fascicle) names, the rows of M",
+        "paths": "sheet 'paths': muscle, pcsa_cm2 (cm^2), origin, terminal, node1..node6 (point "
+                 "names of sheet 'coordinates'; unused nodes '')",
+        "coordinates": "sheet 'coordinates': point, side (R/L), body (0..6), x_m, y_m, z_m "
+                       "(body-fixed, m), note"},
+    "LoadLift": {
+        "what": "the load file: E of each sheet and the sheets as structs of columns",
+        "E": "sheet LoadLift (the thesis load, dead). " + E_LAYOUT,
+        "E_follower": "sheet LoadLift_follower (same point, follower). " + E_LAYOUT,
+        "LoadLift": "sheet LoadLift: " + LOADLIFT_COLUMNS,
+        "LoadLift_follower": "sheet LoadLift_follower: the same columns"},
+}
 
 
 @dataclass(frozen=True)
@@ -273,7 +305,7 @@ DECLARATIONS: dict[str, TaskInputs] = {
                       (_A("ML", "m", "[muscle in `muscles`]", "x"),
                        _A("MV", "m/s", "[muscle in `muscles`]", "x")), _in_7_2),
     "8.1": TaskInputs("verification", "rotated load matrix at Stateo",
-                      (_A("Ea", "mixed", "[load, column 0..8]", "x; E of LoadLift.xlsx",
+                      (_A("Ea", "mixed", "[load, column 0..8]", "x; E of inputs/LoadLift.* (sheet LoadLift)",
                           "E with both points placed in N (R_b*p + O_b). " + E_LAYOUT),), _in_stateo),
     "8.2": TaskInputs("verification with Lord_Angs = 0 and the thesis lengths (inputs given)",
                       "thesis load (200 N at T4, dead) at body-0 flexion 10 deg",
