@@ -130,6 +130,12 @@ def checks_14_1(ctx, out):
     scale = float(np.max(np.abs(fm * (1 + (Q * (ML - x0) + B * MV) / x0)))) * 2.0
     tol = 32 * EPS * scale   # products/sums of ≤ 6 factors, |terms| ≲ max|fmax·factor|·|gr|
     gr = 1 + (GP * (MLd - x0) + GD * MVd) / x0
+    # α(t) is evaluated here at spine_ref's lengths, by a candidate at its own: two kinematics
+    # codes agree to ≲ 32 eps of the length (as group 13's x0 check) and 32 eps of the largest
+    # rate, and Gp/x0, Gd/x0 carry that into α(t) — plus the formula's own 8 eps
+    dL, dV = 32 * EPS * float(np.max(MLd)), 32 * EPS * float(np.max(np.abs(MVd)))
+    tol_at = 8 * EPS * float(np.max(np.abs(a1 * gr))) + float(np.max(
+        a1 * (GP * (dL + dL * MLd / x0) + GD * dV) / x0))
     gp = 1 + (Q * (ML - x0) + B * MV) / x0
     for v in VARIANTS:
         res += [
@@ -143,8 +149,9 @@ def checks_14_1(ctx, out):
             compare(f"{v}: MFR = α0·dAr (no clip)", out[f"{v}_MFR1"],
                     a1 * np.asarray(out[f"{v}_dAr1"]), tol, "one product more"),
             compare(f"{v}: α(t) = α0·(1 + Gp(x_d − x0)/x0 + Gd·ẋ_d/x0) per muscle",
-                    out[f"{v}_alpha_t1"], a1 * gr, 8 * EPS * float(np.max(np.abs(a1 * gr))),
-                    "3-term sum and 2 products"),
+                    out[f"{v}_alpha_t1"], a1 * gr, tol_at,
+                    "3-term sum and 2 products (8 eps), plus the lengths x_d, x0 and rate ẋ_d of "
+                    "two kinematics codes (≲ 32 eps each) carried by α0·Gp/x0 and α0·Gd/x0"),
         ]
     ref_t = fm * a1 * gr * gp
     ref_0 = fm * a1 * gr + fm * a1 * (gp - 1)

@@ -1,0 +1,319 @@
+function written = run_tasks(export_dir, out_dir, tasks)
+% RUN_TASKS  Octave/MATLAB candidate of spine_ref's oracle: read an export, write task files.
+%   run_tasks('oracle_export', 'octave_candidate')            every implemented task
+%   run_tasks('oracle_export', 'octave_candidate', {'4.1', '9.2'})
+% Reads only the export's .mat inputs (inputs/parameters.mat, musclefile_Cholewicki.mat,
+% LoadLift.mat, task_<id>.mat) and writes out_dir/task_<id>.mat (save -v7) with exactly the
+% arrays of schema.json. Then: spine-ref oracle compare out_dir --allow-missing
+% Sizes follow schema.json: an array [a, b, c] is size [a b c] here (1-based indices).
+all_tasks = {'4.1', '5.1', '6.1', '7.1', '7.2', '8.1', '8.2', '9.1', '9.2', '9.3a', '9.3b', ...
+             '9.4', '10.1', '10.2', '11.1', '13.1', '14.1'};
+if nargin < 3 || isempty(tasks), tasks = all_tasks; end
+if ischar(tasks), tasks = {tasks}; end
+in = fullfile(export_dir, 'inputs');
+D.P = load(fullfile(in, 'parameters.mat'));
+D.MF = load(fullfile(in, 'musclefile_Cholewicki.mat'));
+D.LF = load(fullfile(in, 'LoadLift.mat'));
+D.schema_file = fullfile(export_dir, 'schema.json');
+if ~exist(out_dir, 'dir'), mkdir(out_dir); end
+written = {};
+for t = 1:numel(tasks)
+  id = tasks{t};
+  stem = ['task_' strrep(id, '.', '_')];
+  I = load(fullfile(in, [stem '.mat']));
+  switch id
+    case '4.1', out = task_4_1(I, D);
+    case '5.1', out = task_5_1(I, D);
+    case '6.1', out = task_6_1(I, D);
+    case '7.1', out = task_7_1(I, D);
+    case '7.2', out = task_7_2(I, D);
+    case '8.1', out = task_8_1(I, D);
+    case '8.2', out = task_8_2(I, D);
+    case {'9.1', '9.3a'}, dd = dyn_all(I, D); out = struct('Cm', dd.Cm);
+    case {'9.2', '9.3b'}, dd = dyn_all(I, D); out = struct('Mm', dd.Mm, 'Gm', dd.Gm);
+    case '9.4', dd = dyn_all(I, D); out = struct('Gl', dd.Gl, 'Gr', dd.Gr);
+    case '10.1', out = task_10_1(I, D);
+    case '10.2', out = task_10_2(I, D);
+    case '11.1', out = task_11_1(I, D);
+    case '13.1', out = task_13_1(I, D);
+    case '14.1', out = task_14_1(I, D);
+    otherwise, error('run_tasks:unknown', 'task %s is not implemented by this candidate', id);
+  end
+  f = fullfile(out_dir, [stem '.mat']);
+  tmp = [f '.part'];
+  save(tmp, '-v7', '-struct', 'out');      % written whole, then renamed: never half a file
+  movefile(tmp, f);
+  written{end+1} = f; %#ok<AGROW>
+end
+end
+
+% ---- helpers --------------------------------------------------------------------------------
+function m = verification_model(D)
+m = sr_model(D.P.verification);
+end
+
+function p = stated_lengths(p, I)
+% tasks 7.2, 8.2: the verification set with the stated lordosis and lengths (inputs)
+p.Lord_Angs = I.Lord_Angs_deg(:);
+L = I.spacings_L0_L5_m;
+p.L0 = L(1); p.L1 = L(2); p.L2 = L(3); p.L3 = L(4); p.L4 = L(5); p.L5 = L(6);
+p.Lp = I.Lp_m;
+end
+
+function n = set_name(case_name)
+% the parameter-set name of lordosis case C: 'lordosis_' C with '.' -> 'p', '-' -> 'm'
+n = strrep(strrep(['lordosis_' case_name], '.', 'p'), '-', 'm');
+end
+
+function A = lead(B)
+% (3, 3, n) or (3, n) stored body-last -> body-first as schema.json writes it
+if ndims(B) == 3
+  A = permute(B, [3 1 2]);
+else
+  A = B.';
+end
+end
+
+function [Ea, F] = rotate_loads(k, m, E, magnitude)
+% E (n x 9): col 1 = 2; cols 2..4 origin (body col 5, 0-based); cols 6..8 terminal (col 9).
+% F: dead loads -- magnitude times the unit origin->terminal direction at theta = 0.
+Ea = E; F = zeros(size(E, 1), 3);
+k0 = sr_kin(m, zeros(36, 1));
+for i = 1:size(E, 1)
+  pos = sr_points(k, [E(i, 2:4).', E(i, 6:8).'], [E(i, 5), E(i, 9)]);
+  Ea(i, 2:4) = pos(:, 1).'; Ea(i, 6:8) = pos(:, 2).';
+  p0 = sr_points(k0, [E(i, 2:4).', E(i, 6:8).'], [E(i, 5), E(i, 9)]);
+  u = p0(:, 2) - p0(:, 1);
+  F(i, :) = magnitude(i) * (u / norm(u)).';
+end
+end
+
+% ---- groups 4-8: kinematics -------------------------------------------------------------------
+function out = task_4_1(I, D)
+k = sr_kin(verification_model(D), I.x);
+out.R = lead(k.R);
+out.dR = lead(k.dR);
+out.dRdq = permute(k.dRdq(:, :, :, 1:6), [4 3 1 2]);    % [body, k, row, col]
+end
+
+function out = task_5_1(I, D)
+k = sr_kin(verification_model(D), I.x);
+out.O = k.O.'; out.dO = k.dO.';
+end
+
+function out = task_6_1(I, D)
+k = sr_kin(verification_model(D), I.x);
+out.Ma = sr_anatomy(k, D.MF.M);
+end
+
+function out = task_7_1(I, D)
+m = verification_model(D);
+[~, out.ML, out.MV] = sr_anatomy(sr_kin(m, I.x), D.MF.M);
+[~, out.ML_sagittal, out.MV_sagittal] = sr_anatomy(sr_kin(m, I.x_sagittal), D.MF.M);
+end
+
+function out = task_7_2(I, D)
+m = sr_model(stated_lengths(D.P.verification, I));
+rows = cellfun(@(n) find(strcmp(cellstr(D.MF.muscle_names), strtrim(n))), cellstr(I.muscles));
+[~, ML, MV] = sr_anatomy(sr_kin(m, I.x), D.MF.M(rows, :));
+out.ML = ML; out.MV = MV;
+end
+
+function out = task_8_1(I, D)
+out.Ea = rotate_loads(sr_kin(verification_model(D), I.x), verification_model(D), D.LF.E, ...
+                      D.LF.LoadLift.magnitude_N);
+end
+
+function out = task_8_2(I, D)
+m = sr_model(stated_lengths(D.P.verification, I));
+E = D.LF.E;                                   % the thesis load's point (sheet LoadLift)
+[Ea, F] = rotate_loads(sr_kin(m, I.x), m, E, I.load_N * ones(size(E, 1), 1));
+out.Ea_points = Ea(:, [2:4, 6:8]);
+out.F = F;
+out.E = E;
+end
+
+% ---- group 9: dynamics -------------------------------------------------------------------------
+function out = dyn_all(I, D)
+m = verification_model(D);
+n = size(I.X, 1);
+out.Cm = zeros(n, 18); out.Gm = zeros(n, 18); out.Mm = zeros(n, 18, 18);
+out.Gl = zeros(n, 108, 3); out.Gr = zeros(n, 108, 3);
+for s = 1:n
+  d = sr_dynamics(m, I.X(s, :).');
+  out.Cm(s, :) = d.Cm.'; out.Gm(s, :) = d.Gm.';
+  out.Mm(s, :, :) = reshape(d.Mm, [1 18 18]);
+  out.Gl(s, :, :) = reshape(d.Gl, [1 108 3]);
+  out.Gr(s, :, :) = reshape(d.Gr, [1 108 3]);
+end
+end
+
+% ---- group 10: discs -----------------------------------------------------------------------------
+function r = discs_batch(m, X, variant, mode)
+% disc results of the states in the rows of X, stacked [state, disc, ...]
+n = size(X, 1);
+r.planar_vector = zeros(n, 6, 3); r.twist = zeros(n, 6); r.moments = zeros(n, 6, 3);
+r.misalignment = zeros(n, 6); r.tolerance = zeros(n, 6);
+for s = 1:n
+  q = sr_discs(m, sr_kin(m, X(s, :).'), variant, mode);
+  r.planar_vector(s, :, :) = reshape(q.planar_vector, [1 6 3]);
+  r.twist(s, :) = q.twist.'; r.moments(s, :, :) = reshape(q.moments, [1 6 3]);
+  r.misalignment(s, :) = q.misalignment.'; r.tolerance(s, :) = q.tolerance.';
+end
+end
+
+function out = task_10_1(I, D)
+m = verification_model(D);
+sets = {'stateo', I.x_stateo(:).'; 'pango', I.x_pango(:).'; 'random', I.X_random; ...
+        'small', I.X_small};
+for j = 1:size(sets, 1)
+  r = discs_batch(m, sets{j, 2}, '', 'raise');
+  if size(sets{j, 2}, 1) == 1                 % a single state: [disc, ...]
+    r.planar_vector = reshape(r.planar_vector, [6 3]); r.moments = reshape(r.moments, [6 3]);
+    r.twist = r.twist(:);
+  end
+  out.([sets{j, 1} '_planar_vector']) = r.planar_vector;
+  out.([sets{j, 1} '_twist']) = r.twist;
+  out.([sets{j, 1} '_moments']) = r.moments;
+end
+q = sr_discs(m, sr_kin(m, I.x_stateo));
+out.stateo_planar_angle_rate = q.planar_angle_rate;
+out.stateo_planar_angle = q.planar_angle;
+cases = cellstr(I.reference_posture_cases);
+out.reference_posture_moments = zeros(numel(cases), 6, 3);
+for c = 1:numel(cases)
+  mc = sr_model(D.P.(set_name(strtrim(cases{c}))));
+  q = sr_discs(mc, sr_kin(mc, zeros(36, 1)));
+  out.reference_posture_moments(c, :, :) = reshape(q.moments, [1 6 3]);
+end
+end
+
+function out = task_10_2(I, D)
+m = verification_model(D);
+sets = {'stateo', I.x_stateo(:).'; 'pango', I.x_pango(:).'; 'random', I.X_random};
+for j = 1:size(sets, 1)
+  r = discs_batch(m, sets{j, 2}, '', 'raise');
+  if size(sets{j, 2}, 1) == 1
+    r.planar_vector = reshape(r.planar_vector, [6 3]);
+    r.twist = r.twist(:); r.misalignment = r.misalignment(:); r.tolerance = r.tolerance(:);
+  end
+  out.([sets{j, 1} '_misalignment']) = r.misalignment;
+  out.([sets{j, 1} '_tolerance']) = r.tolerance;
+  out.([sets{j, 1} '_planar_vector']) = r.planar_vector;
+  out.([sets{j, 1} '_twist']) = r.twist;
+end
+k = sr_kin(m, I.x_stateo);
+for v = {'twist_before_planar', 'reversed_normal'}
+  q = sr_discs(m, k, v{1}, 'report');
+  out.(['broken_' v{1} '_misalignment']) = q.misalignment;
+  out.(['broken_' v{1} '_tolerance']) = q.tolerance;
+  out.(['broken_' v{1} '_raises']) = double(raises(@() sr_discs(m, k, v{1}, 'raise')));
+end
+ks = k;                                      % body 2's frame sheared: axis 2 += 1e-6 axis 1
+ks.R(:, 2, 3) = ks.R(:, 2, 3) + 1e-6 * ks.R(:, 1, 3);
+q = sr_discs(m, ks, '', 'report');
+out.sheared_misalignment = q.misalignment;
+out.sheared_tolerance = q.tolerance;
+[raised, msg] = raises(@() sr_discs(m, ks, '', 'raise'));
+out.sheared_raises = double(raised);
+out.sheared_message_names_disc_2 = double(~isempty(strfind(msg, 'disc 2 ')));
+end
+
+function [r, msg] = raises(f)
+r = false; msg = '';
+try
+  f();
+catch err
+  r = true; msg = err.message;
+end
+end
+
+% ---- group 11: generalised forces ------------------------------------------------------------------
+function out = task_11_1(I, D)
+m = verification_model(D);
+x = I.x(:); th = x(1:18); thd = x(19:36);
+T = I.T(:); M = D.MF.M; E = D.LF.E;
+k = sr_kin(m, x);
+[~, F] = rotate_loads(k, m, E, D.LF.LoadLift.magnitude_N);
+h = 1e-20;
+Qm = zeros(18, 1); Ql = zeros(18, 1);
+for i = 1:18                                 % virtual work by complex steps
+  e = zeros(18, 1); e(i) = 1i * h;
+  kc = sr_kin(m, [th + e; thd]);
+  [~, ML] = sr_anatomy(kc, M);
+  Qm(i) = -imag(T.' * ML) / h;               % Q_muscle = -sum_m T_m dML_m/dtheta
+  for j = 1:size(E, 1)                       % dead load: F fixed, acting at the origin point
+    p = sr_points(kc, E(j, 2:4).', E(j, 5));
+    Ql(i) = Ql(i) + imag(F(j, :) * p) / h;
+  end
+end
+q = sr_discs(m, k);
+tau = q.moments - [zeros(1, 3); q.moments(1:5, :)];   % net disc moment on bodies 0..5
+Qd = zeros(18, 1);
+for b = 1:6
+  Qd(3*b-2:3*b) = k.W(:, :, b).' * tau(b, :).';       % e_I . tau_b
+end
+out.Q = Qm + Ql + Qd; out.Q_muscle = Qm; out.Q_load = Ql; out.Q_disc = Qd;
+end
+
+% ---- groups 13, 14: muscle and reflex models ------------------------------------------------------
+function [fmax, x0, ML, MV] = muscle_state(D, x)
+m = verification_model(D);
+M = D.MF.M;
+fmax = 46 * M(:, 34);                         % 46 N/cm^2 x PCSA (column 34 = PCSA, cm^2)
+[~, x0] = sr_anatomy(sr_kin(m, zeros(36, 1)), M);   % rest length: length at theta = 0
+[~, ML, MV] = sr_anatomy(sr_kin(m, x), M);
+end
+
+function out = task_13_1(I, D)
+[out.hand_MF, out.hand_dA, out.hand_F_active] = sr_muscle(46 * I.hand_pcsa_cm2, I.hand_alpha, ...
+    I.hand_x_m, I.hand_xd_m_s, I.hand_x0_m, I.q, I.b_s);
+[fmax, x0, ML, MV] = muscle_state(D, I.x);
+out.model_fmax = fmax; out.model_x0 = x0; out.model_ML = ML; out.model_MV = MV;
+f = @(a) sr_muscle(fmax, a(:), ML, MV, x0, I.q, I.b_s);
+[out.MF1, out.dA1, out.F_active1] = f(I.alpha1);
+out.MF2 = f(I.alpha2);
+out.MF0 = f(zeros(90, 1));
+out.MFmix = f(I.alpha_mix);
+out.MF_batch = [out.MF1.'; out.MF2.'];
+pcsa = D.MF.M(:, 34);
+out.masses = 1059.7 * pcsa * 1e-4 .* x0;               % rho PCSA x0, rho = 1059.7 kg/m^3
+out.mass_at_0p1m = 1059.7 * pcsa * 1e-4 .* I.x0_for_mass_at_0p1m(:);
+end
+
+function out = task_14_1(I, D)
+S = jsondecode(fileread(D.schema_file));
+names = fieldnames(S.tasks.x14_1.arrays);
+C = I.hand_cases_a0_x_xd_xdel_xddel;          % rows: case 1..4; alpha0, x, xd, x(t-tau), xd(t-tau)
+for j = 1:numel(names)
+  tok = regexp(names{j}, '^case(\d+)_(alpha_t|alpha0)_(clip|noclip)_(push|nopush)_MFR$', ...
+               'tokens', 'once');
+  if isempty(tok), continue; end
+  c = C(str2double(tok{1}), :);
+  [F, dF, at] = sr_reflex(I.hand_fmax_N, c(1), c(2), c(3), I.hand_x0_m, c(4), c(5), I.q, ...
+                          I.b_s, I.Gp, I.Gd, tok{2}, strcmp(tok{3}, 'clip'), strcmp(tok{4}, 'push'));
+  out.(names{j}) = [F, dF, at];
+end
+[fmax, x0, ML, MV] = muscle_state(D, I.x);
+[~, MLd, MVd] = sr_anatomy(sr_kin(verification_model(D), I.x_delayed), D.MF.M);
+a1 = I.alpha1(:); a2 = I.alpha2(:); amix = I.alpha_mix(:);
+out.plain_MF = sr_muscle(fmax, a1, ML, MV, x0, I.q, I.b_s);
+for v = {'alpha_t', 'alpha0'}
+  r = @(a, xdel, xddel) sr_reflex(fmax, a, ML, MV, x0, xdel, xddel, I.q, I.b_s, I.Gp, I.Gd, ...
+                                  v{1}, false, true);
+  [out.([v{1} '_equilibrium_MFR']), ~, out.([v{1} '_equilibrium_alpha_t'])] = r(a1, x0, 0 * x0);
+  [out.([v{1} '_MFR1']), out.([v{1} '_dAr1']), out.([v{1} '_alpha_t1'])] = r(a1, MLd, MVd);
+  out.([v{1} '_MFR2']) = r(a2, MLd, MVd);
+  out.([v{1} '_MFRmix']) = r(amix, MLd, MVd);
+end
+s = I.s(:);
+for e = I.eps(:).'
+  xe = x0 .* (1 + e * s);
+  F = cell(1, 2); vs = {'alpha_t', 'alpha0'};
+  for j = 1:2
+    F{j} = sr_reflex(fmax, a1, xe, 0 * x0, x0, xe, 0 * x0, I.q, I.b_s, I.Gp, I.Gd, vs{j}, ...
+                     false, false);
+  end
+  out.(strrep(sprintf('variant_difference_eps%g', e), '.', 'p')) = F{1} - F{2};
+end
+end

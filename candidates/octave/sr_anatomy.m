@@ -1,0 +1,28 @@
+function [Ma, ML, MV] = sr_anatomy(k, M)
+% SR_ANATOMY  Rotated anatomy matrix and muscle lengths/velocities.
+%   M (n x 35) legacy anatomy matrix: M(i,1) = number of points k; slot s = 0..7 (origin,
+%   terminal, node1..node6) at columns 2+4s..4+4s (x, y, z) and 5+4s (body, 0-based);
+%   the geometric path is origin, node1, ..., node(k-2), terminal.
+%   Ma: M with every used point replaced by R_b p + O_b. ML: polyline length; MV = d ML/dt
+%   = sum over segments of (v_end - v_start) . u (u the unit vector start -> end).
+n = size(M, 1);
+Ma = M; ML = zeros(n, 1); MV = zeros(n, 1);
+for i = 1:n
+  np = M(i, 1);
+  P = zeros(3, np); bodies = zeros(1, np);
+  for s = 0:np-1
+    P(:, s+1) = M(i, 2+4*s:4+4*s).';
+    bodies(s+1) = M(i, 5+4*s);
+  end
+  [pos, vel] = sr_points(k, P, bodies);
+  for s = 0:np-1
+    Ma(i, 2+4*s:4+4*s) = pos(:, s+1).';
+  end
+  order = [1, 3:np, 2];                       % geometric order of the slots (1-based)
+  d = pos(:, order(2:end)) - pos(:, order(1:end-1));
+  dv = vel(:, order(2:end)) - vel(:, order(1:end-1));
+  len = sqrt(sum(d .^ 2, 1));                 % not norm/abs: complex-step safe
+  ML(i) = sum(len);
+  MV(i) = sum(sum(dv .* d, 1) ./ len);
+end
+end
