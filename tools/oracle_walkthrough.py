@@ -25,8 +25,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-ONLY = "2.1 2.2 2.3 2.4 2.5 4.1 5.1 6.1 7.1 7.2 8.1 8.2"
 VEC = "4.1 5.1 6.1 7.1 7.2 8.1 8.2"
+#: the tasks candidates/octave implements (tests/test_octave_candidate.py IMPLEMENTED)
+OCT = VEC + " 9.1 9.2 9.3a 9.3b 9.4 10.1 10.2 11.1 13.1 14.1"
+FRANKLIN = "2.1 2.2 2.3 2.4 2.5 " + VEC
+ONLY = "2.1 2.2 2.3 2.4 2.5 " + OCT
 START, END = "<!-- oracle-walkthrough:start -->", "<!-- oracle-walkthrough:end -->"
 
 
@@ -53,22 +56,83 @@ def block(cmd: str, out: str, rc: int | None = None) -> str:
     return f"```console\n$ {cmd}\n{out}{tail}\n```\n"
 
 
-MATLAB = r"""```matlab
-% what a MATLAB/Octave candidate does for task 4.1 (schema.json: R is 7x3x3, [body, row, col])
-P  = jsondecode(fileread('oracle_export/inputs/parameters.json'));
-p  = P.verification;                              % the parameter set named in schema.json
-in = load('oracle_export/inputs/task_4_1.mat');   % x: 36x1 = [theta; theta_dot]
-lam = deg2rad(p.Lord_Angs);                       % 7 lordosis angles, bodies 0..5 then pelvis
-R = zeros(7,3,3); dR = zeros(7,3,3); dRdq = zeros(6,3,3,3);
-for b = 1:6
-  q = in.x(3*b-2:3*b);  qd = in.x(18+3*b-2:18+3*b);
-  Rb = R1(lam(b)+q(1)) * R2(q(2)) * R3(q(3));    % maps body b into N (Franklin stored Rb')
-  R(b,:,:) = Rb;   % ... dR(b,:,:), dRdq(b,k,:,:) likewise
-end
-R(7,:,:) = R1(lam(7));
-save('my_candidate/task_4_1.mat', 'R', 'dR', 'dRdq', '-v7');   % MATLAB; v7, not -v7.3
-% Octave: save('-v7', 'my_candidate/task_4_1.mat', 'R', 'dR', 'dRdq')  (its default is text)
-```"""
+OCTAVE_RUN = ("octave-cli --path candidates/octave --eval \"f = run_tasks('oracle_export', "
+              "'octave_candidate'); printf('wrote %d task files to octave_candidate\\n', "
+              "numel(f))\"")
+
+
+def octave_available() -> bool:
+    import shutil
+    return shutil.which("octave-cli") is not None
+
+
+def octave_section(cwd: Path) -> list[str]:
+    """Step 3 with the repository's Octave candidate, run for real (needs octave-cli)."""
+    parts = []
+    (cwd / "candidates").symlink_to(ROOT / "candidates", target_is_directory=True)
+    listing = shell("ls candidates/octave", cwd)
+    parts.append("**3. Compute and write** `task_<id>.mat` (or `.npz`, `.json`) into a folder, one "
+                 "file per task, variables named and shaped as in the schema. The repository's "
+                 "Octave candidate ([candidates/octave/](candidates/octave/README.md): "
+                 "MATLAB-compatible `.m` files written from the documents, reading the export's "
+                 "`.mat` files only) does it for 17 tasks (commands run in a folder where "
+                 "`candidates/` is the repository's):\n\n"
+                 + block("ls candidates/octave", listing))
+    cmd = "sed -n '/^function out = task_4_1/,/^end/p' candidates/octave/run_tasks.m"
+    parts.append("Task 4.1, the whole of it (`sr_kin.m` builds `R(:,:,b+1) = R1(lam_b + q1)*R2(q2)*"
+                 "R3(q3)` body-last; the schema's order is body-first):\n\n"
+                 + block(cmd, shell(cmd, cwd)))
+    out, rc = run(OCTAVE_RUN, cwd)
+    parts.append(block(OCTAVE_RUN, out))
+    cmd = f"spine-ref oracle compare octave_candidate --only {OCT} --out report"
+    out, rc = run(cmd, cwd)
+    parts.append(block(cmd, out, rc))
+    parts.append(error_table(cwd / "octave_candidate", OCT.split()))
+    return parts
+
+
+def error_table(folder: Path, only: list[str]) -> str:
+    from tabulate import tabulate
+
+    from spine_ref import oracle
+    rows = []
+    for r in oracle.compare(folder, only=only, progress=lambda m: None):
+        h = r.headline or r.worst
+        rows.append([r.task_id, "pass" if r.ok else r.status, f"{h.error:.3g}", f"{h.tol:.3g}",
+                     h.name])
+    return ("Per task, the largest absolute error and its tolerance (generated from the same "
+            "comparison):\n\n" + tabulate(rows, headers=["task", "verdict", "largest error",
+                                                          "tolerance", "check"],
+                                           tablefmt="github") + "\n")
+
+
+def formats_section(cwd: Path) -> str:
+    """How exactly Octave reads and writes the export's formats, measured on this export."""
+    import numpy as np
+
+    from spine_ref import oracle
+    cmd = ("octave-cli --path candidates/octave --eval "
+           "\"compare_formats('oracle_export', 'encoded.json')\"")
+    out, _ = run(cmd, cwd)
+    enc = json.loads((cwd / "encoded.json").read_text())
+    n = same = 0
+    for key, v in enc.items():
+        stem, name = key.split("__", 1)
+        ref = oracle.load_arrays(cwd / "oracle_export" / "inputs" / f"{stem}.npz")[name]
+        a = np.asarray(v, dtype=float)
+        # jsonencode writes a MATLAB n-by-1 or 1-by-n as a flat list, a matrix nested
+        n += a.size
+        same += int(np.sum(a.reshape(ref.shape) == ref)) if a.size == ref.size else 0
+    cmd2 = "octave-cli --eval \"disp(jsonencode([Inf, -Inf, NaN, 1]))\""
+    out2, _ = run(cmd2, cwd)
+    return ("**6. Formats from Octave.** `load` reads the export's `.mat` bit for bit; "
+            "`jsondecode` does not — measured over this export's task inputs:\n\n"
+            + block(cmd, out) + "\n"
+            f"The other way, Octave's `jsonencode` of the same arrays (loaded from `.mat`) parsed "
+            f"by Python: {same} of {n} doubles identical to the export's. But it writes NaN and "
+            "±Inf all as `null`, which the oracle can only check against the reference "
+            "(docs/oracle.md, \"Writing a candidate\"):\n\n" + block(cmd2, out2)
+            + "\nHence: read `.mat` with `load`, write `.mat` with `save -v7`.\n")
 
 
 def walkthrough() -> str:
@@ -89,12 +153,14 @@ def walkthrough() -> str:
         parts.append("**2. Read what to compute** in `schema.json` (here task 4.1, array `R`; "
                      "[docs/oracle_tasks.md](docs/oracle_tasks.md) lists every task):\n\n```json\n"
                      + _compact(json.dumps(excerpt, indent=1, ensure_ascii=False)) + "\n```\n")
-        parts.append("**3. Compute and write** `task_<id>.mat` (or `.npz`, `.json`) into a folder, "
-                     "one file per task, variables named and shaped as in the schema. In "
-                     "MATLAB/Octave (a sketch, not run here: no MATLAB/Octave on the build machine; "
-                     "`R1`, `R2`, `R3` are the elementary rotations):\n\n" + MATLAB + "\n\n"
-                     "The repository's own second candidate does the same in vectorised numpy, "
-                     "from the export alone ([candidates/vectorised.py](candidates/vectorised.py)):\n\n")
+        if octave_available():
+            parts += octave_section(cwd)
+        else:
+            raise SystemExit("octave-cli not found: the walkthrough runs the Octave candidate "
+                             "(apt-get install -y octave)")
+        parts.append("The repository's second candidate does groups 4–8 in vectorised numpy, "
+                     "from the export alone ([candidates/vectorised.py](candidates/vectorised.py)):"
+                     "\n\n")
         cmd = "python -m candidates.vectorised oracle_export my_candidate"
         out, rc = run(cmd, cwd)
         parts.append(block(cmd, out))
@@ -126,10 +192,11 @@ def walkthrough() -> str:
                      "its tolerance. Franklin's published data and legacy conventions as a "
                      "candidate ([candidates/franklin_legacy.py](candidates/franklin_legacy.py)) "
                      "fail exactly where his data reach:\n\n" + block(cmd, out))
-        cmd = f"spine-ref oracle compare franklin --only {ONLY} --out report"
+        cmd = f"spine-ref oracle compare franklin --only {FRANKLIN} --out report"
         out, rc = run(cmd, cwd)
         parts.append(block(cmd, out, rc))
         parts.append(legacy_table(cwd / "franklin"))
+        parts.append(formats_section(cwd))
     return "\n".join(parts)
 
 
