@@ -341,8 +341,9 @@ DECLARATIONS: dict[str, TaskInputs] = {
     "10.2": TaskInputs("verification", "disc decomposition residual (misalignment of the dummy "
                        "plane after the two rotations) and its tolerance; broken_* = deliberately "
                        "wrong decompositions (twist before planar; planar about -n) at Stateo, "
-                       "sheared_* = body-0 frame sheared by 1e-6 at disc 2 (fault injection: the "
-                       "candidate must report, and raise on, the misalignment)",
+                       "sheared_* = body 2's frame sheared, axis 2 + 1e-6 axis 1 (fault "
+                       "injection: the candidate must report, and raise on, the misalignment; the "
+                       "message names the disc, e.g. 'disc 2 (L3–L2)')",
                        (_A("*_misalignment", "rad", "[(state,) disc]", "x_<set>/X_<set>"),
                         _A("*_tolerance", "rad", "[(state,) disc]", "x_<set>/X_<set>"),
                         _A("*_planar_vector", "rad", "[(state,) disc, axis]", "x_<set>/X_<set>"),

@@ -216,7 +216,7 @@ out.sheared_misalignment = q.misalignment;
 out.sheared_tolerance = q.tolerance;
 [raised, msg] = raises(@() sr_discs(m, ks, '', 'raise'));
 out.sheared_raises = double(raised);
-out.sheared_message_names_disc_2 = double(~isempty(strfind(msg, 'disc 2 ')));
+out.sheared_message_names_disc_2 = double(~isempty(strfind(msg, 'disc 2 (L3–L2)')));
 end
 
 function [r, msg] = raises(f)
