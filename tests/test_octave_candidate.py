@@ -21,7 +21,7 @@ OCTAVE_DIR = ROOT / "candidates" / "octave"
 OCTAVE = shutil.which("octave-cli")
 #: every task candidates/octave/run_tasks.m implements
 IMPLEMENTED = ["4.1", "5.1", "6.1", "7.1", "7.2", "8.1", "8.2", "9.1", "9.2", "9.3a", "9.3b",
-               "9.4", "10.1", "10.2", "11.1", "13.1", "14.1"]
+               "9.4", "10.1", "10.2", "11.1", "12.1", "12.3", "12.4", "13.1", "14.1"]
 pytestmark = pytest.mark.skipif(OCTAVE is None, reason="octave-cli not found: install Octave "
                                 "(apt-get install -y octave; .ci/run does) to run the Octave "
                                 "candidate")
@@ -40,7 +40,7 @@ def octave(code: str, cwd: Path, timeout=300):
 def octave_run(tmp_path_factory):
     d = tmp_path_factory.mktemp("octave")
     oracle.export(d / "export", only=IMPLEMENTED, **quiet)
-    octave(f"run_tasks('{d / 'export'}', '{d / 'candidate'}')", d)
+    octave(f"run_tasks('{d / 'export'}', '{d / 'candidate'}')", d)   # its default: every task
     return d
 
 

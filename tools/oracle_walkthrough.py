@@ -27,7 +27,7 @@ sys.path.insert(0, str(ROOT))
 
 VEC = "4.1 5.1 6.1 7.1 7.2 8.1 8.2"
 #: the tasks candidates/octave implements (tests/test_octave_candidate.py IMPLEMENTED)
-OCT = VEC + " 9.1 9.2 9.3a 9.3b 9.4 10.1 10.2 11.1 13.1 14.1"
+OCT = VEC + " 9.1 9.2 9.3a 9.3b 9.4 10.1 10.2 11.1 12.1 12.3 12.4 13.1 14.1"
 FRANKLIN = "2.1 2.2 2.3 2.4 2.5 " + VEC
 ONLY = "2.1 2.2 2.3 2.4 2.5 " + OCT
 START, END = "<!-- oracle-walkthrough:start -->", "<!-- oracle-walkthrough:end -->"
@@ -75,7 +75,7 @@ def octave_section(cwd: Path) -> list[str]:
                  "file per task, variables named and shaped as in the schema. The repository's "
                  "Octave candidate ([candidates/octave/](candidates/octave/README.md): "
                  "MATLAB-compatible `.m` files written from the documents, reading the export's "
-                 "`.mat` files only) does it for 17 tasks (commands run in a folder where "
+                 "`.mat` files only) does it for 20 tasks (commands run in a folder where "
                  "`candidates/` is the repository's):\n\n"
                  + block("ls candidates/octave", listing))
     cmd = "sed -n '/^function out = task_4_1/,/^end/p' candidates/octave/run_tasks.m"

@@ -7,7 +7,7 @@ function written = run_tasks(export_dir, out_dir, tasks)
 % arrays of schema.json. Then: spine-ref oracle compare out_dir --allow-missing
 % Sizes follow schema.json: an array [a, b, c] is size [a b c] here (1-based indices).
 all_tasks = {'4.1', '5.1', '6.1', '7.1', '7.2', '8.1', '8.2', '9.1', '9.2', '9.3a', '9.3b', ...
-             '9.4', '10.1', '10.2', '11.1', '13.1', '14.1'};
+             '9.4', '10.1', '10.2', '11.1', '12.1', '12.3', '12.4', '13.1', '14.1'};
 if nargin < 3 || isempty(tasks), tasks = all_tasks; end
 if ischar(tasks), tasks = {tasks}; end
 in = fullfile(export_dir, 'inputs');
@@ -35,6 +35,9 @@ for t = 1:numel(tasks)
     case '10.1', out = task_10_1(I, D);
     case '10.2', out = task_10_2(I, D);
     case '11.1', out = task_11_1(I, D);
+    case '12.1', out = task_12_1(I, D);
+    case '12.3', out = task_12_3(I, D);
+    case '12.4', out = task_12_4(I, D);
     case '13.1', out = task_13_1(I, D);
     case '14.1', out = task_14_1(I, D);
     otherwise, error('run_tasks:unknown', 'task %s is not implemented by this candidate', id);
@@ -231,29 +234,67 @@ end
 % ---- group 11: generalised forces ------------------------------------------------------------------
 function out = task_11_1(I, D)
 m = verification_model(D);
-x = I.x(:); th = x(1:18); thd = x(19:36);
-T = I.T(:); M = D.MF.M; E = D.LF.E;
-k = sr_kin(m, x);
-[~, F] = rotate_loads(k, m, E, D.LF.LoadLift.magnitude_N);
-h = 1e-20;
-Qm = zeros(18, 1); Ql = zeros(18, 1);
-for i = 1:18                                 % virtual work by complex steps
-  e = zeros(18, 1); e(i) = 1i * h;
-  kc = sr_kin(m, [th + e; thd]);
-  [~, ML] = sr_anatomy(kc, M);
-  Qm(i) = -imag(T.' * ML) / h;               % Q_muscle = -sum_m T_m dML_m/dtheta
-  for j = 1:size(E, 1)                       % dead load: F fixed, acting at the origin point
-    p = sr_points(kc, E(j, 2:4).', E(j, 5));
-    Ql(i) = Ql(i) + imag(F(j, :) * p) / h;
-  end
+d = sr_dynamics(m, I.x);
+[~, F] = rotate_loads(d.k, m, D.LF.E, D.LF.LoadLift.magnitude_N);
+g = sr_forces(m, d, D.MF.M, D.LF.E, F);
+out.Q_muscle = g.Qunit * I.T(:);              % -sum_m T_m d ML_m / d theta
+out.Q_load = g.Q_load; out.Q_disc = g.Q_disc;
+out.Q = out.Q_muscle + out.Q_load + out.Q_disc;
 end
-q = sr_discs(m, k);
-tau = q.moments - [zeros(1, 3); q.moments(1:5, :)];   % net disc moment on bodies 0..5
-Qd = zeros(18, 1);
-for b = 1:6
-  Qd(3*b-2:3*b) = k.W(:, :, b).' * tau(b, :).';       % e_I . tau_b
+
+% ---- group 12 (the parts without the optimiser): equilibrium, affine split, Jacobians ----------
+function S = scenario(I, D)
+% the lordosis case, load and gains of a group-12 task: the case's parameter set, its rest
+% lengths x0 (lengths at theta = 0 of that set), fmax, and the dead load of sheet LoadLift at
+% load_N (direction at theta = 0 of that set)
+S.m = sr_model(D.P.(set_name(strtrim(char(I.lordosis_case)))));
+S.M = D.MF.M; S.E = D.LF.E;
+S.fmax = 46 * S.M(:, 34);
+[~, S.x0] = sr_anatomy(sr_kin(S.m, zeros(36, 1)), S.M);
+[~, S.F] = rotate_loads(sr_kin(S.m, zeros(36, 1)), S.m, S.E, I.load_N * ones(size(S.E, 1), 1));
+S.q = I.q; S.b = I.b_s;
 end
-out.Q = Qm + Ql + Qd; out.Q_muscle = Qm; out.Q_load = Ql; out.Q_disc = Qd;
+
+function [qddP, qddA] = affine_split(S, x)
+% theta_dd(x, alpha) = qddP + qddA alpha: qddP = Mm \ (Q_load + Q_disc - Cm - Gm),
+% qddA(:, m) = Mm \ (Qunit(:, m) dA_m), dA = fmax [1 + q (ML - x0)/x0 + b MV/x0]
+d = sr_dynamics(S.m, x);
+g = sr_forces(S.m, d, S.M, S.E, S.F);
+[~, dA] = sr_muscle(S.fmax, 1, g.ML, g.MV, S.x0, S.q, S.b);
+qddP = d.Mm \ (g.Q_load + g.Q_disc - d.Cm - d.Gm);
+qddA = d.Mm \ (g.Qunit .* dA.');
+end
+
+function out = task_12_1(I, D)
+[qddP, qddA] = affine_split(scenario(I, D), I.x_bar);
+out.Aeq = qddA; out.beq = -qddP; out.A = -eye(90); out.B = zeros(90, 1);
+end
+
+function out = task_12_3(I, D)
+S = scenario(I, D);
+n = size(I.X, 1);
+out.qddP = zeros(n, 18); out.qddA = zeros(n, 18, 90);
+for s = 1:n
+  [p, a] = affine_split(S, I.X(s, :).');
+  out.qddP(s, :) = p.'; out.qddA(s, :, :) = reshape(a, [1 18 90]);
+end
+end
+
+function out = task_12_4(I, D)
+% forward differences with the legacy step 1e-5 deg, reflex gains 0:
+% Jp = [0 I; d qddP/dx], Ja[m] = [0 0; d qddA_m/dx]
+S = scenario(I, D);
+delta = 1e-5 * pi / 180;
+xb = I.x_bar(:);
+[p0, a0] = affine_split(S, xb);
+out.Jp = [zeros(18), eye(18); zeros(18, 36)];
+out.Ja = zeros(90, 36, 36);
+for j = 1:36
+  e = zeros(36, 1); e(j) = delta;
+  [p, a] = affine_split(S, xb + e);
+  out.Jp(19:36, j) = (p - p0) / delta;
+  out.Ja(:, 19:36, j) = ((a - a0) / delta).';
+end
 end
 
 % ---- groups 13, 14: muscle and reflex models ------------------------------------------------------
