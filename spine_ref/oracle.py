@@ -2,10 +2,13 @@
 
 ``export(dir)`` writes
 
-* ``inputs/`` — ``Stateo_Pango_Rand.mat``, the shipped spreadsheets, the parameter sets
-  (``parameters.json`` by legacy name, ``parameters.mat`` as MATLAB structs), and per task
+* ``inputs/`` — every input also as ``.mat`` and ``.json`` (:func:`input_structs`): the random
+  draws ``Stateo_Pango_Rand``, the parameter sets ``parameters`` (one struct each, one name in
+  every format), the muscle file (M and its sheets as structs of columns) and the load file (E
+  of each sheet and the sheets), the shipped spreadsheets themselves, and per task
   ``task_<id>.npz|.mat|.json``: every numeric input the task is evaluated at (states including the
-  seeded random ones, activations, tensions, gains, stated postures, test systems);
+  seeded random ones, activations, tensions, gains, stated postures, test systems); vectors as
+  columns;
 * ``outputs/task_<id>.npz|.mat|.json`` — spine_ref's outputs, the arrays a candidate must produce;
 * ``schema.json`` — per task and array: name, shape, dtype, unit, index order, the input it is
   evaluated at, the legacy convention (machine-readable form of docs/oracle.md);
@@ -19,8 +22,9 @@ arrays of char in ``.mat`` and lists in ``.json``.
 
 ``compare(dir)`` reads a candidate's ``task_<id>.<npz|mat|json>`` (in ``dir`` or ``dir/outputs``)
 and runs each task's independent reference checks on them. Shapes and dtypes are checked against
-the schema *before* any value (MATLAB's (1, n)/(n, 1) for a vector and (1, 1) for a scalar are the
-only shapes accepted besides the exact one; nothing is transposed or reshaped otherwise); a missing
+the schema *before* any value ((n), (1, n) and (n, 1) are accepted for any vector, in every format,
+and (1, 1) for a scalar; a matrix is never transposed or reshaped; a JSON ``null`` — jsonencode's
+NaN and ±Inf — only where the reference is not finite, :func:`resolve_nulls`); a missing
 file is "not provided", anything wrong in a file (unreadable, missing/unknown/ill-shaped/non-numeric
 array) fails the task with a one-line reason naming file and array. Expected shapes come from the
 golden arrays (``golden/``), so comparing needs neither an export nor a run of spine_ref's own
@@ -28,24 +32,33 @@ candidate side.
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import keyword
-import math
-import platform
 import re
 import shutil
 import sys
-import zipfile
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
-from .errors import SpineRefInputError
-from .report import atomic_write
+from verification_tasks.oracle_inputs import (FRAME, INPUT_NOTES, R_CONVENTION, STATE, declaration,
+                                              spec_for, task_inputs)
+from verification_tasks.registry import (FAIL, Context, TaskResult, all_tasks, check_bool, evaluate,
+                                         thesis_rows)
 
-FORMATS = ("npz", "mat", "json")
+from . import model_parameters as mp
+from .errors import SpineRefInputError
+from .files import atomic_write, sha256  # noqa: F401  (sha256 re-exported: its old home)
+from .golden import golden_path
+from .load_forcefile import load_forcefile
+from .load_musclefile import _sheet_values, load_musclefile
+from .taskfiles import (FORMATS, OracleFileError, input_files, inputs_hash,  # noqa: F401  (re-export)
+                        load_arrays, resolve_only, save_arrays, save_structs, task_file_stem,
+                        versions)
+
+NOT_PROVIDED = "not provided"
+SCHEMA_VERSION = "spine_ref-oracle-schema/2"
+MATLAB_NAMELENGTHMAX = 63
 #: the vector rule (schema.json conventions, docs/oracle.md)
 VECTORS = ("inputs: every vector is written as a column, n-by-1 in .mat and a flat list in .json "
            "(jsondecode gives n-by-1), a scalar 1-by-1; outputs: an array with at most one "
@@ -62,16 +75,8 @@ SCHEMA_VERSION = "spine_ref-oracle-schema/2"
 MATLAB_NAMELENGTHMAX = 63
 
 
-class OracleFileError(Exception):
-    """A candidate file that cannot be read; the message is one line naming the file."""
-
-
 # ---------------------------------------------------------------------------------------------
 # names
-def task_file_stem(task_id: str) -> str:
-    return "task_" + task_id.replace(".", "_")
-
-
 _IDENT = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 #: MATLAB's reserved words (iskeyword): a name equal to one gets a trailing '_'
 MATLAB_KEYWORDS = frozenset("break case catch classdef continue else elseif end for function "
@@ -111,51 +116,12 @@ def name_map(names) -> dict[str, str]:
 
 
 # ---------------------------------------------------------------------------------------------
-# provenance
-def sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 16), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
-def versions() -> dict:
-    import scipy
-
-    import spine_ref
-    out = {"python": platform.python_version(), "numpy": np.__version__, "scipy": scipy.__version__,
-           "spine_ref": spine_ref.__version__, "machine": platform.machine()}
-    for mod in ("sympy", "openpyxl"):
-        try:
-            out[mod] = __import__(mod).__version__
-        except ImportError:
-            pass
-    return out
-
-
-def input_files() -> dict[str, Path]:
-    from verification_tasks.inputs import MAT_FILE
-    data = resources.files("spine_ref").joinpath("data")
-    return {"Stateo_Pango_Rand.mat": Path(MAT_FILE),
-            "musclefile_Cholewicki.xlsx": Path(str(data.joinpath("musclefile_Cholewicki.xlsx"))),
-            "LoadLift.xlsx": Path(str(data.joinpath("LoadLift.xlsx")))}
-
-
-def inputs_hash() -> str:
-    h = hashlib.sha256()
-    for name, p in sorted(input_files().items()):
-        h.update(name.encode())
-        h.update(sha256(p).encode())
-    return h.hexdigest()
-
-
+# the inputs besides the task files
 def parameter_sets() -> dict[str, dict]:
     """The parameter sets by their one exported name (:func:`matlab_name` of the registry name:
     ``lordosis_normal_58.1`` → ``lordosis_normal_58p1``, in .json and .mat alike); each a flat
     struct of numbers, ``Lord_Angs`` a 7-vector (deg), and ``registry_name`` the name spine_ref's
     command line uses (``spine-ref run --case normal_58.1``)."""
-    from . import model_parameters as mp
     sets = {name: fn() for name, fn in mp.PRESETS.items()}
     for case in mp.lordosis_cases():
         sets[f"lordosis_{case}"] = mp.lordosis_case(case)
@@ -171,7 +137,6 @@ def parameter_sets() -> dict[str, dict]:
 def sheet_table(path: Path, sheet: str) -> dict[str, np.ndarray]:
     """One spreadsheet sheet as a table: header cell → column (a column of numbers as float64,
     any other column as strings with blank cells ''), rows in sheet order, blank rows dropped."""
-    from .load_musclefile import _sheet_values
     rows = [r for r in _sheet_values(Path(path), sheet)]
     header = [str(h).strip() for h in rows[0]]
     body = [r for r in rows[1:] if any(c is not None and str(c).strip() != "" for c in r)]
@@ -191,8 +156,6 @@ def input_structs() -> dict[str, dict]:
     .json beside the original files (docs/oracle.md "The export"): the random draws, the
     parameter sets, the muscle file (M and its two sheets) and the load file (E of each sheet and
     the sheets)."""
-    from .load_forcefile import load_forcefile
-    from .load_musclefile import load_musclefile
     files = input_files()
     st = load_arrays(files["Stateo_Pango_Rand.mat"])
     mf_path, lf_path = files["musclefile_Cholewicki.xlsx"], files["LoadLift.xlsx"]
@@ -213,8 +176,6 @@ def input_structs() -> dict[str, dict]:
 def input_file_schema() -> dict:
     """schema.json "input_files": per file stem, its formats and every array (shape, dtype, what
     it is) and struct (its fields' shapes) — from the very content :func:`input_structs` writes."""
-    from verification_tasks.oracle_inputs import INPUT_NOTES
-
     def entry(v):
         a = np.asarray(v)
         return {"shape": list(a.shape), "dtype": "string" if a.dtype.kind == "U" else a.dtype.name}
@@ -237,91 +198,53 @@ def input_file_schema() -> dict:
 
 
 # ---------------------------------------------------------------------------------------------
-# files
-def save_structs(path: Path, content: dict, fmt: str):
-    """Write named arrays and (one level of) structs of arrays atomically as .mat (v5: a dict
-    becomes a MATLAB struct, a vector an n-by-1 column) or .json (a dict an object, a vector a flat
-    list — jsondecode gives n-by-1)."""
-    def leaf(v):
-        return v if isinstance(v, str) else np.asarray(v)
-    if fmt == "mat":
-        from scipy.io import savemat
-        data = {k: ({kk: _mat_value(leaf(vv)) if not isinstance(vv, str) else vv
-                     for kk, vv in v.items()} if isinstance(v, dict) else _mat_value(leaf(v)))
-                for k, v in content.items()}
-        atomic_write(path, lambda p: savemat(p, data, format="5", oned_as="column"))
-    elif fmt == "json":
-        data = {k: ({kk: (vv if isinstance(vv, str) else _to_json(np.asarray(vv)))
-                     for kk, vv in v.items()} if isinstance(v, dict) else _to_json(np.asarray(v)))
-                for k, v in content.items()}
-        atomic_write(path, lambda p: p.write_text(json.dumps(data, indent=1, allow_nan=False),
-                                                  encoding="utf-8"))
+# expected arrays and the shape/dtype rules
+def _kind(dtype) -> str:
+    if isinstance(dtype, str) and dtype == "string":
+        return "string"
+    k = np.dtype(dtype).kind
+    return {"U": "string", "S": "string", "b": "bool", "i": "integer", "u": "integer",
+            "f": "float", "c": "complex"}.get(k, "other")
+
+
+def expected_arrays(task_id: str) -> dict[str, tuple[tuple, str]]:
+    """registry name → (shape, dtype name) of the task's outputs, from its golden array file."""
+    p = golden_path(task_id)
+    if not p.exists():
+        raise SpineRefInputError(f"no golden file for task {task_id}: cannot know the expected "
+                                 "arrays (run `spine-ref golden --regenerate --only "
+                                 f"{task_id}`)", file=str(p))
+    return {k: (tuple(v.shape), "string" if v.dtype.kind == "U" else v.dtype.name)
+            for k, v in load_arrays(p).items()}
+
+
+def is_vector_shape(shape: tuple) -> bool:
+    """A vector in MATLAB's sense: at most two dimensions, at most one of them not 1 — numpy's
+    (n,), (1, n) and (n, 1), and the scalar shapes."""
+    return len(shape) <= 2 and sum(1 for d in shape if d != 1) <= 1
+
+
+def golden_values(task_id: str) -> dict[str, np.ndarray]:
+    """registry name → the golden array of the task (what the export wrote to outputs/)."""
+    return load_arrays(golden_path(task_id))
+
+
+def _matlab_shapes(shape: tuple) -> list[tuple]:
+    """The shapes accepted for an expected numpy array of ``shape``: itself; for a vector
+    (:func:`is_vector_shape`: (n,), (1, n), (n, 1)) any of the three with the same n — what
+    MATLAB writes to .mat (always 2-D), what jsonencode writes (a 1-by-n or n-by-1 matrix alike as
+    a flat list) — and for a scalar also () and (1,); beyond 2-D trailing singleton dimensions
+    dropped (MATLAB drops them). A matrix (two dimensions not 1) is never reshaped."""
+    out = [tuple(shape)]
+    if is_vector_shape(tuple(shape)):
+        n = int(np.prod(shape)) if len(shape) else 1
+        out += [(n,), (1, n), (n, 1)] + ([(), (1, 1)] if n == 1 else [])
     else:
-        raise ValueError(f"format must be mat or json, got {fmt!r}")
-
-
-def _to_json(v: np.ndarray):
-    if v.dtype.kind == "U":
-        return v.tolist()
-    if v.dtype.kind == "b":
-        return v.tolist()
-    if v.dtype.kind in "iu":
-        return v.tolist()
-
-    def f(x):
-        x = float(x)
-        if math.isnan(x):
-            return None          # jsonencode writes NaN as null
-        if math.isinf(x):
-            return "Inf" if x > 0 else "-Inf"
-        return x
-    if v.ndim == 0:
-        return f(v)
-    return np.vectorize(f, otypes=[object])(v).tolist()
-
-
-#: JSON spellings of the non-finite numbers read as such (Python's json writes NaN/Infinity bare,
-#: which json.loads also accepts); ``null`` is handled separately (:func:`_from_json`)
-_JSON_NONFINITE = {"Inf": math.inf, "+Inf": math.inf, "Infinity": math.inf, "-Inf": -math.inf,
-                   "-Infinity": -math.inf, "NaN": math.nan}
-
-
-class JsonArray(np.ndarray):
-    """A JSON array read by :func:`load_arrays`: the values (``null`` read as NaN) and, in
-    ``nulls``, where the file had ``null`` (MATLAB's and Octave's jsonencode write NaN, Inf and
-    -Inf all as ``null``, so a null says only "not finite"; :func:`resolve_nulls` decides)."""
-
-    nulls: np.ndarray | None = None
-
-
-def _from_json(name: str, value, path: Path) -> np.ndarray:
-    nulls = []
-
-    def fix(x):
-        if isinstance(x, list):
-            return [fix(y) for y in x]
-        if x is None:
-            nulls.append(True)
-            return math.nan
-        if isinstance(x, str) and x in _JSON_NONFINITE:
-            return _JSON_NONFINITE[x]
-        return x
-    try:
-        a = np.array(fix(value))
-    except ValueError as exc:
-        raise OracleFileError(f"{path.name}: array '{name}' is not rectangular ({exc})") from None
-    if a.dtype == object:
-        raise OracleFileError(f"{path.name}: array '{name}' is not a rectangular array of numbers "
-                              "or strings")
-    if nulls:
-        mask = np.array(_null_mask(value), dtype=bool).reshape(a.shape)
-        a = a.astype(float).view(JsonArray)
-        a.nulls = mask
-    return a
-
-
-def _null_mask(x):
-    return [_null_mask(y) for y in x] if isinstance(x, list) else x is None
+        s = list(shape)
+        while len(s) > 2 and s[-1] == 1:
+            s.pop()
+            out.append(tuple(s))
+    return list(dict.fromkeys(out))
 
 
 def resolve_nulls(name: str, value, nulls, reference, where: str):
@@ -344,151 +267,6 @@ def resolve_nulls(name: str, value, nulls, reference, where: str):
     out = v.copy()
     out[nulls] = ref[nulls]
     return out, ""
-
-
-def _mat_value(v: np.ndarray):
-    if v.dtype.kind == "U":
-        cell = np.empty(v.shape, dtype=object)
-        for idx in np.ndindex(v.shape):
-            cell[idx] = str(v[idx])
-        return cell if v.ndim else str(v)
-    if v.dtype.kind == "b":
-        return v.astype(np.uint8)
-    return v
-
-
-def _from_mat(name: str, v, path: Path) -> np.ndarray:
-    """A loadmat value as a plain array: cell arrays of char → str array, char matrices → stripped
-    str array; structs and nested cells are not arrays."""
-    v = np.asarray(v)
-    if v.dtype.names:
-        raise OracleFileError(f"{path.name}: '{name}' is a struct, expected a numeric array")
-    if v.dtype == object:
-        out = np.empty(v.shape, dtype=object)
-        for idx in np.ndindex(v.shape):
-            e = np.asarray(v[idx])
-            if e.dtype.kind == "U" and e.size <= 1:
-                out[idx] = str(e.item()) if e.size else ""
-            else:
-                raise OracleFileError(f"{path.name}: cell array '{name}' holds something other "
-                                      "than strings")
-        return out.astype(str) if out.size else np.array([], dtype=str).reshape(v.shape)
-    if v.dtype.kind == "U":
-        return np.char.rstrip(v)   # char matrices come back blank-padded
-    return v
-
-
-def save_arrays(path: Path, arrays: dict, fmt: str | None = None):
-    """Write ``arrays`` atomically as .npz, .mat (v5) or .json (format from ``fmt`` or the suffix).
-    Names are written as given (the export maps them with :func:`matlab_name` first)."""
-    path = Path(path)
-    fmt = fmt or path.suffix.lstrip(".")
-    arrays = {k: np.asarray(v) for k, v in arrays.items()}
-    if fmt == "npz":
-        def w(p):
-            with open(p, "wb") as fh:
-                np.savez(fh, **arrays)
-        atomic_write(path, w)
-    elif fmt == "mat":
-        from scipy.io import savemat
-        atomic_write(path, lambda p: savemat(p, {k: _mat_value(v) for k, v in arrays.items()},
-                                             format="5", oned_as="column"))
-    elif fmt == "json":
-        atomic_write(path, lambda p: p.write_text(
-            json.dumps({k: _to_json(v) for k, v in arrays.items()}, allow_nan=False),
-            encoding="utf-8"))
-    else:
-        raise ValueError(f"format must be one of {FORMATS}, got {fmt!r}")
-
-
-def load_arrays(path: Path) -> dict:
-    """Read a .npz, .mat or .json file of named arrays. Anything unreadable raises
-    :class:`OracleFileError` with a one-line message naming the file."""
-    path = Path(path)
-    kind = path.suffix.lstrip(".")
-    try:
-        if kind == "mat":
-            from scipy.io import loadmat
-            m = loadmat(path, squeeze_me=False, chars_as_strings=True)
-            return {k: _from_mat(k, v, path) for k, v in m.items() if not k.startswith("__")}
-        if kind == "json":
-            data = json.loads(path.read_text(encoding="utf-8"))
-            if not isinstance(data, dict):
-                raise OracleFileError(f"{path.name}: expected a JSON object of named arrays, got "
-                                      f"{type(data).__name__}")
-            return {k: _from_json(k, v, path) for k, v in data.items()}
-        if kind == "npz":
-            with open(path, "rb") as fh:   # own handle: np.load leaks it on a bad zip
-                z = np.load(fh, allow_pickle=False)
-                if not hasattr(z, "files"):
-                    raise OracleFileError(f"{path.name}: a single .npy array, expected an .npz "
-                                          "archive of named arrays")
-                with z:
-                    return {k: z[k] for k in z.files}
-    except OracleFileError:
-        raise
-    except (OSError, ValueError, TypeError, KeyError, EOFError, zipfile.BadZipFile,
-            NotImplementedError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-        raise OracleFileError(f"{path.name}: cannot be read as .{kind} ({type(exc).__name__}: "
-                              f"{first})") from None
-    except Exception as exc:  # scipy raises assorted errors on truncated .mat files
-        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-        raise OracleFileError(f"{path.name}: cannot be read as .{kind} ({type(exc).__name__}: "
-                              f"{first})") from None
-    raise OracleFileError(f"{path.name}: unknown format (expected .npz, .mat or .json)")
-
-
-# ---------------------------------------------------------------------------------------------
-# expected arrays and the shape/dtype rules
-def _kind(dtype) -> str:
-    if isinstance(dtype, str) and dtype == "string":
-        return "string"
-    k = np.dtype(dtype).kind
-    return {"U": "string", "S": "string", "b": "bool", "i": "integer", "u": "integer",
-            "f": "float", "c": "complex"}.get(k, "other")
-
-
-def expected_arrays(task_id: str) -> dict[str, tuple[tuple, str]]:
-    """registry name → (shape, dtype name) of the task's outputs, from its golden array file."""
-    from .golden import golden_path
-    p = golden_path(task_id)
-    if not p.exists():
-        raise SpineRefInputError(f"no golden file for task {task_id}: cannot know the expected "
-                                 "arrays (run `spine-ref golden --regenerate --only "
-                                 f"{task_id}`)", file=str(p))
-    return {k: (tuple(v.shape), "string" if v.dtype.kind == "U" else v.dtype.name)
-            for k, v in load_arrays(p).items()}
-
-
-def is_vector_shape(shape: tuple) -> bool:
-    """A vector in MATLAB's sense: at most two dimensions, at most one of them not 1 — numpy's
-    (n,), (1, n) and (n, 1), and the scalar shapes."""
-    return len(shape) <= 2 and sum(1 for d in shape if d != 1) <= 1
-
-
-def golden_values(task_id: str) -> dict[str, np.ndarray]:
-    """registry name → the golden array of the task (what the export wrote to outputs/)."""
-    from .golden import golden_path
-    return load_arrays(golden_path(task_id))
-
-
-def _matlab_shapes(shape: tuple) -> list[tuple]:
-    """The shapes accepted for an expected numpy array of ``shape``: itself; for a vector
-    (:func:`is_vector_shape`: (n,), (1, n), (n, 1)) any of the three with the same n — what
-    MATLAB writes to .mat (always 2-D), what jsonencode writes (a 1-by-n or n-by-1 matrix alike as
-    a flat list) — and for a scalar also () and (1,); beyond 2-D trailing singleton dimensions
-    dropped (MATLAB drops them). A matrix (two dimensions not 1) is never reshaped."""
-    out = [tuple(shape)]
-    if is_vector_shape(tuple(shape)):
-        n = int(np.prod(shape)) if len(shape) else 1
-        out += [(n,), (1, n), (n, 1)] + ([(), (1, 1)] if n == 1 else [])
-    else:
-        s = list(shape)
-        while len(s) > 2 and s[-1] == 1:
-            s.pop()
-            out.append(tuple(s))
-    return list(dict.fromkeys(out))
 
 
 def conform(name: str, value, shape: tuple, dtype: str, where: str):
@@ -516,25 +294,8 @@ def conform(name: str, value, shape: tuple, dtype: str, where: str):
 
 
 # ---------------------------------------------------------------------------------------------
-# task ids
-def resolve_only(only) -> list[str] | None:
-    """Validate task ids given on the command line: an unknown id is an input error (so nothing
-    runs and no report is overwritten)."""
-    if only is None:
-        return None
-    from verification_tasks.registry import thesis_rows
-    known = list(thesis_rows())
-    bad = [t for t in only if t not in known]
-    if bad:
-        raise SpineRefInputError(f"unknown task id(s) {', '.join(bad)}; known: {' '.join(known)}",
-                                 parameter="--only")
-    return list(only)
-
-
-# ---------------------------------------------------------------------------------------------
 # export
 def schema_entry(task, outputs: dict, inputs: dict) -> dict:
-    from verification_tasks.oracle_inputs import declaration, spec_for
     d = declaration(task.id)
     arrays = {}
     for legacy, m in name_map(outputs).items():
@@ -561,9 +322,6 @@ def schema_entry(task, outputs: dict, inputs: dict) -> dict:
 
 def export(directory, *, only=None, formats=FORMATS, progress=print) -> Path:
     """Write inputs, spine_ref's outputs and the schema for every implemented task (or ``only``)."""
-    from verification_tasks.oracle_inputs import FRAME, R_CONVENTION, STATE, task_inputs
-    from verification_tasks.registry import Context, all_tasks
-
     only = resolve_only(only)
     bad = [f for f in formats if f not in FORMATS]
     if bad:
@@ -696,7 +454,6 @@ def compare(directory, *, only=None, progress=print, ctx=None):
     """Run every task's checks on another implementation's outputs in ``directory``; returns one
     :class:`~verification_tasks.registry.TaskResult` per requested task. A task without a file is
     ``"not provided"``; a file with any problem fails its task (the checks say which file, array)."""
-    from verification_tasks.registry import FAIL, Context, TaskResult, all_tasks, check_bool, evaluate
 
     only = resolve_only(only)
     base = candidate_base(directory)
@@ -728,7 +485,6 @@ def compare(directory, *, only=None, progress=print, ctx=None):
 def stray_files(directory) -> list[str]:
     """Files in the candidate directory that look like task files but belong to no thesis task
     or have another extension (e.g. ``task_4_l.mat``, ``task_4_1.txt``): reported, never read."""
-    from verification_tasks.registry import thesis_rows
     base = candidate_base(directory)
     known = {f"{task_file_stem(t)}.{e}" for t in thesis_rows() for e in FORMATS}
     return sorted(p.name for p in base.glob("task_*") if p.is_file() and p.name not in known)

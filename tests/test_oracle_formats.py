@@ -9,6 +9,7 @@ identifier rule is MATLAB's (a letter, then letters, digits, underscores; jsonde
 anything else, e.g. ``58.1`` → ``58_1``)."""
 import json
 import re
+from pathlib import Path
 
 import numpy as np
 import openpyxl
@@ -114,7 +115,7 @@ def test_load_file_E_and_sheets_match_the_spreadsheet(exported):
     schema = json.loads((exported / "schema.json").read_text())
     desc = schema["input_files"]["LoadLift"]["structs"]["LoadLift"]["description"]
     header, _ = _sheet(xlsx, "LoadLift")
-    doc = (oracle.Path(__file__).resolve().parents[1] / "docs" / "oracle.md").read_text()
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "oracle.md").read_text()
     for h in header:
         assert h in desc and h in doc, h
 
