@@ -97,13 +97,16 @@ def error_table(folder: Path, only: list[str]) -> str:
     from spine_ref import oracle
     rows = []
     for r in oracle.compare(folder, only=only, progress=lambda m: None):
-        h = r.headline or r.worst
+        h, w = r.headline or r.worst, r.worst
+        esc = lambda t: t.replace("|", "\\|")   # noqa: E731  (a cell of a Markdown table)
         rows.append([r.task_id, "pass" if r.ok else r.status, f"{h.error:.3g}", f"{h.tol:.3g}",
-                     h.name])
-    return ("Per task, the largest absolute error and its tolerance (generated from the same "
-            "comparison):\n\n" + tabulate(rows, headers=["task", "verdict", "largest error",
-                                                          "tolerance", "check"],
-                                           tablefmt="github") + "\n")
+                     esc(h.name), f"{w.error / w.tol:.2f}" if w.tol > 0 else "exact",
+                     esc(w.name)])
+    return ("Per task, the largest absolute error with its tolerance and check, and the check "
+            "nearest its limit (error/tolerance; generated from the same comparison):\n\n"
+            + tabulate(rows, headers=["task", "verdict", "largest error", "tolerance", "check",
+                                      "nearest limit", "that check"],
+                       tablefmt="github") + "\n")
 
 
 def formats_section(cwd: Path) -> str:
