@@ -178,6 +178,18 @@ def _load_forces(model):
     return out
 
 
+def import_opensim():
+    """``opensim``, with OpenSim's own logging off: its ``[info]`` lines went to stdout (which
+    carries only spine_ref's own lines) and into an ``opensim.log`` in the working folder.
+    OpenSim's errors still reach the caller, as Python exceptions. (A function-local import:
+    opensim is a heavy optional dependency, and never in the same process as casadi.)"""
+    import opensim as osim
+
+    osim.Logger.removeFileSink()
+    osim.Logger.setLevelString("off")
+    return osim
+
+
 #: ``--stiffness`` of ``spine-ref export-osim``: which muscle stiffness and damping the export
 #: carries (``None`` = what the optimisation's stability constraint counts at τ = 0).
 STIFFNESS_MODES = ("reflex", "intrinsic", "none")
@@ -234,7 +246,7 @@ def build_osim_model(model, alpha=None, *, name: str = "spine_ref_trunk",
     optional activations, added as a PrescribedController with constant controls. ``stiffness``
     (needs ``alpha``): one ``ExpressionBasedPathForce`` ``<muscle>_stiffness`` per muscle along its
     path, tension k·(l − x0) + c·l̇ (:class:`MuscleStiffness`)."""
-    import opensim as osim  # heavy optional dependency: imported only when exporting
+    osim = import_opensim()
 
     p = model.params
     lam = np.asarray(p.lordosis_rad, float)
@@ -290,6 +302,11 @@ def build_osim_model(model, alpha=None, *, name: str = "spine_ref_trunk",
         if a is None:
             raise SpineRefInputError("the muscles' stiffness and damping need the optimal "
                                      "activations", parameter="stiffness")
+        if not hasattr(osim, "ExpressionBasedPathForce"):
+            raise SpineRefInputError(f"the muscles' stiffness and damping need OpenSim 4.6 "
+                                     f"(ExpressionBasedPathForce); this is OpenSim "
+                                     f"{osim.__version__} — use --stiffness none",
+                                     parameter="--stiffness")
         kc = stiffness.coefficients(model.fmax_N, a)
     acts = []
     for m, mname in enumerate(model.names):
@@ -385,7 +402,7 @@ def export_osim(path, model, alpha=None, *, name: str = "spine_ref_trunk",
     """Write ``model`` (a Model) as an OpenSim model to ``path`` (``.osim``), atomically. With
     ``alpha`` (90,) also ``<stem>_controls.sto`` and ``<stem>_states.sto`` beside it; with
     ``stiffness`` the muscles' stiffness and damping elements (:func:`build_osim_model`)."""
-    import opensim as osim  # heavy optional dependency: imported only when exporting
+    osim = import_opensim()
 
     path = _check_destination(path)
     om = build_osim_model(model, alpha, name=name, stiffness=stiffness)

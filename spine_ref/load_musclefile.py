@@ -46,6 +46,7 @@ from pathlib import Path
 import numpy as np
 
 from spine_ref.errors import SpineRefInputError
+from spine_ref.file_limits import check_file_size, check_xlsx
 
 __all__ = [
     "MuscleFile", "load_musclefile", "default_musclefile_path", "geometric_slot_order",
@@ -184,6 +185,7 @@ def _open_workbook(path: Path):
 
     if not path.exists():
         raise SpineRefInputError("file not found", file=str(path))
+    check_xlsx(path)   # zip bomb, DTD/entity declarations: refused before openpyxl parses
     try:
         return openpyxl.load_workbook(path, read_only=True, data_only=True)
     except Exception as exc:  # zip/XML errors of a non-xlsx file
@@ -203,6 +205,7 @@ _SHEET_CACHE_MAX = 32
 def _sheet_values(path: Path, sheet: str) -> tuple[tuple, ...]:
     """All rows of ``sheet`` as tuples of cell values (openpyxl ``values_only``), cached by the
     file's content hash (see ``_SHEET_CACHE``). Raises SpineRefInputError like a fresh read."""
+    check_file_size(path, what=".xlsx workbook")   # before the whole file is read to hash it
     try:
         digest = hashlib.sha256(path.read_bytes()).hexdigest()
     except OSError:
@@ -479,9 +482,11 @@ MAX_COORDINATE_M = 1.0
 MAX_HEIGHT_SPACINGS = 2.0
 
 
-def check_coordinate_scale(xyz, names, *, file=None, sheet=None, what="point"):
+def check_coordinate_scale(xyz, names, *, file=None, sheet=None, what="point", prefixes=None):
     """Refuse coordinates that cannot be metres of a human trunk (:data:`MAX_COORDINATE_M`),
-    naming the largest one and the likely unit. ``xyz`` (n, 3) m, ``names`` (n,)."""
+    naming the largest one, its column and the likely unit. ``xyz`` (n, 3) m, ``names`` (n,);
+    ``prefixes`` (n,) the column-name prefix of each row's coordinates (e.g. ``"origin_"`` for
+    the load sheet's ``origin_z_m``; default none: ``x_m``, ``y_m``, ``z_m``)."""
     xyz = np.asarray(xyz, float).reshape(-1, 3)
     if not xyz.size:
         return
@@ -492,7 +497,8 @@ def check_coordinate_scale(xyz, names, *, file=None, sheet=None, what="point"):
         raise SpineRefInputError(
             f"{what} '{names[i]}' has |{'xyz'[j]}| = {big:g} m; a trunk is under "
             f"{MAX_COORDINATE_M:g} m, so the coordinates look typed in {unit} — give them in "
-            f"metres (column '{'xyz'[j]}_m')", file=file, sheet=sheet)
+            f"metres (column '{'' if prefixes is None else prefixes[i]}{'xyz'[j]}_m')",
+            file=file, sheet=sheet)
 
 
 def check_plausible(mf: MuscleFile, params) -> None:
