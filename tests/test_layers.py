@@ -126,3 +126,15 @@ def test_every_module_has_a_layer():
 def test_old_import_paths_still_work(old, new, name):
     """Names moved down a layer stay importable from their old home (the very same object)."""
     assert getattr(importlib.import_module(old), name) is getattr(importlib.import_module(new), name)
+
+
+def test_architecture_doc_describes_the_layers_as_the_code_has_them():
+    """docs/architecture.md's table of layers and its arrows are those of the contract and the
+    imports (tools/layers_picture.py --check); and the check can fail."""
+    from tools import layers_picture as lp
+
+    assert lp.main(["--check"]) == 0
+    layers = lp.contract_layers()
+    moved = [(n, d, [e for e in entries]) for n, d, entries in layers]
+    moved[-1][2].append(["spine_ref.no_such_module"])
+    assert lp.table(moved) not in lp.DOC.read_text(encoding="utf-8")

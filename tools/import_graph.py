@@ -98,8 +98,8 @@ def imports(root: Path = ROOT) -> list[Import]:
     return out
 
 
-def graph(imps: list[Import]) -> dict[str, set[str]]:
-    g: dict[str, set[str]] = {m: set() for m in module_files()}
+def graph(imps: list[Import], root: Path = ROOT) -> dict[str, set[str]]:
+    g: dict[str, set[str]] = {m: set() for m in module_files(root)}
     for i in imps:
         g[i.importer].add(i.imported)
     return g
@@ -175,12 +175,27 @@ def longest_files(n: int = 5, root: Path = ROOT) -> list[tuple[int, str]]:
     return sorted(rows, reverse=True)[:n]
 
 
+def counts(root: Path = ROOT) -> dict:
+    """The figures of docs/architecture.md for the tree at ``root``: modules, import knots,
+    elementary cycles, function-local imports of own modules (statements), the five longest
+    files (lines, path)."""
+    imps = imports(root)
+    g = graph(imps, root)
+    local = [i for i in imps if i.local]
+    return {"modules": len(g), "knots": strongly_connected(g), "cycles": len(elementary_cycles(g)),
+            "local_statements": len({(i.importer, i.line) for i in local}),
+            "local_by_module": {m: len({i.line for i in local if i.importer == m})
+                                for m in sorted({i.importer for i in local})},
+            "longest": longest_files(5, root)}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--local", action="store_true", help="list every function-local own import")
+    ap.add_argument("--root", type=Path, default=ROOT, help="tree to read (default: this one)")
     args = ap.parse_args(argv)
-    imps = imports()
-    g = graph(imps)
+    imps = imports(args.root)
+    g = graph(imps, args.root)
     sccs = strongly_connected(g)
     cycles = elementary_cycles(g)
     local = [i for i in imps if i.local]
@@ -205,7 +220,7 @@ def main(argv: list[str] | None = None) -> int:
         for i in local:
             print(f"    {i.importer}:{i.line}: {i.text}")
     print("longest files:")
-    for n, p in longest_files():
+    for n, p in longest_files(5, args.root):
         print(f"    {n:5d}  {p}")
     return 0
 
