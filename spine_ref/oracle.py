@@ -46,8 +46,9 @@ from . import model_parameters as mp
 from .errors import SpineRefInputError
 from .files import atomic_write, sha256  # noqa: F401  (sha256 re-exported: its old home)
 from .golden import golden_path
-from .taskfiles import (FORMATS, OracleFileError, input_files, inputs_hash,  # noqa: F401  (re-export)
-                        load_arrays, resolve_only, save_arrays, task_file_stem, versions)
+from .taskfiles import (FORMATS, OracleFileError, input_files, inputs_hash,  # noqa: F401
+                        load_arrays, resolve_only, save_arrays, task_file_stem,  # (re-export)
+                        versions)
 
 NOT_PROVIDED = "not provided"
 SCHEMA_VERSION = "spine_ref-oracle-schema/2"

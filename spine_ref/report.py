@@ -11,7 +11,7 @@ import datetime as _dt
 import platform
 from pathlib import Path
 
-from .files import atomic_write  # noqa: F401  (re-export: the one home of writes is spine_ref.files)
+from .files import atomic_write  # noqa: F401  (re-export: the one home of writes is files)
 
 COLUMNS = ["task", "purpose", "reference used", "largest abs error", "tolerance", "verdict",
            "thesis verdict", "thesis error"]

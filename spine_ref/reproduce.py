@@ -35,7 +35,7 @@ from .files import atomic_write
 from .optimize import optimize
 from .plots import _plt, save
 from .readings import Readings, get_readings
-from .spine_main import (SAME_ALPHA_ABS, SAME_OPTIMUM_REL,  # noqa: F401  (re-export: their old home)
+from .spine_main import (SAME_ALPHA_ABS, SAME_OPTIMUM_REL,  # noqa: F401  (re-export: old home)
                          Scenario, _f,   # _f: finite float or its string ("nan", "inf"): JSON-safe
                          build_problem, optimum_spread, run_scenario, scenario_model)
 from .studies import json_clean, q_critical

@@ -46,6 +46,8 @@ from .tdinvest import tdinvest
 #: t_end / τ (the method of steps caps every step at τ, so the cost grows like t_end / τ:
 #: 1e4 intervals ≈ minutes; the thesis scenario needs 19)
 MAX_DELAY_INTERVALS = 10_000
+
+
 @dataclass
 class ScenarioResult:
     """What one scenario gave. ``verdict`` is a code of :data:`VERDICTS` and ``verdict_reason``
@@ -351,8 +353,8 @@ SAME_ALPHA_ABS = 1e-6
 
 def optimum_spread(opt, problem, pieces, rel: float = SAME_OPTIMUM_REL, best_tau=None) -> dict:
     """Non-unique optimum (issue 7; run_scenario's and spine_ref.reproduce's): over the feasible
-    starts whose power is within ``rel`` of the best, the delay margin τm (s, Chen's method on that start's (Ji, Jd)), the rightmost
-    eigenvalue (1/s) and the activations' spread. A start whose activations equal the best's to
+    starts whose power is within ``rel`` of the best, the delay margin τm (s, Chen's method on
+    that start's (Ji, Jd)), the rightmost eigenvalue (1/s) and the activations' spread. A start whose activations equal the best's to
     :data:`SAME_ALPHA_ABS` reuses the best's τm (``best_tau`` if given) instead of recomputing.
     Returns {n_same, indices, best_index (position of the chosen start in the lists), power_W,
     tau_m_s, max_real_eigenvalue, alpha_max_abs_diff, tau_m_range_s, power_range_W}."""

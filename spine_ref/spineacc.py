@@ -32,8 +32,8 @@ from .generalized_force import (disc_body_moments, load_wrenches, muscle_Q_per_u
                                 muscle_wrenches)
 from .ivd_calcs import ivd_calcs
 from .kinematics import reject_gimbal, split_state
-from .musclemodel import rest_lengths  # noqa: F401  (re-exported: the cached x0)
-from .musclemodel import musclemodel, musclemodel_r
+from .musclemodel import (musclemodel, musclemodel_r,  # noqa: F401  (rest_lengths re-exported:
+                          rest_lengths)                  # the cached x0)
 from .rotate_anatomy import muscle_geometry
 
 #: States per chunk in batched evaluation: the per-state temporaries (~60 kB: 238 path points,

@@ -40,6 +40,7 @@ LORDOSIS_CASES = ("hypolordosis_10", "hypolordosis_32.1", "normal_58.1", "hyperl
 QCRIT_CASES = ("hypolordosis_32.1", "normal_58.1", "hyperlordosis_84.1")
 BASE = Scenario(case="normal_58.1", load_N=200.0, q=20.0, b=2.0, Gp=10.0, Gd=0.0, simulate=False)
 
+
 def power_shares(names, alpha, masses) -> dict[str, float]:
     """Share of metabolic power per muscle group (fractions summing to 1)."""
     per = np.array([costfun(np.array([a]), np.array([m]))[0] for a, m in zip(alpha, masses)])

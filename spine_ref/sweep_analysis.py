@@ -18,10 +18,11 @@ from .files import atomic_write
 from .plots import _plt, save
 from .sweepstore import export_rows
 
+
 def analyse(run, *, conf_level: float = 0.95, num_resamples: int = 1000) -> dict:
-    """SALib indices per output of ``run`` (:class:`spine_ref.sweep.SweepRun`): {output: {"method", "names", index arrays…, "n_used",
-    "note"}}. Morris drops whole trajectories with a non-finite output (and says how many);
-    Sobol/RBD-FAST need every point finite (else the output is skipped with a note)."""
+    """SALib indices per output of ``run`` (:class:`spine_ref.sweep.SweepRun`): {output:
+    {"method", "names", index arrays…, "n_used", "note"}}. Morris drops whole trajectories with
+    a non-finite output (and says how many); Sobol/RBD-FAST need every point finite (else the output is skipped with a note)."""
     spec = run.spec
     pr, k = spec.problem, len(spec.factors)
     out = {}
@@ -180,8 +181,9 @@ def plot_indices(analysis: dict, path) -> Path | None:
 
 
 def write_outputs(run, out_dir, *, plots: bool = True) -> Path:
-    """The outputs of ``run`` (:class:`spine_ref.sweep.SweepRun`) in ``out_dir``: results.csv (every point of the design's store rows), indices.csv,
-    indices.md, indices.png, sweep.json (spec, code version, counts, wall time). Atomic writes."""
+    """The outputs of ``run`` (:class:`spine_ref.sweep.SweepRun`) in ``out_dir``: results.csv
+    (every point of the design's store rows), indices.csv, indices.md, indices.png, sweep.json
+    (spec, code version, counts, wall time). Atomic writes."""
     from tabulate import tabulate
 
     out = Path(out_dir)

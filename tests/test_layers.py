@@ -125,7 +125,8 @@ def test_every_module_has_a_layer():
     ("spine_ref.output", "spine_ref.files", "atomic_write")])
 def test_old_import_paths_still_work(old, new, name):
     """Names moved down a layer stay importable from their old home (the very same object)."""
-    assert getattr(importlib.import_module(old), name) is getattr(importlib.import_module(new), name)
+    moved = getattr(importlib.import_module(new), name)
+    assert getattr(importlib.import_module(old), name) is moved
 
 
 def test_architecture_doc_describes_the_layers_as_the_code_has_them():

@@ -11,7 +11,7 @@ not. The counts "before" are those of the commit before issue 18 (``BASELINE``),
 ``git archive`` of that commit by the same counter.
 
     python -m tools.layers_picture           # rewrite the figure and the generated region
-    python -m tools.layers_picture --check   # exit 1 if the layers in docs/architecture.md are stale
+    python -m tools.layers_picture --check   # exit 1 if docs/architecture.md's layers are stale
 
 ``--check`` (run by tests/test_layers.py) compares what describes the layers — the table of
 layers and modules, and which layer imports which (the arrows) — not the numbers, which are a
@@ -85,7 +85,7 @@ def layer_edges(layers, imps) -> Counter:
     pos = _group_of(layers)
     edges: Counter = Counter()
     for a, b in sorted({(i.importer, i.imported) for i in imps}):
-        if b == "spine_ref" or a in ("spine_ref", "verification_tasks") or b == "verification_tasks":
+        if "spine_ref" in (a, b) or "verification_tasks" in (a, b):
             continue   # the packages' __init__ (spine_ref's lazy API) are not layers
         (la, ka), (lb, kb) = _place(a, pos), _place(b, pos)
         if la == lb and a.startswith("verification_tasks") and b.startswith("verification_tasks"):
