@@ -32,21 +32,34 @@ def _progress(msg: str):
     print(msg, file=sys.stderr, flush=True)
 
 
+#: where a partial verify (--only, --candidate) writes when --out is not given: never over the
+#: repository's tracked full report (issue 19)
+PARTIAL_REPORT_DIR = "results/verify"
+
+
+def _verify_out(args) -> str:
+    """--out as given; else "." for a full run of spine_ref's own tasks and PARTIAL_REPORT_DIR
+    for a partial one (--only or --candidate)."""
+    if args.out is not None:
+        return args.out
+    return PARTIAL_REPORT_DIR if (args.only or getattr(args, "candidate", None)) else "."
+
+
 def cmd_verify(args) -> int:
     from verification_tasks.registry import all_tasks, run_all
 
     from .taskfiles import resolve_only
-    from .report import _summary, write_markdown, write_xlsx
+    from .report import _summary, write_report
 
     only = resolve_only(args.only)   # an unknown id is an error before anything runs or is written
+    out = _verify_out(args)
     if getattr(args, "candidate", None):
-        return _compare_and_report(args.candidate, only, args.out, args.markdown, args.xlsx,
+        return _compare_and_report(args.candidate, only, out, args.markdown, args.xlsx,
                                    allow_missing=getattr(args, "allow_missing", False))
-    out = _check_report_destination(args.out, args.markdown, args.xlsx)
+    out = _check_report_destination(out, args.markdown, args.xlsx)
     tasks = all_tasks()
     results = run_all(only=only, candidate=None, progress=_progress)
-    md = write_markdown(results, tasks, out / args.markdown, candidate="spine_ref")
-    xl = write_xlsx(results, tasks, out / args.xlsx, candidate="spine_ref")
+    md, xl, _ = write_report(results, tasks, out, args.markdown, args.xlsx, candidate="spine_ref")
     bad = [r for r in results if not r.ok and r.status != "not implemented"]
     # the report's own categories (report._summary), so console and report say the same
     print(f"{len(results)} tasks: {_summary(results)}")
@@ -84,7 +97,7 @@ def _compare_and_report(directory, only, out, markdown, xlsx, *, allow_missing=F
     from verification_tasks.registry import all_tasks
 
     from . import oracle
-    from .report import write_markdown, write_xlsx
+    from .report import write_report
 
     oracle.candidate_base(directory)          # a missing directory is an error, not "0 failed"
     _check_report_destination(out, markdown, xlsx)
@@ -98,9 +111,7 @@ def _compare_and_report(directory, only, out, markdown, xlsx, *, allow_missing=F
     if stray:
         name += f"; files of no known task ignored: {', '.join(stray)}"
     tasks = all_tasks()
-    outd = Path(out)
-    md = write_markdown(results, tasks, outd / markdown, candidate=name)
-    xl = write_xlsx(results, tasks, outd / xlsx, candidate=name)
+    md, xl, _ = write_report(results, tasks, out, markdown, xlsx, candidate=name)
     for r in results:
         if not r.ok and not (allow_missing and r.status == oracle.NOT_PROVIDED):
             print(f"  {r.task_id}: {r.status}: {_why(r)}")
@@ -158,9 +169,12 @@ def cmd_run(args) -> int:
     for w in sc.warnings:
         print(f"spine-ref: warning: {w}", file=sys.stderr)
     res = run_scenario(sc, progress=_progress)
+    # same inputs (every field is in the hash) → same folder: replaced, and said so
+    earlier = (Path(args.out) / sc.folder_name).is_dir()
     folder = write_results(res, args.out, plots=not args.no_plots)
     print(res.summary())
-    print(f"results in {folder}")
+    print(f"results in {folder}" + (" (replaced the earlier results of the same inputs)"
+                                    if earlier else ""))
     if res.verdict == STABLE or args.allow_unstable:
         return 0
     return exit_code(res.verdict)
@@ -187,27 +201,68 @@ def _exit_codes_help() -> str:
         "results.json).")
 
 
-#: what each study does and how long it takes: wall times of `time spine-ref study NAME` with the
-#: defaults (--starts 5, no --simulate), measured on the shared 2-core machine at load average ~15
-#: (issue 9): qcritical 50 s, stiffness 245 s, lordosis 300 s; an idle machine is faster
-STUDY_HELP = """studies (docs/model.md §11; results in OUT/study_NAME/: CSV with a verdict per scenario, summary.json, plots):
-  stiffness  q ∈ {0.9, 1, 2, 4, 5, 10, 15, 20, 25, 30, 35, 40} with 200 N at T4, Gp 10, Gd 0,
-             b 2, normal lordosis → metabolic power and muscle force per q, and q_critical
-             (12 optimisations + the q_critical search: about 4 minutes)
+#: what each study does; its time is stated from a measurement (spine_ref/data/study_times.json,
+#: written by tools/study_times.py), never typed
+STUDY_HELP = """studies (docs/model.md §11; results in OUT/study_NAME/: a CSV, summary.json, plots):
+  stiffness  q ∈ {{0.9, 1, 2, 4, 5, 10, 15, 20, 25, 30, 35, 40}} with 200 N at T4, Gp 10, Gd 0,
+             b 2, normal lordosis → metabolic power and muscle force per q (stiffness.csv, a
+             verdict per scenario), and q_critical (12 optimisations + the q_critical search;
+             {stiffness})
   lordosis   the five lordosis cases unloaded and with 200 N, q 20 → power per case, right-side
-             activations, power share per muscle group, left/right asymmetry; q_critical for
-             32.1°, 58.1°, 84.1° with 200 N (10 optimisations + 3 searches: about 5 minutes;
-             --simulate adds the D(t) simulations of 32.1°, 58.1°, 84.1°, each ~1 minute)
-  qcritical  q_critical of the normal case with 200 N (about 1 minute)
-  lateral, flexion, latissimus, stiffness_law
-             the thesis's future work (spine_ref/studies_future.py; findings in
-             docs/future_work.md): the 200 N load moved right by 0–0.2 m; 0–40° flexion with
-             200 N; every case with and without latissimus dorsi; constant vs series
-             (activation-dependent) q over the stiffness study's q (5–25 minutes each)
-Times: 2-core machine under load, default --starts 5; fewer starts are faster.
-q_critical is the smallest q with a stable optimum; with the discs of docs/model.md §6 it is 0 (the discs alone
-stabilise; ASSUMPTIONS.md A-11.2). The study exits 0 when it completed; each scenario's verdict
-is a column of the CSV."""
+             activations, power share per muscle group, left/right asymmetry (lordosis.csv);
+             q_critical for 32.1°, 58.1°, 84.1° with 200 N (10 optimisations + 3 searches;
+             {lordosis}; --simulate adds the D(t) simulations of 32.1°, 58.1°, 84.1°)
+  qcritical  q_critical of the normal case with 200 N (qcritical.csv: every q the search tried
+             and whether it has a stable optimum; {qcritical})
+  the thesis's future work (spine_ref/studies_future.py; findings in docs/future_work.md;
+  NAME.csv, a verdict per run):
+  lateral    the 200 N load moved right by 0–0.2 m ({lateral})
+  flexion    0–40° flexion with 200 N ({flexion})
+  latissimus every case with and without latissimus dorsi ({latissimus})
+  stiffness_law
+             constant vs series (activation-dependent) q over the stiffness study's q
+             ({stiffness_law})
+{times}
+q_critical is the smallest q with a stable optimum; with the discs of docs/model.md §6 it is 0
+(the discs alone stabilise; ASSUMPTIONS.md A-11.2). The study exits 0 when it completed; each scenario's
+verdict is a column of the CSV."""
+
+#: the study times' file (tools/study_times.py)
+STUDY_TIMES = Path(__file__).resolve().parent / "data" / "study_times.json"
+
+
+def _study_help() -> str:
+    """:data:`STUDY_HELP` with each study's measured time (or "time not measured")."""
+    import json
+    try:
+        times = json.loads(STUDY_TIMES.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        times = {}
+
+    def t(name):
+        m = times.get(name)
+        return "time not measured" if not m else f"≈ {_duration(m['cpu_s'])} of computing"
+    names = ("stiffness", "lordosis", "qcritical", "lateral", "flexion", "latissimus",
+             "stiffness_law")
+    ms = [times[n] for n in names if n in times]
+    how = ""
+    if ms:
+        ratio = [m["wall_s"] / m["cpu_s"] for m in ms if m["cpu_s"] > 0]
+        load = [m["load_average"] for m in ms]
+        how = (f"Times: CPU time with the defaults (--starts 5, no --simulate), measured "
+               f"{max(m['date'] for m in ms)} on a {ms[0]['machine']} machine by "
+               "tools/study_times.py. A study runs in one process, so on an idle machine its "
+               "wall time is about its CPU time; on a busy one it is longer (there, at load "
+               f"average {min(load):.0f}–{max(load):.0f}, {min(ratio):.0f}–{max(ratio):.0f} "
+               "times longer). Fewer --starts are faster.")
+    import textwrap
+    return STUDY_HELP.format(times=textwrap.fill(how, 96, break_on_hyphens=False),
+                             **{n: t(n) for n in names})
+
+
+def _duration(s: float) -> str:
+    """A measured duration in words: '4 s', '50 s', '3 min'."""
+    return f"{s:.0f} s" if s < 90 else f"{s / 60:.0f} min"
 
 
 def _starts(text: str) -> int:
@@ -231,7 +286,7 @@ def cmd_export_osim(args) -> int:
     sc = Scenario(case=args.case, load_N=args.load, q=args.q, b=args.b, Gp=args.Gp, Gd=args.Gd,
                   n_starts=args.starts, seed=args.seed, readings=args.readings)
     files, opt = export_scenario(args.path, sc, optimise=not args.no_activations,
-                                 progress=_progress)
+                                 progress=_progress, stiffness=args.stiffness)
     print(f"wrote {files.osim}")
     for f in (files.controls, files.states):
         if f is not None:
@@ -251,6 +306,9 @@ def cmd_reproduce(args) -> int:
     print(f"readings {args.readings}: {s['numbers_within']} of {s['numbers']} published numbers "
           f"within tolerance, {s['qualitative_hold']} of {s['qualitative']} qualitative claims hold "
           f"({doc['elapsed_s']:.0f} s); report in {out}/REPRODUCTION.md")
+    if s.get("not_computed"):
+        print(f"{s['not_computed']} entries not computed: their results are not in the cache "
+              "(run without --report-only to compute them)")
     return 0
 def cmd_sweep(args) -> int:
     from .executor import make_executor
@@ -278,18 +336,92 @@ def cmd_sweep(args) -> int:
     return 0 if run.complete else 2
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line usage error plus a hint (not its six-line usage block)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+class _Version(argparse.Action):
+    """``--version``: the package version and, in a git checkout, the commit (computed only when
+    asked, so start-up does not pay for git)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
+                 help="print the version (and the git commit of a checkout) and exit"):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(version_text())
+        parser.exit(0)
+
+
+def version_text() -> str:
+    """``spine-ref 0.1.0 (commit abc1234[, modified])`` — the commit where the package runs from a
+    git checkout, "(not a git checkout)" otherwise."""
+    import subprocess
+
+    from . import __version__
+    root = Path(__file__).resolve().parent.parent
+    if not (root / ".git").exists():
+        return f"spine-ref {__version__} (not a git checkout)"
+    try:
+        git = ["git", "-C", str(root)]
+        commit = subprocess.run([*git, "rev-parse", "--short=12", "HEAD"], capture_output=True,
+                                text=True, timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run([*git, "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return f"spine-ref {__version__} (git commit unknown)"
+    return f"spine-ref {__version__} (commit {commit}{', modified' if dirty else ''})"
+
+
+_READINGS_HELP = ("named reading set of the OPEN points (spine_ref.readings.READING_SETS: spec, "
+                  "thesis; default spec)")
+_ONLY_HELP = "only these task ids, e.g. 4.1 9.3a (default: all 33)"
+
+
+def _add_gains(x, *, optimisation_only=False):
+    what = " of the optimisation" if optimisation_only else ""
+    x.add_argument("--q", type=float, default=20.0,
+                   help=f"short-range stiffness gain q{what} (default 20)")
+    x.add_argument("--b", type=float, default=2.0, help=f"damping gain b{what} (default 2)")
+    x.add_argument("--Gp", type=float, default=10.0,
+                   help=f"reflex position gain Gp{what} (default 10)")
+    x.add_argument("--Gd", type=float, default=0.0,
+                   help=f"reflex velocity gain Gd{what} (default 0)")
+
+
+def _add_case(x):
+    x.add_argument("--case", default="normal_58.1",
+                   help="lordosis case (hypolordosis_10, hypolordosis_32.1, normal_58.1, "
+                        "hyperlordosis_84.1, hyperlordosis_89) or total lordosis in degrees, "
+                        "e.g. 32.1 (default normal_58.1)")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="spine-ref", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = p.add_subparsers(dest="command", required=True)
+    p = _Parser(prog="spine-ref", description=__doc__,
+                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--version", action=_Version)
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     v = sub.add_parser("verify", help="run the 33 verification tasks and write the report")
-    v.add_argument("--out", default=".", help="folder for VERIFICATION.md and the .xlsx (default .)")
-    v.add_argument("--markdown", default="VERIFICATION.md")
-    v.add_argument("--xlsx", default="verification_report.xlsx")
-    v.add_argument("--only", nargs="+", metavar="TASK", help="only these task ids, e.g. 4.1 9.3a")
+    v.add_argument("--out", default=None,
+                   help="folder for VERIFICATION.md, the .xlsx and the run information "
+                        "VERIFICATION.run.json (default: . for a full run; "
+                        f"{PARTIAL_REPORT_DIR} for a partial one, --only or --candidate, so it "
+                        "never replaces the repository's full report)")
+    v.add_argument("--markdown", default="VERIFICATION.md",
+                   help="name of the Markdown report in --out (default VERIFICATION.md)")
+    v.add_argument("--xlsx", default="verification_report.xlsx",
+                   help="name of the Excel report in --out (default verification_report.xlsx)")
+    v.add_argument("--only", nargs="+", metavar="TASK",
+                   help="only these task ids, e.g. 4.1 9.3a (default: all 33; a partial report "
+                        f"is written to {PARTIAL_REPORT_DIR} unless --out is given)")
     v.add_argument("--candidate", metavar="DIR",
-                   help="check another implementation's exported outputs instead of spine_ref's")
+                   help="check another implementation's exported outputs instead of spine_ref's "
+                        f"(default: none, spine_ref itself; the report is written to "
+                        f"{PARTIAL_REPORT_DIR} unless --out is given)")
     v.add_argument("--allow-missing", action="store_true",
                    help="(with --candidate) a partial candidate: tasks without files are reported "
                         "'not provided' and do not make the exit status non-zero")
@@ -297,24 +429,24 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("run", help="run one scenario", epilog=_exit_codes_help(),
                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    r.add_argument("--case", default="normal_58.1", help="lordosis case or total lordosis (e.g. 32.1)")
+    _add_case(r)
     r.add_argument("--load", type=float, default=None,
                    help="load at T4, N (default 200; with --forcefile: every load's magnitude, "
                         "default the sheet's)")
-    r.add_argument("--q", type=float, default=20.0, help="stiffness gain q (default 20)")
-    r.add_argument("--b", type=float, default=2.0, help="damping gain b (default 2)")
-    r.add_argument("--Gp", type=float, default=10.0, help="reflex position gain (default 10)")
-    r.add_argument("--Gd", type=float, default=0.0, help="reflex velocity gain (default 0)")
+    _add_gains(r)
     r.add_argument("--starts", type=_starts, default=5, help=_STARTS_HELP)
-    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--seed", type=int, default=0,
+                   help="seed of the optimiser's random starts (default 0: the same starts, the "
+                        "same result, every run)")
     r.add_argument("--time", type=float, default=5.0, help="simulated time, s (default 5)")
-    r.add_argument("--no-simulation", action="store_true")
+    r.add_argument("--no-simulation", action="store_true",
+                   help="skip the nonlinear delay simulation D(t): optimum, eigenvalues and "
+                        "delay margin only (much faster; the verdict says D(t) was not "
+                        "simulated, the folder name ends in _nosim)")
     r.add_argument("--no-spread", action="store_true",
                    help="skip the delay margins of the other starts that reach the optimum's "
                         "power (results.json optimum_spread; one delay margin per such start)")
-    r.add_argument("--readings", default="spec", metavar="NAME",
-                   help="named reading set of the OPEN points (spine_ref.readings.READING_SETS; "
-                        "default spec)")
+    r.add_argument("--readings", default="spec", metavar="NAME", help=_READINGS_HELP)
     r.add_argument("--musclefile", metavar="X.xlsx",
                    help="your muscle anatomy spreadsheet (sheets 'paths' and 'coordinates', "
                         "metres; default the shipped musclefile_Cholewicki.xlsx)")
@@ -324,39 +456,43 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--scenario", metavar="FILE",
                    help="a scenario as JSON (Scenario.to_dict(), or a results.json): every field, "
                         "including loads, posture, exclude and stiffness_law; the options above "
-                        "are then not used")
-    r.add_argument("--no-plots", action="store_true")
+                        "are then not used (default: none, the options above)")
+    r.add_argument("--no-plots", action="store_true",
+                   help="write the JSON and CSV files only (no PNG figures; faster)")
     r.add_argument("--allow-unstable", action="store_true",
                    help="exit 0 whatever the verdict")
     r.add_argument("--out", default="results",
                    help="parent folder of the results folder <label>_<hash> (default results)")
     r.set_defaults(fn=cmd_run)
 
-    s = sub.add_parser("study", help="run one of the thesis's studies (minutes each)",
-                       description=STUDY_HELP,
+    s = sub.add_parser("study", help="run one of the thesis's studies (spine-ref study --help: "
+                       "what each computes and how long it takes)",
+                       description=_study_help(),
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     from .studies_future import FUTURE_STUDIES
     s.add_argument("name", choices=["stiffness", "lordosis", "qcritical", *FUTURE_STUDIES],
                    help="which study (see above)")
     s.add_argument("--out", default="results", help="parent folder of study_NAME (default results)")
     s.add_argument("--starts", type=_starts, default=5, help=_STARTS_HELP)
-    s.add_argument("--simulate", action="store_true", help="also run the nonlinear delay simulations")
-    s.add_argument("--readings", default="spec", metavar="NAME",
-                   help="named reading set of the OPEN points (default spec)")
+    s.add_argument("--simulate", action="store_true",
+                   help="(lordosis) also run the nonlinear delay simulations of 32.1°, 58.1°, "
+                        "84.1°")
+    s.add_argument("--readings", default="spec", metavar="NAME", help=_READINGS_HELP)
     s.set_defaults(fn=cmd_study)
 
     rp = sub.add_parser("reproduce", help="recompute the thesis's published results and compare")
-    rp.add_argument("--readings", default="spec", metavar="NAME",
-                    help="named reading set of the OPEN points (spec, thesis, ...; default spec)")
+    rp.add_argument("--readings", default="spec", metavar="NAME", help=_READINGS_HELP)
     rp.add_argument("--out", default=None,
                     help="folder for REPRODUCTION.md, reproduction.json, figures and the cache "
                          "(default results/reproduction/<readings>, so sets never overwrite "
                          "each other)")
     rp.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
-    rp.add_argument("--no-cache", action="store_true", help="recompute everything")
+    rp.add_argument("--no-cache", action="store_true",
+                    help="recompute everything (default: reuse the cache in --out)")
     rp.add_argument("--report-only", action="store_true",
                     help="write the report from the cache only (missing results: not computed)")
     rp.set_defaults(fn=cmd_reproduce)
+
     w = sub.add_parser("sweep", help="a sensitivity sweep from a TOML spec (spine_ref/sweep.py)")
     w.add_argument("spec", help="sweep spec (TOML; format in spine_ref/sweep.py)")
     w.add_argument("--scheduler", metavar="ADDRESS",
@@ -366,42 +502,69 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--store", help="results store (default OUT/<name>.sqlite)")
     w.add_argument("--out", default="sweeps", help="parent folder of the outputs (default sweeps)")
     w.add_argument("--export", metavar="FILE.csv", help="also export the rows (.csv; .parquet "
-                   "needs pyarrow)")
-    w.add_argument("--no-plots", action="store_true")
+                   "needs pyarrow; default: no export)")
+    w.add_argument("--no-plots", action="store_true", help="no PNG figures of the indices")
     w.set_defaults(fn=cmd_sweep)
 
     g = sub.add_parser("golden", help="regenerate the golden arrays (prints what changed)")
-    g.add_argument("--regenerate", action="store_true", required=True)
-    g.add_argument("--only", nargs="+", metavar="TASK")
+    g.add_argument("--regenerate", action="store_true", required=True,
+                   help="required: rewrite golden/*.npz from the current code (a deliberate act)")
+    g.add_argument("--only", nargs="+", metavar="TASK",
+                   help="only these tasks' arrays (default: all)")
     g.set_defaults(fn=cmd_golden)
 
-    o = sub.add_parser("oracle", help="export reference inputs/outputs, or compare a candidate")
-    o.add_argument("action", choices=["export", "compare"])
-    o.add_argument("directory")
-    o.add_argument("--only", nargs="+", metavar="TASK")
-    o.add_argument("--out", default=".", help="(compare) folder for the comparison report")
-    o.add_argument("--allow-missing", action="store_true",
-                   help="(compare) a partial candidate: tasks without files are 'not provided' "
-                        "and do not fail the run (the report says so)")
+    o = sub.add_parser("oracle", help="export reference inputs/outputs, or compare a candidate",
+                       description="spine_ref as an oracle for another implementation "
+                                   "(docs/oracle.md): 'export DIR' writes the inputs and "
+                                   "spine_ref's outputs of every task; 'compare DIR' checks a "
+                                   "candidate's outputs against the task's references.")
+    osub = o.add_subparsers(dest="action", required=True, metavar="ACTION")
+    oe = osub.add_parser("export", help="write every task's inputs and spine_ref's outputs",
+                         description="Write DIR/inputs (parameters, spreadsheets, each task's "
+                                     "inputs), DIR/outputs (spine_ref's outputs per task as .npz, "
+                                     ".mat v5 and .json), schema.json and a README (docs/oracle.md)"
+                                     ". A candidate reads DIR/inputs and writes task_<id> files.")
+    oe.add_argument("directory", metavar="DIR",
+                    help="folder to write (created; an earlier export there is replaced)")
+    oe.add_argument("--only", nargs="+", metavar="TASK", help=_ONLY_HELP)
+    oc = osub.add_parser("compare", help="check a candidate's task files",
+                         description="Run each task's reference checks on the candidate's "
+                                     "task_<id>.npz/.mat/.json files in DIR and write "
+                                     "ORACLE_COMPARISON.md and oracle_comparison.xlsx to --out.")
+    oc.add_argument("directory", metavar="DIR",
+                    help="the candidate's folder of task_<id>.npz/.mat/.json files")
+    oc.add_argument("--only", nargs="+", metavar="TASK", help=_ONLY_HELP)
+    oc.add_argument("--out", default=".",
+                    help="folder for ORACLE_COMPARISON.md and oracle_comparison.xlsx (default ., "
+                         "the current folder)")
+    oc.add_argument("--allow-missing", action="store_true",
+                    help="a partial candidate: tasks without files are 'not provided' and do not "
+                         "fail the run (the report says so)")
     o.set_defaults(fn=cmd_oracle)
 
     e = sub.add_parser("export-osim", help="write the scenario's model as an OpenSim .osim file "
                        "(+ its optimal activations as controls/states .sto)")
     e.add_argument("path", metavar="PATH", help="output file, must end in .osim")
-    e.add_argument("--case", default="normal_58.1", help="lordosis case or total lordosis")
+    _add_case(e)
     e.add_argument("--readings", default="spec", metavar="NAME",
-                   help="named reading set of the OPEN points (spine_ref.readings.READING_SETS; "
-                        "default spec); its load kind and point are exported")
+                   help=_READINGS_HELP + "; its load kind and point are exported")
     e.add_argument("--load", type=_nonneg_float, default=200.0, metavar="N",
                    help="load magnitude, N (default 200)")
-    e.add_argument("--q", type=float, default=20.0, help="stiffness gain of the optimisation")
-    e.add_argument("--b", type=float, default=2.0, help="damping gain of the optimisation")
-    e.add_argument("--Gp", type=float, default=10.0)
-    e.add_argument("--Gd", type=float, default=0.0)
-    e.add_argument("--starts", type=int, default=5, help="optimiser starts (default 5)")
-    e.add_argument("--seed", type=int, default=0)
+    _add_gains(e, optimisation_only=True)
+    e.add_argument("--starts", type=_starts, default=5, help=_STARTS_HELP)
+    e.add_argument("--seed", type=int, default=0,
+                   help="seed of the optimiser's random starts (default 0)")
     e.add_argument("--no-activations", action="store_true",
-                   help="export the model only (no optimisation, no .sto files)")
+                   help="export the model only (no optimisation, no .sto files, no muscle "
+                        "stiffness or damping)")
+    e.add_argument("--stiffness", choices=["reflex", "intrinsic", "none"], default=None,
+                   help="the muscles' stiffness and damping at the optimum, exported as one "
+                        "ExpressionBasedPathForce per muscle along its path (docs/opensim.md): "
+                        "reflex = Bergmark's q, b plus the reflex's Gp, Gd at zero delay (the "
+                        "port's Ji + Jd); intrinsic = q, b alone (Ji); none = constant-tension "
+                        "actuators only. Default: what the optimisation's stability constraint "
+                        "counts at τ = 0 — reflex under the spec readings, intrinsic under a "
+                        "reading whose stability_at_zero_delay is Ji")
     e.set_defaults(fn=cmd_export_osim)
     return p
 
@@ -421,6 +584,44 @@ def _nonneg_float(text):
     return v
 
 
+#: Scenario / Readings field → the option that sets it (errors name what the user typed)
+FIELD_OPTIONS = {"load_N": "--load", "t_end": "--time", "n_starts": "--starts", "seed": "--seed",
+                 "case": "--case", "q": "--q", "b": "--b", "Gp": "--Gp", "Gd": "--Gd",
+                 "readings": "--readings", "musclefile": "--musclefile",
+                 "forcefile": "--forcefile", "simulate": "--no-simulation",
+                 "spread": "--no-spread"}
+#: positional arguments by the name their errors use
+POSITIONALS = {"PATH": "PATH", "directory": "DIR", "name": "NAME"}
+
+
+def in_users_words(exc, args) -> str:
+    """The message of a :class:`~spine_ref.errors.SpineRefInputError` with the parameter named as
+    the user gave it: the option (``--load``, not ``load_N``), the positional argument, or — for
+    ``run --scenario FILE`` — the field of that file."""
+    import re
+
+    text, par = str(exc), exc.parameter
+    if par is None:
+        return text
+    head = f"parameter '{par}'"
+    scenario = getattr(args, "scenario", None)
+    if scenario and exc.file is None and par in FIELD_OPTIONS:   # the user's JSON names fields
+        return text.replace(head, f"file '{scenario}', field '{par}'", 1)
+    if par.startswith("--"):
+        name = f"option {par}"
+    elif par in FIELD_OPTIONS and args.command in ("run", "export-osim", "study", "reproduce"):
+        name = f"option {FIELD_OPTIONS[par]}"
+        body = text.split(head, 1)[1] if head in text else ""
+        if "_" in par:   # a distinctive field name inside the message: the option too
+            body = re.sub(rf"\|{par}\||\b{par}\b", FIELD_OPTIONS[par], body)
+        return text.split(head, 1)[0] + name + body
+    elif par in POSITIONALS:
+        name = f"argument {POSITIONALS[par]}"
+    else:
+        return text
+    return text.replace(head, name, 1)
+
+
 def main(argv=None) -> int:
     """The console script. Bad input → a one-line error naming the parameter/file and exit 2;
     a file system error (disk full, permission) → one line and exit 2; anything unforeseen →
@@ -432,7 +633,7 @@ def main(argv=None) -> int:
     try:
         return args.fn(args)
     except SpineRefInputError as exc:
-        print(f"spine-ref: error: {exc}", file=sys.stderr)
+        print(f"spine-ref: error: {in_users_words(exc, args)}", file=sys.stderr)
         return 2
     except OSError as exc:
         where = f" '{exc.filename}'" if getattr(exc, "filename", None) else ""

@@ -25,10 +25,19 @@ writes a ``.osim`` file with, in OpenSim's own classes:
   kinetic and potential energy and virtual power). :func:`osim_coordinates` evaluates the map.
 * **muscles** — one ``PathActuator`` per fascicle, named as the port's, ``optimal_force`` =
   fmax = 46 N/cm²·PCSA, controls in [0, 1], one ``PathPoint`` per path point (origin → nodes →
-  terminal) on that point's own body with its body-fixed coordinates. Force law: tension =
-  fmax·u (u the control = activation). This is the port's F = fmax·α·[1 + q(x − x0)/x0 + b·ẋ/x0]
-  (docs/model.md §7) at x = x0, ẋ = 0, i.e. exactly at the reference posture where the optimum is taken;
-  the short-range stiffness and damping terms and the reflexes are not represented.
+  terminal) on that point's own body with its body-fixed coordinates: tension fmax·u (u the
+  control = activation α0). With ``stiffness`` (:class:`MuscleStiffness`, needs the activations)
+  each muscle also gets an ``ExpressionBasedPathForce`` ``<muscle>_stiffness`` along the same
+  path points, resting length x0 (the muscle's length at the reference posture), two-sided
+  (``clamp_stretch`` false), tension k·(l − x0) + c·l̇ with k = G·fmax·α0/x0, c = B·fmax·α0/x0.
+  The muscle's total tension is then fmax·α0·[1 + G(x − x0)/x0 + B·ẋ/x0]: the port's law
+  (docs/model.md §7) exactly for G = q, B = b (``intrinsic``), and the linearisation at τ = 0 of the
+  reflex law α(t) = α0[1 + Gp(x − x0)/x0 + Gd·ẋ/x0] times it for G = q + Gp, B = b + Gd
+  (``reflex``, the default: what the stability constraint counts, Ji + Jd). At the reference
+  posture the springs carry nothing (l = x0, l̇ = 0): the equilibrium is unchanged. (A
+  ``PathSpring`` does not serve: its stretch is clamped at 0 below the resting length — one-sided
+  at l = x0 — and its damping multiplies the stretch, tension = K·stretch·(1 + D·l̇), so there is
+  none at l = x0.)
 * **discs** — one ``BushingForce`` per disc between the joint's two frames (the dummy plane and
   body b), rotational stiffness (IKp, IKp, IKt) and damping (IDp, IDp, IDt), no translational
   terms (the joint allows no translation). OpenSim's law: with the frames' relative rotation as
@@ -49,8 +58,9 @@ writes a ``.osim`` file with, in OpenSim's own classes:
   every actuator, and the files ``<stem>_controls.sto`` (actuator controls) and
   ``<stem>_states.sto`` (coordinate values and speeds at the reference posture, all 0).
 
-Not represented (no OpenSim counterpart): the reflex delay and gains, the stability constraint of
-the optimisation, the Bergmark stiffness/damping of the muscles (see above).
+Not represented (no OpenSim counterpart): the reflex delay (the reflex's stiffness and damping
+enter at zero delay only, linearised, with the activations fixed at the optimum), the stability
+constraint of the optimisation (only its result, the activations, is exported).
 """
 from __future__ import annotations
 
@@ -62,6 +72,7 @@ import numpy as np
 from .errors import SpineRefInputError
 from .files import atomic_write
 from .kinematics import kinematics
+from .musclemodel import rest_lengths
 from .optimize import optimize
 from .rotateforce import dead_directions
 from .rotationmatrices import elementary
@@ -167,10 +178,75 @@ def _load_forces(model):
     return out
 
 
-def build_osim_model(model, alpha=None, *, name: str = "spine_ref_trunk"):
-    """The ``opensim.Model`` of ``model`` (see the module docstring). ``alpha`` (90,) in [0, 1]:
-    optional activations, added as a PrescribedController with constant controls."""
+def import_opensim():
+    """``opensim``, with OpenSim's own logging off: its ``[info]`` lines went to stdout (which
+    carries only spine_ref's own lines) and into an ``opensim.log`` in the working folder.
+    OpenSim's errors still reach the caller, as Python exceptions. (A function-local import:
+    opensim is a heavy optional dependency, and never in the same process as casadi.)"""
     import opensim as osim
+
+    osim.Logger.removeFileSink()
+    osim.Logger.setLevelString("off")
+    return osim
+
+
+#: ``--stiffness`` of ``spine-ref export-osim``: which muscle stiffness and damping the export
+#: carries (``None`` = what the optimisation's stability constraint counts at τ = 0).
+STIFFNESS_MODES = ("reflex", "intrinsic", "none")
+
+
+@dataclass(frozen=True)
+class MuscleStiffness:
+    """Gains of the muscles' stiffness and damping elements (docs/opensim.md "The muscle force
+    law"): per muscle m, stiffness k_m = G_m·fmax_m·α_m/x0_m (N/m) and damping
+    c_m = B_m·fmax_m·α_m/x0_m (N·s/m), G = q (+ Gp), B = b (+ Gd). ``G``, ``B`` scalars or (90,);
+    ``x0`` (90,) m the rest lengths (the lengths at the reference posture); ``mode`` its name."""
+
+    G: object
+    B: object
+    x0: np.ndarray
+    mode: str = "reflex"
+
+    def coefficients(self, fmax_N, alpha):
+        """(k (90,) N/m, c (90,) N·s/m) at activations ``alpha``."""
+        F0 = np.asarray(fmax_N, float) * np.asarray(alpha, float)
+        x0 = np.asarray(self.x0, float)
+        return (np.broadcast_to(np.asarray(self.G, float), F0.shape) * F0 / x0,
+                np.broadcast_to(np.asarray(self.B, float), F0.shape) * F0 / x0)
+
+
+def scenario_stiffness(scenario, model, alpha, mode: str | None = None) -> MuscleStiffness | None:
+    """The :class:`MuscleStiffness` of ``scenario`` at the optimum ``alpha`` for ``mode`` (one of
+    :data:`STIFFNESS_MODES`; None: what the stability constraint counts at τ = 0 — ``reflex``
+    when the reading ``stability_at_zero_delay`` is "Ji+Jd" (the thesis), else ``intrinsic``).
+    ``reflex``: G = q_eff(α) + Gp, B = b + Gd (the linearised reflex at zero delay, docs/model.md §7);
+    ``intrinsic``: G = q_eff(α), B = b (Bergmark's short-range stiffness and damping alone);
+    ``none``: None (constant-tension actuators only)."""
+    if mode is None:
+        mode = "reflex" if scenario.readings.stability_at_zero_delay == "Ji+Jd" else "intrinsic"
+    if mode not in STIFFNESS_MODES:
+        raise SpineRefInputError(f"must be one of {', '.join(STIFFNESS_MODES)}, got {mode!r}",
+                                 parameter="--stiffness")
+    if mode == "none":
+        return None
+    q = scenario.stiffness_law.q_of(float(scenario.q), np.asarray(alpha, float))
+    G, B = (q + scenario.Gp, scenario.b + scenario.Gd) if mode == "reflex" else (q, scenario.b)
+    return MuscleStiffness(G, float(B), rest_lengths(model), mode)
+
+
+def _expression(k: float, c: float) -> str:
+    """Lepton expression of the tension k·s + c·ldot (s = stretch, ldot = lengthening speed), the
+    coefficients at full precision (repr: round-trips exactly), no whitespace (OpenSim's rule)."""
+    return f"{float(k)!r}*s+{float(c)!r}*ldot".replace("e+", "e")
+
+
+def build_osim_model(model, alpha=None, *, name: str = "spine_ref_trunk",
+                     stiffness: MuscleStiffness | None = None):
+    """The ``opensim.Model`` of ``model`` (see the module docstring). ``alpha`` (90,) in [0, 1]:
+    optional activations, added as a PrescribedController with constant controls. ``stiffness``
+    (needs ``alpha``): one ``ExpressionBasedPathForce`` ``<muscle>_stiffness`` per muscle along its
+    path, tension k·(l − x0) + c·l̇ (:class:`MuscleStiffness`)."""
+    osim = import_opensim()
 
     p = model.params
     lam = np.asarray(p.lordosis_rad, float)
@@ -216,6 +292,22 @@ def build_osim_model(model, alpha=None, *, name: str = "spine_ref_trunk"):
             c.setDefaultSpeedValue(0.0)
             c.setRangeMin(-np.pi)
             c.setRangeMax(np.pi)
+    a = None
+    if alpha is not None:
+        a = np.asarray(alpha, float).reshape(-1)
+        if a.shape != (model.n_muscles,) or not np.all(np.isfinite(a)):
+            raise SpineRefInputError(f"activations must be {model.n_muscles} finite values, got "
+                                     f"shape {a.shape}", parameter="alpha")
+    if stiffness is not None:
+        if a is None:
+            raise SpineRefInputError("the muscles' stiffness and damping need the optimal "
+                                     "activations", parameter="stiffness")
+        if not hasattr(osim, "ExpressionBasedPathForce"):
+            raise SpineRefInputError(f"the muscles' stiffness and damping need OpenSim 4.6 "
+                                     f"(ExpressionBasedPathForce); this is OpenSim "
+                                     f"{osim.__version__} — use --stiffness none",
+                                     parameter="--stiffness")
+        kc = stiffness.coefficients(model.fmax_N, a)
     acts = []
     for m, mname in enumerate(model.names):
         act = osim.PathActuator()
@@ -223,10 +315,22 @@ def build_osim_model(model, alpha=None, *, name: str = "spine_ref_trunk"):
         act.set_optimal_force(float(model.fmax_N[m]))
         act.setMinControl(0.0)
         act.setMaxControl(1.0)
-        for k, (xyz, b) in enumerate(_muscle_points(model, m)):
+        points = _muscle_points(model, m)
+        for k, (xyz, b) in enumerate(points):
             act.addNewPathPoint(f"{mname}_p{k}", bodies[b], osim.Vec3(*xyz))
         om.addForce(act)
         acts.append(act)
+        if stiffness is None:
+            continue
+        spring = osim.ExpressionBasedPathForce()
+        spring.setName(f"{mname}_stiffness")
+        spring.setExpression(_expression(kc[0][m], kc[1][m]))
+        spring.setRestingLength(float(stiffness.x0[m]))
+        spring.setClampStretch(False)          # two-sided: s = l − x0 may be negative
+        gp = spring.updGeometryPath()
+        for k, (xyz, b) in enumerate(points):
+            gp.appendNewPathPoint(f"{mname}_stiffness_p{k}", bodies[b], osim.Vec3(*xyz))
+        om.addForce(spring)
     if int(p.IVD):
         for b in (5, 4, 3, 2, 1, 0):
             j = joints[b]
@@ -259,11 +363,7 @@ def build_osim_model(model, alpha=None, *, name: str = "spine_ref_trunk"):
             lc.addActuator(cab)
             lc.prescribeControlForActuator(cab.getName(), osim.Constant(u))
         om.addController(lc)
-    if alpha is not None:
-        a = np.asarray(alpha, float).reshape(-1)
-        if a.shape != (model.n_muscles,) or not np.all(np.isfinite(a)):
-            raise SpineRefInputError(f"activations must be {model.n_muscles} finite values, got "
-                                     f"shape {a.shape}", parameter="alpha")
+    if a is not None:
         pc = osim.PrescribedController()
         pc.setName("optimal_activations")
         for act, am in zip(acts, a):
@@ -297,13 +397,15 @@ def _check_destination(path) -> Path:
     return path
 
 
-def export_osim(path, model, alpha=None, *, name: str = "spine_ref_trunk") -> ExportedFiles:
+def export_osim(path, model, alpha=None, *, name: str = "spine_ref_trunk",
+                stiffness: MuscleStiffness | None = None) -> ExportedFiles:
     """Write ``model`` (a Model) as an OpenSim model to ``path`` (``.osim``), atomically. With
-    ``alpha`` (90,) also ``<stem>_controls.sto`` and ``<stem>_states.sto`` beside it."""
-    import opensim as osim
+    ``alpha`` (90,) also ``<stem>_controls.sto`` and ``<stem>_states.sto`` beside it; with
+    ``stiffness`` the muscles' stiffness and damping elements (:func:`build_osim_model`)."""
+    osim = import_opensim()
 
     path = _check_destination(path)
-    om = build_osim_model(model, alpha, name=name)
+    om = build_osim_model(model, alpha, name=name, stiffness=stiffness)
     atomic_write(path, lambda tmp: om.printToXML(str(tmp)))
     if alpha is None:
         return ExportedFiles(path)
@@ -331,12 +433,18 @@ def export_osim(path, model, alpha=None, *, name: str = "spine_ref_trunk") -> Ex
     return ExportedFiles(path, ctl, sts)
 
 
-def export_scenario(path, scenario, *, optimise: bool = True, progress=lambda msg: None):
+def export_scenario(path, scenario, *, optimise: bool = True, progress=lambda msg: None,
+                    stiffness: str | None = None):
     """Export the Model of ``scenario`` (:func:`spine_ref.spine_main.scenario_model`, its load
     included) and, with ``optimise``, its optimal activations (:func:`spine_ref.optimize.optimize`
-    at the scenario's q, b, Gp, Gd, starts and seed). Returns (ExportedFiles, OptimizationResult
-    or None). The destination is checked before anything is computed."""
+    at the scenario's q, b, Gp, Gd, starts and seed) and the muscles' stiffness and damping at
+    that optimum (``stiffness``: one of :data:`STIFFNESS_MODES`, None = what the stability
+    constraint counts; :func:`scenario_stiffness`). Returns (ExportedFiles, OptimizationResult
+    or None). The destination and the mode are checked before anything is computed."""
     _check_destination(path)
+    if stiffness is not None and stiffness not in STIFFNESS_MODES:
+        raise SpineRefInputError(f"must be one of {', '.join(STIFFNESS_MODES)}, got "
+                                 f"{stiffness!r}", parameter="--stiffness")
     model = scenario_model(scenario)
     opt = None
     alpha = None
@@ -349,5 +457,6 @@ def export_scenario(path, scenario, *, optimise: bool = True, progress=lambda ms
             alpha = opt.alpha
         else:
             progress(f"{scenario.label}: no optimum ({opt.status}); exporting without activations")
-    files = export_osim(path, model, alpha, name=f"spine_ref_{scenario.label}")
+    ms = None if alpha is None else scenario_stiffness(scenario, model, alpha, stiffness)
+    files = export_osim(path, model, alpha, name=f"spine_ref_{scenario.label}", stiffness=ms)
     return files, opt

@@ -163,7 +163,7 @@ def test_nonsense_numbers_are_refused_up_front(tmp_path, capsys, monkeypatch, fl
     monkeypatch.setattr("spine_ref.spine_main.run_scenario", _never)
     code = main(["run", flag, value, "--out", str(tmp_path)])
     err = capsys.readouterr().err
-    assert code == 2 and f"parameter '{flag[2:].replace('time', 't_end').replace('load', 'load_N')}'" in err
+    assert code == 2 and f"option {flag}:" in err   # the option typed (issue 19), not the field
     assert "Traceback" not in err and _entries(tmp_path) == []
 
 
@@ -281,7 +281,7 @@ def test_readme_scenario_output_is_generated(thesis):
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     block = re.search(r"<!-- readme_numbers:scenario -->\n```\n(.*?)```", readme, re.S).group(1)
     r = thesis
-    assert block.startswith(f"scenario {r.scenario.label}: stable")
+    assert block.startswith(f"scenario {replace(r.scenario, simulate=True).label}: stable")
     assert f"metabolic power {r.optimization.power:.4g} W" in block
     assert f"τm = {r.delay.tau_m:.4g} s" in block
     assert "<!-- readme_numbers:test_time -->" in readme
@@ -311,7 +311,8 @@ def test_study_help_says_what_and_how_long(capsys):
     out = capsys.readouterr().out
     for name in ("stiffness", "lordosis", "qcritical"):
         assert f"  {name} " in out
-    assert out.count("minute") >= 3 and ">= 5" not in out
+    # each time from a measurement (spine_ref/data/study_times.json; issue 19)
+    assert out.count("of computing") >= 3 and ">= 5" not in out
 
 
 @pytest.mark.parametrize("cmd", [["run"], ["study", "qcritical"]])
