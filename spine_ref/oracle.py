@@ -52,9 +52,9 @@ from .files import atomic_write, sha256  # noqa: F401  (sha256 re-exported: its 
 from .golden import golden_path
 from .load_forcefile import load_forcefile
 from .load_musclefile import _sheet_values, load_musclefile
-from .taskfiles import (FORMATS, OracleFileError, input_files, inputs_hash,  # noqa: F401  (re-export)
-                        load_arrays, resolve_only, save_arrays, save_structs, task_file_stem,
-                        versions)
+from .taskfiles import (FORMATS, OracleFileError, input_files, inputs_hash,  # noqa: F401
+                        load_arrays, resolve_only, save_arrays, save_structs,  # (re-export)
+                        task_file_stem, versions)
 
 NOT_PROVIDED = "not provided"
 SCHEMA_VERSION = "spine_ref-oracle-schema/2"
