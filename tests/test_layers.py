@@ -100,6 +100,12 @@ def test_function_local_own_imports_only_in_the_cli():
         f"{i.importer}:{i.line}: {i.text}" for i in local if i.importer != "spine_ref.cli")
     cli = (ROOT / "spine_ref" / "cli.py").read_text(encoding="utf-8")
     assert "# Start-up:" in cli   # the one-line reason, stated once for every command
+    # … and the reason holds: importing the CLI loads neither numpy nor the pipeline
+    code = ("import sys, spine_ref.cli; print([m for m in ('numpy', 'scipy', 'spine_ref.spine_main',"
+            " 'verification_tasks') if m in sys.modules])")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert r.returncode == 0 and r.stdout.strip() == "[]", r.stdout + r.stderr
 
 
 def test_every_module_has_a_layer():
