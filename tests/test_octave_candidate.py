@@ -93,6 +93,25 @@ def test_octave_reads_mat_exactly_and_jsondecode_does_not(octave_run):
     assert ulps.max() == 1
 
 
+def test_non_finite_numbers_as_octave_writes_them(tmp_path):
+    """±Inf and NaN written by Octave itself: .mat (save -v7) and jsonencode(..., 'ConvertInfAndNaN',
+    false) are read exactly; plain jsonencode writes null for all three, which the reader marks
+    (and compare accepts only where the reference is not finite, tests/test_oracle_formats.py)."""
+    octave("a = [Inf, -Inf, NaN, 1.5]; save('-v7', 'a.mat', 'a'); "
+           "fid = fopen('plain.json', 'w'); fputs(fid, jsonencode(struct('a', a))); fclose(fid); "
+           "fid = fopen('kept.json', 'w'); "
+           "fputs(fid, jsonencode(struct('a', a), 'ConvertInfAndNaN', false)); fclose(fid);",
+           tmp_path)
+    want = np.array([np.inf, -np.inf, np.nan, 1.5])
+    for f in ("a.mat", "kept.json"):
+        a = oracle.load_arrays(tmp_path / f)["a"]
+        np.testing.assert_array_equal(a.ravel(), want)
+        assert getattr(a, "nulls", None) is None
+    a = oracle.load_arrays(tmp_path / "plain.json")["a"]
+    np.testing.assert_array_equal(a.nulls, [True, True, True, False])
+    assert a[3] == 1.5
+
+
 def test_the_note_lists_what_the_documents_did_not_say():
     """candidates/octave/README.md records every gap found while writing the candidate."""
     note = (OCTAVE_DIR / "README.md").read_text(encoding="utf-8")

@@ -101,7 +101,26 @@ def octave_section(cwd: Path) -> list[str]:
     out, rc = run(cmd, cwd)
     parts.append(block(cmd, out, rc))
     parts.append(error_table(cwd / "octave_candidate", OCT.split()))
+    parts.append(jacobian_note(cwd))
     return parts
+
+
+def jacobian_note(cwd: Path) -> str:
+    """How far two correct forward-difference Jacobians (task 12.4) are apart: Octave's against
+    spine_ref's outputs of the same export (why task 12.5 is not attempted, candidates/octave)."""
+    import numpy as np
+
+    from spine_ref import oracle
+    mine = oracle.load_arrays(cwd / "octave_candidate" / "task_12_4.mat")
+    ref = oracle.load_arrays(cwd / "oracle_export" / "outputs" / "task_12_4.npz")
+    rel = {k: float(np.max(np.abs(mine[k] - ref[k])) / np.max(np.abs(ref[k]))) for k in ("Jp", "Ja")}
+    return ("Two correct forward-difference Jacobians are not equal: Octave's `Jp` and `Ja` of "
+            f"task 12.4 differ from spine_ref's by {rel['Jp']:.1e} and {rel['Ja']:.1e} of their "
+            "largest entries (round-off of θ̈, amplified by cond(Mm) and divided by the step "
+            "1e−5°) — both pass 12.4, whose tolerances allow for it. Task 12.5 compares a "
+            "candidate's eigenvalues with those of *spine_ref's* Jacobian at the candidate's "
+            "optimum to LAPACK's rounding only, so a candidate with its own Jacobian cannot pass "
+            "it ([candidates/octave/README.md](candidates/octave/README.md)).\n")
 
 
 def error_table(folder: Path, only: list[str]) -> str:
@@ -139,15 +158,17 @@ def formats_section(cwd: Path) -> str:
         # jsonencode writes a MATLAB n-by-1 or 1-by-n as a flat list, a matrix nested
         n += a.size
         same += int(np.sum(a.reshape(ref.shape) == ref)) if a.size == ref.size else 0
-    cmd2 = "octave-cli --eval \"disp(jsonencode([Inf, -Inf, NaN, 1]))\""
+    cmd2 = ("octave-cli --eval \"disp(jsonencode([Inf, -Inf, NaN, 1])); "
+            "disp(jsonencode([Inf, -Inf, NaN, 1], 'ConvertInfAndNaN', false))\"")
     out2, _ = run(cmd2, cwd)
     return ("**6. Formats from Octave.** `load` reads the export's `.mat` bit for bit; "
             "`jsondecode` does not — measured over this export's task inputs:\n\n"
             + block(cmd, out) + "\n"
             f"The other way, Octave's `jsonencode` of the same arrays (loaded from `.mat`) parsed "
-            f"by Python: {same} of {n} doubles identical to the export's. But it writes NaN and "
-            "±Inf all as `null`, which the oracle can only check against the reference "
-            "(docs/oracle.md, \"Writing a candidate\"):\n\n" + block(cmd2, out2)
+            f"by Python: {same} of {n} doubles identical to the export's. But by default it "
+            "writes NaN and ±Inf all as `null`, which the oracle can only check against the "
+            "reference (docs/oracle.md, \"Writing a candidate\"); with `'ConvertInfAndNaN', "
+            "false` it keeps them:\n\n" + block(cmd2, out2)
             + "\nHence: read `.mat` with `load`, write `.mat` with `save -v7`.\n")
 
 
