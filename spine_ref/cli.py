@@ -590,6 +590,12 @@ FIELD_OPTIONS = {"load_N": "--load", "t_end": "--time", "n_starts": "--starts", 
                  "readings": "--readings", "musclefile": "--musclefile",
                  "forcefile": "--forcefile", "simulate": "--no-simulation",
                  "spread": "--no-spread"}
+#: the fields each command sets from its options (an error on another field is not the user's
+#: option: e.g. a case name in the published table that `reproduce` reads)
+COMMAND_FIELDS = {"run": set(FIELD_OPTIONS),
+                  "export-osim": {"load_N", "q", "b", "Gp", "Gd", "n_starts", "seed", "case",
+                                  "readings"},
+                  "study": {"n_starts", "readings"}, "reproduce": {"readings"}}
 #: positional arguments by the name their errors use
 POSITIONALS = {"PATH": "PATH", "directory": "DIR", "name": "NAME"}
 
@@ -609,7 +615,7 @@ def in_users_words(exc, args) -> str:
         return text.replace(head, f"file '{scenario}', field '{par}'", 1)
     if par.startswith("--"):
         name = f"option {par}"
-    elif par in FIELD_OPTIONS and args.command in ("run", "export-osim", "study", "reproduce"):
+    elif par in COMMAND_FIELDS.get(args.command, ()):
         name = f"option {FIELD_OPTIONS[par]}"
         body = text.split(head, 1)[1] if head in text else ""
         if "_" in par:   # a distinctive field name inside the message: the option too

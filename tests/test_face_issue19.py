@@ -476,3 +476,17 @@ def test_readme_install_size_and_venv(tmp_path):
     assert (ROOT / "docs" / "figures" / "thesis_scenario_trunk.png").is_file()
     walk = (ROOT / "tools" / "oracle_walkthrough.py").read_text(encoding="utf-8")
     assert "take minutes" not in walk and "timed_full_export" in walk
+
+
+def test_only_the_commands_own_options_are_named():
+    """An error on a field the command does not take from an option (a case name in the
+    published table `reproduce` reads) is not attributed to an option the command lacks."""
+    from types import SimpleNamespace
+
+    from spine_ref.cli import in_users_words
+    from spine_ref.errors import SpineRefInputError
+    exc = SpineRefInputError("unknown case 'x' in the published table", parameter="case")
+    assert in_users_words(exc, SimpleNamespace(command="reproduce")) == str(exc)
+    assert in_users_words(exc, SimpleNamespace(command="run")).startswith("option --case:")
+    exc = SpineRefInputError("must be >= 0", parameter="n_starts")
+    assert in_users_words(exc, SimpleNamespace(command="study")) == "option --starts: must be >= 0"
