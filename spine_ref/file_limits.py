@@ -9,10 +9,11 @@ bounded, streamed decompression whose output is counted and dropped.
 
 The limits, and why they are generous for every legitimate file:
 
-* :data:`MAX_FILE_BYTES` — 256 MiB on disk. The shipped spreadsheets are ~20 KB; the largest
+* :data:`MAX_FILE_BYTES` — 64 MiB on disk. The shipped spreadsheets are ~20 KB; the largest
   candidate file (task 12.4, 933 KB of arrays) is < 1 MB.
-* :data:`MAX_UNCOMPRESSED_BYTES` — 256 MiB uncompressed for all members of a zip (.xlsx, .npz) or
-  all compressed elements of a .mat together: ~270× the largest candidate's arrays.
+* :data:`MAX_UNCOMPRESSED_BYTES` — 64 MiB uncompressed for all members of a zip (.xlsx, .npz) or
+  all compressed elements of a .mat together: ~70× the largest candidate's arrays, ~600× the
+  shipped musclefile's XML (~100 KB).
 * :data:`MAX_ARRAY_BYTES` — 64 MiB for one declared array (shape × item size): ~70× the largest
   array any task exchanges (task 12.4's Ja, 90×36×36 float64 = 933 120 B).
 * :data:`MAX_JSON_BYTES` — 16 MiB for a JSON file: the largest task as JSON (12.4, ~117 000
@@ -33,8 +34,8 @@ from numpy.lib import format as npf
 from .errors import SpineRefInputError
 
 MiB = 1 << 20
-MAX_FILE_BYTES = 256 * MiB
-MAX_UNCOMPRESSED_BYTES = 256 * MiB
+MAX_FILE_BYTES = 64 * MiB
+MAX_UNCOMPRESSED_BYTES = 64 * MiB
 MAX_ARRAY_BYTES = 64 * MiB
 MAX_JSON_BYTES = 16 * MiB
 #: members of one zip: an .xlsx has ~10–30, an .npz one per array (≤ ~40 per task)

@@ -89,18 +89,18 @@ def hostile(tmp_path_factory):
     files = {}
     _replace_member(src, d / "laughs.xlsx", "xl/worksheets/sheet1.xml", LAUGHS.encode())
     files["laughs.xlsx"] = "DOCTYPE"
-    _replace_member(src, d / "bomb.xlsx", "xl/worksheets/sheet1.xml", zeros=300 << 20)
+    _replace_member(src, d / "bomb.xlsx", "xl/worksheets/sheet1.xml", zeros=80 << 20)
     files["bomb.xlsx"] = "zip bomb"
     # .npz: a header declaring 10¹² doubles over 8 bytes of data; a zip bomb of one array
     with zipfile.ZipFile(d / "task_4_1.npz", "w") as z:
         z.writestr("R.npy", _npy_header((10 ** 6, 10 ** 6)) + b"\0" * 8)
     with zipfile.ZipFile(d / "bomb.npz", "w", zipfile.ZIP_DEFLATED) as z:
         with z.open("R.npy", "w", force_zip64=True) as fh:
-            fh.write(_npy_header((300 << 17,)))
-            for _ in range(300):
+            fh.write(_npy_header((80 << 17,)))
+            for _ in range(80):
                 fh.write(b"\0" * (1 << 20))
     (d / "huge.mat").write_bytes(_mat_matrix((100_000, 100_000), 8))
-    (d / "bomb.mat").write_bytes(_mat_matrix((300 << 17, 1), 300 << 20, compressed_zeros=True))
+    (d / "bomb.mat").write_bytes(_mat_matrix((80 << 17, 1), 80 << 20, compressed_zeros=True))
     (d / "deep.json").write_text("[" * 200_000 + "]" * 200_000)
     with open(d / "huge.json", "w") as fh:
         fh.write('{"R": [')

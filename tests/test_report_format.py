@@ -22,9 +22,9 @@ from pathlib import Path
 import pytest
 
 from spine_ref import report
-from spine_ref.report import PRINT_RULE, fmt_error, markdown, write_xlsx
+from spine_ref.report import PRINT_RULE, fmt_error, markdown, write_report, write_xlsx
 from verification_tasks.registry import (ERROR, FAIL, LEGACY_REPRODUCED, NOT_IMPLEMENTED, PASS,
-                                         CheckResult, TaskResult, all_tasks)
+                                         CheckResult, TaskResult, all_tasks, run_all)
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -90,17 +90,16 @@ def test_roundoff_below_the_tolerance_does_not_change_the_text():
     assert a == b
 
 
-def test_tables_do_not_depend_on_wcwidth():
-    """tabulate pads by display width only when wcwidth is importable (an undeclared package):
-    the report must be the same bytes with and without it."""
-    code = ("import sys\n{block}\nfrom tests.test_report_format import _results\n"
-            "from spine_ref.report import markdown\n"
-            "sys.stdout.buffer.write(markdown(*_results()).encode())\n")
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    outs = [subprocess.run([sys.executable, "-c", code.format(block=block)], cwd=ROOT, env=env,
-                           capture_output=True, check=True, timeout=300).stdout
-            for block in ("sys.modules['wcwidth'] = None", "")]
-    assert outs[0] == outs[1] and "θ̇" in outs[0].decode()
+def test_tables_do_not_depend_on_wcwidth(monkeypatch):
+    """tabulate pads by display width only when wcwidth is importable (an undeclared package;
+    tabulate.WIDE_CHARS_MODE says whether it is): the report must be the same bytes either way."""
+    import tabulate
+
+    texts = []
+    for mode in (True, False):
+        monkeypatch.setattr(tabulate, "WIDE_CHARS_MODE", mode)
+        texts.append(markdown(*_results()))
+    assert texts[0] == texts[1] and "θ̇" in texts[0]
 
 
 def _verify(args, cwd, seed):
@@ -111,18 +110,19 @@ def _verify(args, cwd, seed):
 
 def test_verify_twice_gives_the_same_bytes(tmp_path):
     """Two processes (different hash seeds, > 2 s apart: zip times have 2 s resolution) write the
-    same VERIFICATION.md and verification_report.xlsx; an overlapping subset prints the shared
-    task's section identically."""
+    same VERIFICATION.md and verification_report.xlsx; an overlapping subset (run in this process)
+    prints the shared task's section identically."""
     r1 = _verify(["--only", "1.1", "4.1", "--out", "a"], tmp_path, 1)
     time.sleep(2.2)
     r2 = _verify(["--only", "4.1", "1.1", "--out", "b"], tmp_path, 2)   # thesis order anyway
-    r3 = _verify(["--only", "4.1", "5.1", "--out", "c"], tmp_path, 3)
-    for r in (r1, r2, r3):
+    for r in (r1, r2):
         assert r.returncode == 0, r.stderr
     for name in ("VERIFICATION.md", "verification_report.xlsx"):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
     info = (tmp_path / "a" / "VERIFICATION.run.json").read_text()
     assert platform.python_version() in info and '"4.1"' in info
+    # an overlapping subset, run here in this process: task 4.1 printed identically
+    write_report(run_all(only=["4.1", "5.1"]), all_tasks(), tmp_path / "c")
 
     def section(p, tid):
         text = (p / "VERIFICATION.md").read_text(encoding="utf-8")

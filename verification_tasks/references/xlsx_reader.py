@@ -41,8 +41,8 @@ def _text(el) -> str:
 
 
 #: the most this reader inflates from one workbook, bytes: the shipped spreadsheets are ~100 KB
-#: uncompressed, so 256 MiB refuses only a zip bomb
-MAX_UNCOMPRESSED = 256 << 20
+#: uncompressed, so 64 MiB refuses only a zip bomb
+MAX_UNCOMPRESSED = 64 << 20
 
 
 def read_sheets(path) -> dict[str, dict[tuple[int, int], object]]:
