@@ -1,6 +1,6 @@
 """Golden arrays: the outputs of every implemented task at the verification inputs, with provenance.
 
-``golden/task_<id>.npz`` + ``golden/manifest.json`` (generating command, package and library
+``verification_tasks/golden/task_<id>.npz`` + ``verification_tasks/golden/manifest.json`` (generating command, package and library
 versions, SHA-256 of the inputs and of each file). Goldens only guard against *change*; the
 correctness of the numbers is established by each task's independent reference. Regenerating is an
 explicit command (``spine-ref golden --regenerate``) that prints what changed; tests never write.
@@ -13,11 +13,12 @@ from pathlib import Path
 
 import numpy as np
 
+from verification_tasks.inputs import GOLDEN_DIR
+
 from .oracle import (inputs_hash, load_arrays, resolve_only, save_arrays, sha256, task_file_stem,
                      versions)
 from .report import atomic_write
 
-GOLDEN_DIR = Path(__file__).resolve().parent.parent / "golden"
 MANIFEST = GOLDEN_DIR / "manifest.json"
 
 
@@ -80,7 +81,7 @@ def regenerate(only=None, progress=print) -> list[str]:
         "generated_by": "spine-ref golden --regenerate" + (f" --only {' '.join(only)}" if only else ""),
         "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "versions": versions(), "inputs_sha256": inputs_hash(),
-        "inputs": "golden/Stateo_Pango_Rand.mat (seed in verification_tasks/inputs.py), shipped "
+        "inputs": "verification_tasks/golden/Stateo_Pango_Rand.mat (seed in verification_tasks/inputs.py), shipped "
                   "spreadsheets, verification parameter preset",
         "note": "goldens guard against change only; correctness comes from each task's reference",
     })

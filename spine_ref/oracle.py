@@ -23,8 +23,8 @@ the schema *before* any value (MATLAB's (1, n)/(n, 1) for a vector and (1, 1) fo
 only shapes accepted besides the exact one; nothing is transposed or reshaped otherwise); a missing
 file is "not provided", anything wrong in a file (unreadable, missing/unknown/ill-shaped/non-numeric
 array) fails the task with a one-line reason naming file and array. Expected shapes come from the
-golden arrays (``golden/``), so comparing needs neither an export nor a run of spine_ref's own
-candidate side.
+golden arrays (``verification_tasks/golden/``), so comparing needs neither an export nor a run of
+spine_ref's own candidate side.
 """
 from __future__ import annotations
 

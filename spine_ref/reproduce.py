@@ -1,7 +1,7 @@
 """Reproduce the thesis's published results (issue 7): ``spine-ref reproduce [--readings NAME]``.
 
 Every row of the project's copy of ``published_results.csv`` (``spine_ref/data/``, tested equal to
-``../shared/data/published_results.csv``) is computed under one reading set
+the harness's published transcription ``verification_tasks/references/published/``) is computed under one reading set
 (:mod:`spine_ref.readings`) and compared with the published value:
 
 * *metabolic power* / *total muscle force* rows — the minimum-power optimum of the scenario of the
@@ -643,8 +643,8 @@ def write_report(entries, values, results, rd: Readings, folder: Path, elapsed_s
           f"Written by `spine-ref reproduce --readings {rd.name}`: {len(results)} computations "
           f"taking {compute_s:.0f} s in total (sum of each one's wall time, as first computed; "
           f"this invocation {elapsed_s:.0f} s, cached computations are reused). Published values: "
-          "`spine_ref/data/published_results.csv` "
-          "(equal to `../shared/data/published_results.csv`).", "",
+          "`spine_ref/data/published_results.csv` (equal to the published transcription "
+          "`verification_tasks/references/published/published_results.csv`).", "",
           "Readings different from `spec`: " + (", ".join(f"`{k}` = {v[0]!r}" for k, v in
                                                           diffs.items()) or "none") + ".", "",
           f"**{n_ok} of {len(n_num)} published numbers within tolerance; {q_ok} of {q_all} "

@@ -14,7 +14,8 @@ settings.register_profile("ci", derandomize=True, deadline=None)
 if os.environ.get("CI"):
     settings.load_profile("ci")
 
-_TASKS = Path(__file__).resolve().parent.parent / "verification_tasks" / "thesis_tasks.csv"
+_TASKS = (Path(__file__).resolve().parent.parent / "verification_tasks" / "references" / "published"
+          / "verification_tasks.csv")
 
 
 def _task_ids():

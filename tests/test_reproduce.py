@@ -14,15 +14,18 @@ from spine_ref import reproduce as R
 from spine_ref.errors import SpineRefInputError
 from spine_ref.readings import READING_SETS
 from spine_ref.spine_main import Scenario, scenario_model
+from verification_tasks.references import published_table
 
-SHARED = Path("/work/shared/data/published_results.csv")
+PUBLISHED = published_table("published_results.csv")   # the harness's copy of the thesis's numbers
 HEADER = ["id", "source", "case", "load_N", "q", "b", "Gp", "Gd", "quantity", "value", "unit",
           "note"]
 
 
-@pytest.mark.skipif(not SHARED.is_file(), reason="shared data folder not present")
-def test_project_copy_equals_the_shared_published_table():
-    assert filecmp.cmp(R.PUBLISHED_CSV, SHARED, shallow=False)
+def test_reproduce_input_equals_the_published_table():
+    """reproduce judges against spine_ref/data/published_results.csv (its input); the published
+    transcription is the harness's copy (verification_tasks/references/published/)."""
+    assert R.PUBLISHED_CSV != PUBLISHED
+    assert filecmp.cmp(R.PUBLISHED_CSV, PUBLISHED, shallow=False)
 
 
 def test_published_table_loads_with_every_row():

@@ -9,6 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from spine_ref.errors import SpineRefInputError
+from verification_tasks.references import published_table
 from spine_ref.transform_cholewicki import (ALIGNMENT_ANGLE_DEG, RIB1_SOURCE_ORIGIN_M,
                                             alignment_angle_from_connection_points,
                                             fit_alignment_angle, rotation_axis1, to_body_fixed,
@@ -17,10 +18,7 @@ from spine_ref.transform_cholewicki import (ALIGNMENT_ANGLE_DEG, RIB1_SOURCE_ORI
 pytestmark = [pytest.mark.task_2]
 
 ROOT = Path(__file__).resolve().parent.parent
-SHARED = ROOT.parent / "shared" / "data"
-RIB_CSV = SHARED / "legacy_franklin_rib_points.csv"
-if not RIB_CSV.exists():  # published table outside the repo; the repo keeps an identical copy
-    RIB_CSV = ROOT / "legacy_fixtures" / "legacy_franklin_rib_points.csv"
+RIB_CSV = published_table("legacy_franklin_rib_points.csv")  # Section 3.2.1, the harness's copy
 
 POINTS = ("RIB10", "RIB21", "RIB22")
 

@@ -4,7 +4,7 @@
     python tools/build_spreadsheets.py            # (re)write the .xlsx files
     python tools/build_spreadsheets.py --check    # exit 1 if a committed .xlsx differs from its text
     python tools/build_spreadsheets.py --regenerate-franklin-text
-        # rewrite legacy_fixtures/franklin_musclefile_*.csv from ../shared/data (one-off; see below)
+        # rewrite legacy_fixtures/franklin_musclefile_*.csv from the published tables (one-off)
 
 Workbooks (sheet ← text source, row 1 = the CSV header, one CSV row per spreadsheet row):
 
@@ -41,7 +41,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "spine_ref" / "data"
 LEGACY = ROOT / "legacy_fixtures"
-SHARED = ROOT.parent / "shared" / "data"
+#: the published tables (verification_tasks/references/published/, README.md there)
+PUBLISHED = ROOT / "verification_tasks" / "references" / "published"
 
 WORKBOOKS = {
     DATA / "musclefile_Cholewicki.xlsx": [("paths", DATA / "muscle_paths.csv"),
@@ -137,15 +138,15 @@ def differences(workbook: Path) -> list[str]:
 
 
 # ------------------------------------------------------------------------------------------------
-def regenerate_franklin_text(shared: Path = SHARED) -> None:
+def regenerate_franklin_text(published: Path = PUBLISHED) -> None:
     """Write legacy_fixtures/franklin_musclefile_{paths,coordinates}.csv (see module docstring)."""
     with (DATA / "muscle_paths.csv").open(newline="", encoding="utf-8") as fh:
         paths = list(csv.reader(fh))
     with (DATA / "skeletal_coordinates.csv").open(newline="", encoding="utf-8") as fh:
         coords = list(csv.reader(fh))
-    with (shared / "legacy_franklin_muscle_paths.csv").open(newline="", encoding="utf-8") as fh:
+    with (published / "legacy_franklin_muscle_paths.csv").open(newline="", encoding="utf-8") as fh:
         fr_paths = list(csv.DictReader(fh))
-    with (shared / "legacy_franklin_rib_points.csv").open(newline="", encoding="utf-8") as fh:
+    with (published / "legacy_franklin_rib_points.csv").open(newline="", encoding="utf-8") as fh:
         fr_rib = [r for r in csv.DictReader(fh) if r["source"] == "franklin_inferred"]
 
     header = paths[0]
@@ -189,7 +190,7 @@ def main(argv=None) -> int:
     ap.add_argument("--check", action="store_true",
                     help="compare committed .xlsx cell values with the text; exit 1 on a difference")
     ap.add_argument("--regenerate-franklin-text", action="store_true",
-                    help="rewrite legacy_fixtures/franklin_musclefile_*.csv from ../shared/data")
+                    help="rewrite legacy_fixtures/franklin_musclefile_*.csv from the published tables")
     args = ap.parse_args(argv)
     if args.regenerate_franklin_text:
         regenerate_franklin_text()

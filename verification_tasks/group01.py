@@ -5,13 +5,25 @@ and the inertia of body 0 worked by hand.
 """
 from __future__ import annotations
 
+import csv
 from dataclasses import fields
 
 import numpy as np
 
 from spine_ref import model_parameters as mp
 
+from .references import published_table
 from .registry import check_bool, compare, task
+
+
+def _table_2_1() -> tuple[list[float], list[float], list[float]]:
+    """Spacings L0..L5 (m), masses m0..m5 (kg) and the normal lordosis of bodies 0..6 (°) as
+    published in Table 2-1 (the harness's transcription, parsed with csv here)."""
+    with published_table("segments.csv").open(newline="", encoding="utf-8") as fh:
+        rows = sorted(csv.DictReader(fh), key=lambda r: int(r["body"]))
+    spacing = [float(r["vertebral_spacing_m"]) for r in rows if r["vertebral_spacing_m"]]
+    mass = [float(r["mass_kg"]) for r in rows if r["mass_kg"]]
+    return spacing, mass, [float(r["normal_lordosis_deg"]) for r in rows]
 
 #: SPEC §2, §6 values, typed from the spec (not read from spine_ref).
 SPEC_VALUES = {
@@ -35,7 +47,8 @@ EXACT = "values copied from the same decimal literals: equal to the last bit (0)
 INERTIA_TOL = 1e-16  # |I| ≤ 0.25 kg·m²; a handful of roundings of ~0.25·eps ≈ 5.6e-17 each
 
 
-@task("1.1", reference="SPEC §2/§6 values typed independently of the presets; body-0 inertia worked by hand",
+@task("1.1", reference="SPEC §2/§6 values typed independently of the presets and published Table 2-1 "
+      "(verification_tasks/references/published/segments.csv); body-0 inertia worked by hand",
       kind="hand calculation")
 def outputs_1_1(ctx):
     p = mp.thesis_2022()
@@ -58,6 +71,11 @@ def outputs_1_1(ctx):
 @outputs_1_1.checks
 def checks_1_1(ctx, out):
     ref = np.array(list(SPEC_VALUES.values()), dtype=float)
+    names_all = list(SPEC_VALUES)
+    t21_spacing, t21_mass, t21_lordosis = _table_2_1()
+    thesis = np.asarray(out["thesis_values"], dtype=float)
+    seg = [names_all.index(n) for n in ("L0", "L1", "L2", "L3", "L4", "L5", "m0", "m1", "m2",
+                                        "m3", "m4", "m5")]
     vals = np.asarray(out["verification_values"], dtype=float)
     names = [str(n) for n in out["verification_names"]]
     zero = sorted(n for n, x in zip(names, vals) if x == 0)
@@ -66,6 +84,10 @@ def checks_1_1(ctx, out):
     return [
         compare("thesis preset vs SPEC §2/§6 values", out["thesis_values"], ref, 0.0, EXACT),
         compare("normal lordosis vs SPEC §1", out["thesis_lordosis"], NORMAL_LORDOSIS, 0.0, EXACT),
+        compare("thesis preset L0..L5, m0..m5 vs published Table 2-1 (segments.csv)",
+                thesis[seg], t21_spacing + t21_mass, 0.0, EXACT),
+        compare("normal lordosis vs published Table 2-1 (segments.csv)", out["thesis_lordosis"],
+                t21_lordosis, 0.0, EXACT),
         compare("body-0 inertia vs hand calculation", out["inertia_body0"], HAND_INERTIA_BODY0,
                 INERTIA_TOL, "few roundings of quantities ≤ 0.25 kg·m²"),
         compare("body-0 centre of mass vs hand calculation", out["com_body0"], HAND_COM_BODY0,

@@ -5,13 +5,14 @@ Candidate side: what ``spine_ref.load_musclefile`` reads from the shipped
 ``musclefile_Cholewicki.xlsx`` (coordinates, paths, M).
 Reference side, never the loader:
 
-* 2.1 / 2.3 — the published transcriptions ``../shared/data/skeletal_coordinates.csv`` (Table A-3)
-  and ``muscle_paths.csv`` (Table A-4), parsed with :mod:`csv` here; the repo's text copies in
-  ``spine_ref/data`` must equal them byte for byte (line endings aside);
+* 2.1 / 2.3 — the harness's published transcriptions
+  ``verification_tasks/references/published/skeletal_coordinates.csv`` (Table A-3) and
+  ``muscle_paths.csv`` (Table A-4), parsed with :mod:`csv` here; the port's inputs in
+  ``spine_ref/data`` (the data under test) must equal them byte for byte (line endings aside);
 * 2.2 / 2.4 — Franklin's published data with its errors
   (``legacy_fixtures/franklin_musclefile.xlsx``, read with the independent zip+XML reader) and the
-  thesis's account of the errors (``legacy_franklin_rib_points.csv``,
-  ``legacy_franklin_muscle_paths.csv``, Section 3.2.1, Tables 3-2/3-3);
+  thesis's account of the errors (``published/legacy_franklin_rib_points.csv``,
+  ``published/legacy_franklin_muscle_paths.csv``, Section 3.2.1, Tables 3-2/3-3);
 * 2.5 — the independent zip+XML reader :mod:`verification_tasks.references.xlsx_reader` (standing
   in for the legacy ``muscinput.m``) building M itself.
 """
@@ -23,12 +24,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .references import xlsx_reader
+from spine_ref.load_musclefile import default_musclefile_path
+
+from .references import published_table, xlsx_reader
 from .registry import check, check_bool, compare, task
 
 ROOT = Path(__file__).resolve().parent.parent
-SHARED = ROOT.parent / "shared" / "data"
-REPO_DATA = ROOT / "spine_ref" / "data"
+#: the port's inputs where the port loads them from (beside its musclefile_Cholewicki.xlsx)
+REPO_DATA = default_musclefile_path().parent
 FRANKLIN_XLSX = ROOT / "legacy_fixtures" / "franklin_musclefile.xlsx"
 
 SHIFTED = ("ParsL4", "ParsL3", "ParsL2", "ParsL1", "IlioLum", "LongTP", "LongTL5", "LongTL4",
@@ -41,15 +44,10 @@ PCSA_SUM_TOL = 90 * 2.2e-16 * 340  # ≤ 90 additions, each rounding ≤ eps·|p
 
 
 def _published(name: str) -> tuple[Path, str]:
-    """Path of a published table: ../shared/data if present, else the repo copy (noted)."""
-    p = SHARED / name
-    if p.exists():
-        return p, f"reference ../shared/data/{name}"
-    for d in (REPO_DATA, ROOT / "legacy_fixtures"):
-        if (d / name).exists():
-            return d / name, (f"../shared/data absent: reference = repo copy "
-                              f"{(d / name).relative_to(ROOT)}")
-    raise FileNotFoundError(f"published table {name} found neither in ../shared/data nor in the repo")
+    """Path of a published table (the harness's copy, never the port's inputs under test) and
+    the note naming it by its path in the repository."""
+    p = published_table(name)
+    return p, f"reference {p.relative_to(ROOT).as_posix()}"
 
 
 def _read_csv(path: Path) -> list[dict]:
@@ -102,8 +100,9 @@ def _mirror_checks(names, xyz, bodies, what) -> list:
 
 
 # ---------------------------------------------------------------------------------------------
-@task("2.1", reference="published Table A-3 transcription (../shared/data/skeletal_coordinates.csv) "
-      "parsed with csv; repo text copy must equal it", kind="legacy data")
+@task("2.1", reference="published Table A-3 transcription (verification_tasks/references/published/"
+      "skeletal_coordinates.csv) parsed with csv; the port's input copy must equal it",
+      kind="legacy data")
 def outputs_2_1(ctx):
     return _musclefile_outputs(ctx)
 
@@ -157,7 +156,7 @@ def checks_2_1(ctx, out):
     cand = xyz[order] if ok_names else xyz
     cand_b = bodies[order] if ok_names else bodies
     res = [
-        check_bool("repo text copy spine_ref/data/skeletal_coordinates.csv equals the published one",
+        check_bool("port input spine_ref/data/skeletal_coordinates.csv equals the published one",
                    _same_text(REPO_DATA / "skeletal_coordinates.csv", ref_path), note),
         check_bool("same 242 point names in the spreadsheet as in the published table",
                    ok_names and len(ref_names) == 242,
@@ -245,8 +244,8 @@ def checks_2_2(ctx, out):
 
 
 # ---------------------------------------------------------------------------------------------
-@task("2.3", reference="published Table A-4 transcription (../shared/data/muscle_paths.csv) parsed "
-      "with csv; repo text copy must equal it", kind="legacy data")
+@task("2.3", reference="published Table A-4 transcription (verification_tasks/references/published/"
+      "muscle_paths.csv) parsed with csv; the port's input copy must equal it", kind="legacy data")
 def outputs_2_3(ctx):
     return _musclefile_outputs(ctx)
 
@@ -277,7 +276,7 @@ def checks_2_3(ctx, out):
             M_ref[i, 1 + 4 * sl:5 + 4 * sl] = coords[name] if name in coords else np.nan
         M_ref[i, 33] = ref_pcsa[n]
     res = [
-        check_bool("repo text copy spine_ref/data/muscle_paths.csv equals the published one",
+        check_bool("port input spine_ref/data/muscle_paths.csv equals the published one",
                    _same_text(REPO_DATA / "muscle_paths.csv", ref_path), note),
         check_bool("same muscles in the same order as the published table", names == ref_names,
                    f"{len(names)} vs {len(ref_names)}"),
@@ -352,8 +351,6 @@ def outputs_2_5(ctx):
 
 @outputs_2_5.checks
 def checks_2_5(ctx, out):
-    from spine_ref.load_musclefile import default_musclefile_path  # only to locate the file
-
     names, M_ref = xlsx_reader.legacy_M(default_musclefile_path())
     return [
         check_bool("same muscle names in the same order", [str(n) for n in out["muscle_names"]]

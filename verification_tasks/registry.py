@@ -9,7 +9,8 @@ One registry feeds pytest (``tests/test_verification_tasks.py``) and the report
   independently of the code under test and compares ``out`` with it.
 
 The thesis facts (purpose, MATLAB files, variables, verdict, reported error) come from
-``thesis_tasks.csv`` (a copy of ``shared/data/verification_tasks.csv``); tasks without code are
+``references/published/verification_tasks.csv`` (the thesis's task table, Table 3-1 and Sections
+3.1–3.16; provenance in the README.md beside it); tasks without code are
 reported "not implemented", never as passed.
 """
 from __future__ import annotations
@@ -113,7 +114,7 @@ class Context:
 
     ``params`` — the verification parameter set; ``model`` — the Model built from it and the
     shipped spreadsheets; ``stateo`` (36,), ``pango`` (18,) — the stored random inputs
-    (``golden/Stateo_Pango_Rand.mat``); ``memo(key, fn)`` caches shared expensive work.
+    (``verification_tasks/golden/Stateo_Pango_Rand.mat``); ``memo(key, fn)`` caches shared expensive work.
     """
 
     def __init__(self, progress: Callable[[str], None] | None = None):
@@ -319,7 +320,8 @@ def task(task_id: str, *, reference: str, kind: str, legacy_failure: str | None 
 def thesis_rows() -> dict[str, dict]:
     global _THESIS
     if _THESIS is None:
-        path = resources.files("verification_tasks").joinpath("thesis_tasks.csv")
+        path = resources.files("verification_tasks").joinpath("references", "published",
+                                                             "verification_tasks.csv")
         with path.open(newline="", encoding="utf-8") as fh:
             _THESIS = {row["task"]: row for row in csv.DictReader(fh)}
     return _THESIS

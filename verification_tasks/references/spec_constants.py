@@ -11,9 +11,10 @@ from __future__ import annotations
 import csv
 import math
 from functools import lru_cache
-from importlib import resources
 
 import numpy as np
+
+from . import published_table
 
 #: SPEC §7: fmax = 46 N/cm² × PCSA.
 SPECIFIC_TENSION_N_PER_CM2 = 46.0
@@ -31,13 +32,13 @@ MIN_REFLEX_DELAY_S = 0.06
 
 @lru_cache(maxsize=1)
 def _pcsa_table() -> dict[str, float]:
-    with resources.files("spine_ref").joinpath("data", "muscle_paths.csv").open(
-            newline="", encoding="utf-8") as fh:
+    with published_table("muscle_paths.csv").open(newline="", encoding="utf-8") as fh:
         return {r["muscle"]: float(r["pcsa_cm2"]) for r in csv.DictReader(fh)}
 
 
 def pcsa_cm2(names) -> np.ndarray:
-    """PCSA (cm²) per muscle name, from the text transcription of Table A-4 (csv module)."""
+    """PCSA (cm²) per muscle name, from the published transcription of Table A-4 (csv module;
+    the harness's copy, not the port's input)."""
     t = _pcsa_table()
     return np.array([t[str(n)] for n in names])
 

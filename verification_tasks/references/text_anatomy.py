@@ -1,14 +1,16 @@
-"""Muscle paths read straight from the repo's text transcription (``spine_ref/data/*.csv``) with the
-csv module, in geometric order origin → node1 … → terminal (SPEC §3) — no spreadsheet, no M layout,
+"""Muscle paths read straight from the published transcriptions of Tables A-3/A-4
+(``verification_tasks/references/published/*.csv``, not the port's input copies) with the csv
+module, in geometric order origin → node1 … → terminal (SPEC §3) — no spreadsheet, no M layout,
 no spine_ref loader. Used as the independent side of tasks 6.1 and 7.1."""
 from __future__ import annotations
 
 import csv
-from importlib import resources
+
+from . import published_table
 
 
 def _rows(name):
-    with resources.files("spine_ref").joinpath("data", name).open(newline="", encoding="utf-8") as fh:
+    with published_table(name).open(newline="", encoding="utf-8") as fh:
         return list(csv.DictReader(fh))
 
 
