@@ -37,7 +37,8 @@ def cmd_verify(args) -> int:
     only = resolve_only(args.only)   # an unknown id is an error before anything runs or is written
     if getattr(args, "candidate", None):
         return _compare_and_report(args.candidate, only, args.out, args.markdown, args.xlsx,
-                                   allow_missing=getattr(args, "allow_missing", False))
+                                   allow_missing=getattr(args, "allow_missing", False),
+                                   command="spine-ref verify --candidate")
     out = _check_report_destination(args.out, args.markdown, args.xlsx)
     tasks = all_tasks()
     results = run_all(only=only, candidate=None, progress=_progress)
@@ -74,9 +75,11 @@ def _why(r) -> str:
     return f"{c.name}: error {c.error:.3g} > tol {c.tol:.3g}{more}"
 
 
-def _compare_and_report(directory, only, out, markdown, xlsx, *, allow_missing=False) -> int:
+def _compare_and_report(directory, only, out, markdown, xlsx, *, allow_missing=False,
+                        command="spine-ref oracle compare") -> int:
     """Compare a candidate directory (spine_ref.oracle.compare), write the report, print one line
-    per task that did not pass and the summary; exit status from oracle.verdict."""
+    per task that did not pass and the summary; exit status from oracle.verdict. ``command``:
+    the command as the user typed it, up to the directory (the report's title names it)."""
     from verification_tasks.registry import all_tasks
 
     from . import oracle
@@ -95,7 +98,10 @@ def _compare_and_report(directory, only, out, markdown, xlsx, *, allow_missing=F
         name += f"; files of no known task ignored: {', '.join(stray)}"
     tasks = all_tasks()
     outd = Path(out)
-    md = write_markdown(results, tasks, outd / markdown, candidate=name)
+    typed = " ".join([command, str(directory)] + (["--only", *only] if only else [])
+                     + (["--allow-missing"] if allow_missing else []))
+    md = write_markdown(results, tasks, outd / markdown, candidate=name,
+                        title="Comparison of a candidate implementation", command=typed)
     xl = write_xlsx(results, tasks, outd / xlsx, candidate=name)
     for r in results:
         if not r.ok and not (allow_missing and r.status == oracle.NOT_PROVIDED):
