@@ -23,6 +23,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from . import opensim_log
+
 
 def _progress(msg: str):
     print(msg, file=sys.stderr, flush=True)
@@ -280,6 +282,20 @@ def cmd_sweep(args) -> int:
     return 0 if run.complete else 2
 
 
+_VERBOSE_HELP = ("show third-party log lines (OpenSim's [info]) and keep OpenSim's log in "
+                 "opensim.log of the --out folder (default: warnings only, no log file)")
+
+
+def _opensim_log_to_out(fn):
+    """The command ``fn`` with OpenSim's log as ``--verbose`` asks (spine_ref.opensim_log)."""
+    def run(args):
+        if not getattr(args, "verbose", False):
+            return fn(args)
+        with opensim_log.verbose(args.out):
+            return fn(args)
+    return run
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="spine-ref", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -295,7 +311,8 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--allow-missing", action="store_true",
                    help="(with --candidate) a partial candidate: tasks without files are reported "
                         "'not provided' and do not make the exit status non-zero")
-    v.set_defaults(fn=cmd_verify)
+    v.add_argument("--verbose", action="store_true", help=_VERBOSE_HELP)
+    v.set_defaults(fn=_opensim_log_to_out(cmd_verify))
 
     r = sub.add_parser("run", help="run one scenario", epilog=_exit_codes_help(),
                        formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -385,7 +402,8 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--allow-missing", action="store_true",
                    help="(compare) a partial candidate: tasks without files are 'not provided' "
                         "and do not fail the run (the report says so)")
-    o.set_defaults(fn=cmd_oracle)
+    o.add_argument("--verbose", action="store_true", help=_VERBOSE_HELP)
+    o.set_defaults(fn=_opensim_log_to_out(cmd_oracle))
 
     e = sub.add_parser("export-osim", help="write the scenario's model as an OpenSim .osim file "
                        "(+ its optimal activations as controls/states .sto)")

@@ -60,6 +60,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import SpineRefInputError
+from .opensim_log import import_opensim
 
 #: OpenSim body names of bodies 0..6 (the port's body indices).
 BODY_NAMES = ("body0", "L1", "L2", "L3", "L4", "L5", "pelvis")
@@ -169,7 +170,7 @@ def _load_forces(model):
 def build_osim_model(model, alpha=None, *, name: str = "spine_ref_trunk"):
     """The ``opensim.Model`` of ``model`` (see the module docstring). ``alpha`` (90,) in [0, 1]:
     optional activations, added as a PrescribedController with constant controls."""
-    import opensim as osim
+    osim = import_opensim()
 
     p = model.params
     lam = np.asarray(p.lordosis_rad, float)
@@ -299,7 +300,7 @@ def _check_destination(path) -> Path:
 def export_osim(path, model, alpha=None, *, name: str = "spine_ref_trunk") -> ExportedFiles:
     """Write ``model`` (a Model) as an OpenSim model to ``path`` (``.osim``), atomically. With
     ``alpha`` (90,) also ``<stem>_controls.sto`` and ``<stem>_states.sto`` beside it."""
-    import opensim as osim
+    osim = import_opensim()
 
     from .report import atomic_write
 

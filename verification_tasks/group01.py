@@ -85,7 +85,7 @@ def checks_1_1(ctx, out):
         compare("thesis preset vs SPEC §2/§6 values", out["thesis_values"], ref, 0.0, EXACT),
         compare("normal lordosis vs SPEC §1", out["thesis_lordosis"], NORMAL_LORDOSIS, 0.0, EXACT),
         compare("thesis preset L0..L5, m0..m5 vs published Table 2-1 (segments.csv)",
-                thesis[seg], t21_spacing + t21_mass, 0.0, EXACT),
+                thesis[seg], t21_spacing + t21_mass, 0.0, EXACT, of=("thesis_values", seg)),
         compare("normal lordosis vs published Table 2-1 (segments.csv)", out["thesis_lordosis"],
                 t21_lordosis, 0.0, EXACT),
         compare("body-0 inertia vs hand calculation", out["inertia_body0"], HAND_INERTIA_BODY0,

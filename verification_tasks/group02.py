@@ -163,9 +163,10 @@ def checks_2_1(ctx, out):
                    f"{len(names)} in spreadsheet, {len(ref_names)} published; "
                    f"missing {sorted(set(ref_names) - set(names))[:5]}, "
                    f"extra {sorted(set(names) - set(ref_names))[:5]}"),
-        compare("x, y, z of every point vs published Table A-3", cand, ref_xyz, 0.0, EXACT),
+        compare("x, y, z of every point vs published Table A-3", cand, ref_xyz, 0.0, EXACT,
+                of=("point_xyz_m", np.s_[order]) if ok_names else None),
         compare("body of every point vs published Table A-3", cand_b, ref_body, 0.0,
-                "small integers, exact"),
+                "small integers, exact", of=("point_body", np.s_[order]) if ok_names else None),
     ]
     res += _mirror_checks(names, xyz, bodies, "spreadsheet coordinates")
     res += _common_checks(out, rows, note)

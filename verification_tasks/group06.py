@@ -37,7 +37,8 @@ def checks_6_1(ctx, out):
         point_cols[1 + 4 * s:4 + 4 * s] = True
     return [
         compare("Ma points vs independent rotation", Ma[:, point_cols], ref[:, point_cols], TOL_MA,
-                "R·p + O with |p| ≤ 0.35 m, |O| ≤ 0.8 m: ≲ 40 ulp"),
+                "R·p + O with |p| ≤ 0.35 m, |O| ≤ 0.8 m: ≲ 40 ulp", of=("Ma", np.s_[:, point_cols])),
         compare("Ma non-point columns (count, bodies, PCSA, tendon) unchanged",
-                Ma[:, ~point_cols], np.nan_to_num(ref[:, ~point_cols]), 0.0, "copied, not computed"),
+                Ma[:, ~point_cols], np.nan_to_num(ref[:, ~point_cols]), 0.0, "copied, not computed",
+                of=("Ma", np.s_[:, ~point_cols])),
     ]

@@ -60,9 +60,9 @@ def checks_7_1(ctx, out):
                 "≤ 7 segment norms of ≤ 0.8 m differences"),
         compare("MV vs complex-step dML/dt", out["MV"], MV_ref, TOL_MV, "≤ 7 segment rates ≲ 1 m/s"),
         compare("left ML = right ML at a sagittal posture", MLs[left], MLs[right], TOL_ML,
-                "mirror images: same operations on x-negated inputs"),
+                "mirror images: same operations on x-negated inputs", of=("ML_sagittal", left)),
         compare("left MV = right MV at a sagittal posture", MVs[left], MVs[right], TOL_MV,
-                "mirror images"),
+                "mirror images", of=("MV_sagittal", left)),
         *opensim_checks_7_1(ctx, out),   # third-party engine: OpenSim's own path geometry
     ]
 

@@ -16,6 +16,7 @@ reported "not implemented", never as passed.
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import csv
 import math
 import signal
@@ -64,11 +65,71 @@ class CheckResult:
                 "relative": self.relative, "logical": self.logical}
 
 
+#: the candidate's arrays of the task whose checks are running (name → array; set by
+#: :func:`evaluate`), so that :func:`compare` can say where in the candidate's OWN array the
+#: largest error sits, not in the slice or copy a check compares
+_CANDIDATE: contextvars.ContextVar = contextvars.ContextVar("candidate_arrays", default=None)
+
+
+def _index_text(idx: tuple, shape: tuple) -> str:
+    one = ", ".join(str(i + 1) for i in idx)
+    zero = ", ".join(str(i) for i in idx)
+    size = "×".join(str(n) for n in shape) or "scalar"
+    return f"({one}) of {size} (1-based; 0-based [{zero}])"
+
+
+def _address(a: np.ndarray, idx: tuple) -> int:
+    return a.ctypes.data + sum(int(i) * int(s) for i, s in zip(idx, a.strides))
+
+
+def _own_index(candidate, c: np.ndarray, k: int, of) -> tuple[str, tuple, tuple] | None:
+    """(name, index, shape) of element ``k`` (flat, row-major) of the compared array ``c`` in
+    the candidate's own array: the array itself, a view of it (slice, reshape: found through
+    its memory), or ``of = (name, selector)`` — the array ``name`` indexed by ``selector`` (a mask
+    or an index array, i.e. a copy) is what the check compares."""
+    arrays = _CANDIDATE.get()
+    if not arrays:
+        return None
+    if of is not None:
+        name, sel = of
+        try:
+            shape = np.shape(arrays[name])
+            flat = int(np.arange(int(np.prod(shape))).reshape(shape)[sel].ravel()[k])
+        except (KeyError, IndexError, ValueError):    # a candidate of another shape: unnamed
+            return None
+        return name, tuple(int(i) for i in np.unravel_index(flat, shape)), shape
+    idx_c = tuple(int(i) for i in np.unravel_index(k, c.shape))
+    for name, a in arrays.items():
+        if not isinstance(a, np.ndarray):
+            continue
+        if a is candidate or a is c:
+            return name, idx_c, a.shape
+        if (a.size and a.dtype == c.dtype and a.flags.c_contiguous
+                and c.base is not None and np.may_share_memory(a, c)):
+            off = _address(c, idx_c) - a.ctypes.data
+            if 0 <= off < a.nbytes and off % a.itemsize == 0:
+                flat = off // a.itemsize
+                return name, tuple(int(i) for i in np.unravel_index(flat, a.shape)), a.shape
+    return None
+
+
+def _largest_at(candidate, c: np.ndarray, k: int, of) -> str:
+    own = _own_index(candidate, c, k, of)
+    if own is not None:
+        name, idx, shape = own
+        return f"largest at {name}{_index_text(idx, shape)}"
+    idx = tuple(int(i) for i in np.unravel_index(k, c.shape))
+    return f"largest at {_index_text(idx, c.shape)} of the compared array"
+
+
 def compare(name: str, candidate, reference, tol: float, tol_reason: str, *,
-            rel: bool = False, detail: str = "") -> CheckResult:
+            rel: bool = False, detail: str = "", of: tuple | None = None) -> CheckResult:
     """Largest absolute (or, with ``rel``, relative to max|reference|) error of ``candidate``
     against ``reference``. A shape mismatch, a missing array or a NaN is a failed check with the
-    reason in ``detail`` — never an exception."""
+    reason in ``detail`` — never an exception. The detail names the largest error's place in the
+    candidate's own output array, 1-based (MATLAB's) with the 0-based beside it: found by
+    itself when ``candidate`` is an output array or a view of one; ``of = (name, selector)``
+    when the check compares ``out[name][selector]`` (a copy: mask or index array)."""
     try:
         c = np.asarray(candidate, dtype=float)
         r = np.asarray(reference, dtype=float)
@@ -89,8 +150,7 @@ def compare(name: str, candidate, reference, tol: float, tol_reason: str, *,
     if rel:
         scale = float(np.abs(r).max()) or 1.0
         err = err / scale
-    where = np.unravel_index(int(diff.argmax()), diff.shape)
-    d = detail or f"largest at index {tuple(int(i) for i in where)} of shape {c.shape}"
+    d = detail or _largest_at(candidate, c, int(diff.argmax()), of)
     return CheckResult(name, err, tol, tol_reason, bool(err <= tol), d, rel)
 
 
@@ -376,7 +436,11 @@ def evaluate(t: Task, ctx: Context, outputs: dict | None = None,
     try:
         with time_limit(budget):
             out = t.outputs_fn(ctx) if outputs is None else outputs
-            checks = list(t.checks_fn(ctx, out))
+            token = _CANDIDATE.set(out)
+            try:
+                checks = list(t.checks_fn(ctx, out))
+            finally:
+                _CANDIDATE.reset(token)
     except TaskTimeout as exc:
         dt = time.perf_counter() - t0
         where = [f for f in traceback.extract_tb(exc.__traceback__) if f.name != "_alarm"][-3:]

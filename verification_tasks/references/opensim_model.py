@@ -36,6 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
+from spine_ref.opensim_log import import_opensim
+
 from .opensim_paths import BODY_NAMES, EPS, joint_coordinates
 
 _AXES = "xyz"
@@ -57,7 +59,7 @@ class ExportedOsim:
     the order body 0 (x, y, z) … body 5; ``mob`` maps them to Simbody's mobility indices."""
 
     def __init__(self, path, params):
-        import opensim as osim
+        osim = import_opensim()
 
         self.osim = osim
         self.params = params
@@ -496,7 +498,7 @@ def forward_drift(times=(0.5, 1.0, 2.0)):
     """[(t, max |q_osim|)]: OpenSim forward simulation (Manager, accuracy 1e-8) of the exported
     thesis scenario (normal lordosis, 200 N, one-start optimum as PrescribedController) from the
     reference posture — in equilibrium, but without the muscles' short-range stiffness."""
-    import opensim as osim
+    osim = import_opensim()
 
     from spine_ref.optimize import optimize
     from spine_ref.spine_main import Scenario, build_problem, scenario_model

@@ -31,6 +31,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from spine_ref.opensim_log import import_opensim
+
 from .text_anatomy import paths as text_paths
 
 EPS = np.finfo(float).eps
@@ -123,7 +125,7 @@ class OsimSpine:
     """An OpenSim Model of the chain plus its working State. ``names`` the muscles in order."""
 
     def __init__(self, params, muscle_file=None):
-        import opensim as osim
+        osim = import_opensim()
 
         self.params = params
         mp = _muscle_paths(muscle_file)
