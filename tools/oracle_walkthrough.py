@@ -38,10 +38,9 @@ def run(cmd: str, cwd: Path) -> tuple[str, int]:
     elif argv[0] == "python":
         argv[0] = sys.executable
     p = subprocess.run(argv, cwd=cwd, env=env, capture_output=True, text=True)
-    # OpenSim's C++ logger prints "[info] Loaded model ... /tmp/<random>/model.osim" to stdout
-    # (task 7.1's third-party check): dropped, as the README text says
-    out = "\n".join(ln for ln in p.stdout.splitlines() if not ln.startswith("[info]"))
-    return out.rstrip("\n"), p.returncode
+    # pasted as printed: OpenSim's "[info]" lines stay off stdout without --verbose
+    # (spine_ref.opensim_log), so none is filtered here
+    return p.stdout.rstrip("\n"), p.returncode
 
 
 def shell(cmd: str, cwd: Path) -> str:
@@ -223,7 +222,7 @@ unknown or missing array or an unreadable file fails its task with a one-line re
 status is non-zero unless every requested task passed. Conventions and the name map are in
 [docs/oracle.md](docs/oracle.md), every task's arrays in [docs/oracle_tasks.md](docs/oracle_tasks.md).
 The commands below were run by `python tools/oracle_walkthrough.py`, which pasted their output
-(OpenSim's `[info]` log lines, printed by task 7.1's third-party check, left out).
+as printed.
 """
 
 if __name__ == "__main__":

@@ -261,8 +261,10 @@ DECLARATIONS: dict[str, TaskInputs] = {
                        _A("dO", "m/s", "[body 0..6, axis 1..3]", "x")), _in_stateo),
     "6.1": TaskInputs("verification", "rotated anatomy at Stateo",
                       (_A("Ma", "mixed", "[muscle, column 0..34]", "x; M of the muscle file",
-                          "M with every point p of body b replaced by R_b*p + O_b (in N); other "
-                          "columns copied. " + M_LAYOUT),), _in_stateo),
+                          "M with every point p of body b replaced by R_b*p + O_b (in N) for the "
+                          "k used point slots of each row (k = col 0); the unused slots stay 0 "
+                          "(not transformed: R_b*0 + O_b would not be 0); other columns copied. "
+                          + M_LAYOUT),), _in_stateo),
     "7.1": TaskInputs("verification", "muscle lengths and velocities (polyline through the points "
                       "in geometric order) at Stateo and at its sagittal part",
                       (_A("ML", "m", "[muscle]", "x"), _A("MV", "m/s", "[muscle]", "x"),
