@@ -543,7 +543,7 @@ def compare(directory, *, only=None, progress=print, ctx=None):
             checks = [check_bool(p, False) for p in problems]
             results.append(TaskResult(t.id, FAIL, checks, message="\n".join(problems)))
             continue
-        res = evaluate(t, ctx, arrays)
+        res = evaluate(t, ctx, arrays, names=name_map(arrays))   # the details name its arrays
         res.message = (res.message + f"\ncandidate file(s): {', '.join(f.name for f in files)}").strip()
         results.append(res)
     return results

@@ -26,9 +26,10 @@ def _hook(event, args):
 
 
 #: the tasks of the representative run: data import and its published tables (1.1, 2.x), the
-#: verification inputs and golden shapes (4.1, 6.1 via the oracle), the load file (8.1)
-VERIFY_TASKS = ["1.1", "2.1", "2.2", "2.3", "2.4", "2.5", "4.1", "6.1", "8.1"]
-ORACLE_TASKS = ["4.1", "6.1", "8.1"]
+#: verification inputs and golden shapes (4.1, 6.1 via the oracle), the text paths and OpenSim
+#: (7.1), the load file (8.1)
+VERIFY_TASKS = ["1.1", "2.1", "2.2", "2.3", "2.4", "2.5", "4.1", "6.1", "7.1", "8.1"]
+ORACLE_TASKS = ["4.1", "6.1", "7.1", "8.1"]
 
 
 def main(out_json: str, workdir: str) -> int:

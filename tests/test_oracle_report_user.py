@@ -53,6 +53,23 @@ def test_largest_error_is_located_in_the_candidates_own_Ma_1_based(tmp_path):
     assert c.detail == "largest at Ma(14, 10) of 90×35 (1-based; 0-based [13, 9])", c.detail
 
 
+def test_largest_error_names_the_array_as_the_candidates_file_does(tmp_path):
+    """13.1's ``mass_at_0.1m`` is ``mass_at_0p1m`` in the candidate's file: the detail uses the
+    candidate's name."""
+    def bump(a):
+        a["mass_at_0.1m"] = np.array(a["mass_at_0.1m"], dtype=float)
+        a["mass_at_0.1m"][4] *= 1.01
+
+    d = _candidate_dir(tmp_path, "13.1", bump)
+    arrays = dict(oracle.load_arrays(d / "task_13_1.npz"))
+    arrays = {oracle.matlab_name(k): v for k, v in arrays.items()}
+    oracle.save_arrays(d / "task_13_1.npz", arrays, "npz")
+    (r,) = oracle.compare(d, only=["13.1"], progress=lambda m: None, ctx=Context())
+    c = next(c for c in r.checks if c.name.startswith("hand: masses at x0 = 0.1 m"))
+    assert not c.passed
+    assert c.detail.startswith("largest at mass_at_0p1m(5) of 90 (1-based; 0-based [4])"), c.detail
+
+
 def test_compare_finds_a_view_of_an_output_array_by_itself():
     """A check comparing a slice (a view) of an output array: the place is the array's own."""
     M = np.zeros((90, 35))

@@ -123,6 +123,12 @@ def test_representative_run_opens_nothing_outside_the_repository(probe):
     assert str(group02.REPO_DATA / "skeletal_coordinates.csv") in opened
 
 
+def test_representative_run_writes_only_what_was_asked_into_the_current_folder(probe):
+    """The report, the export and the comparison report, each where its flag said; nothing else
+    (before issue 17 OpenSim's opensim.log appeared here from task 7.1)."""
+    assert sorted(p.name for p in Path(probe["work"]).iterdir()) == ["compare", "export", "report"]
+
+
 def test_the_outside_rule_flags_a_path_beside_the_repository(probe):
     """The judge itself can fail: a read of the old data folder beside the repository is caught."""
     fake = dict(probe, opened=probe["opened"] + [str(ROOT.parent / "shared" / "data" / "x.csv")])

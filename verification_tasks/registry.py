@@ -69,6 +69,9 @@ class CheckResult:
 #: :func:`evaluate`), so that :func:`compare` can say where in the candidate's OWN array the
 #: largest error sits, not in the slice or copy a check compares
 _CANDIDATE: contextvars.ContextVar = contextvars.ContextVar("candidate_arrays", default=None)
+#: the names the candidate gave those arrays (registry name → its name, e.g. the MATLAB names of
+#: an oracle candidate: ``mass_at_0.1m`` → ``mass_at_0p1m``); None = the registry names
+_NAMES: contextvars.ContextVar = contextvars.ContextVar("candidate_names", default=None)
 
 
 def _index_text(idx: tuple, shape: tuple) -> str:
@@ -99,11 +102,12 @@ def _own_index(candidate, c: np.ndarray, k: int, of) -> tuple[str, tuple, tuple]
             return None
         return name, tuple(int(i) for i in np.unravel_index(flat, shape)), shape
     idx_c = tuple(int(i) for i in np.unravel_index(k, c.shape))
+    for name, a in arrays.items():          # the array itself first (outputs may share memory)
+        if a is candidate or a is c:
+            return name, idx_c, np.shape(a)
     for name, a in arrays.items():
         if not isinstance(a, np.ndarray):
             continue
-        if a is candidate or a is c:
-            return name, idx_c, a.shape
         if (a.size and a.dtype == c.dtype and a.flags.c_contiguous
                 and c.base is not None and np.may_share_memory(a, c)):
             off = _address(c, idx_c) - a.ctypes.data
@@ -117,7 +121,7 @@ def _largest_at(candidate, c: np.ndarray, k: int, of) -> str:
     own = _own_index(candidate, c, k, of)
     if own is not None:
         name, idx, shape = own
-        return f"largest at {name}{_index_text(idx, shape)}"
+        return f"largest at {(_NAMES.get() or {}).get(name, name)}{_index_text(idx, shape)}"
     idx = tuple(int(i) for i in np.unravel_index(k, c.shape))
     return f"largest at {_index_text(idx, c.shape)} of the compared array"
 
@@ -422,9 +426,10 @@ def get_task(task_id: str) -> Task:
 
 
 def evaluate(t: Task, ctx: Context, outputs: dict | None = None,
-             budget_s: float | None = None) -> TaskResult:
+             budget_s: float | None = None, names: dict | None = None) -> TaskResult:
     """Run one task. ``outputs`` = the candidate arrays (default: spine_ref's own, from
-    ``t.outputs_fn``). Exceptions become an ``error`` result carrying the traceback text; so
+    ``t.outputs_fn``); ``names`` = the names the candidate's files give them (for the checks'
+    details). Exceptions become an ``error`` result carrying the traceback text; so
     does running past the task's time budget (``budget_s``, default ``t.budget_s``; ``math.inf``
     for none), with where it was interrupted."""
     if not t.implemented:
@@ -436,11 +441,12 @@ def evaluate(t: Task, ctx: Context, outputs: dict | None = None,
     try:
         with time_limit(budget):
             out = t.outputs_fn(ctx) if outputs is None else outputs
-            token = _CANDIDATE.set(out)
+            token, token_n = _CANDIDATE.set(out), _NAMES.set(names)
             try:
                 checks = list(t.checks_fn(ctx, out))
             finally:
                 _CANDIDATE.reset(token)
+                _NAMES.reset(token_n)
     except TaskTimeout as exc:
         dt = time.perf_counter() - t0
         where = [f for f in traceback.extract_tb(exc.__traceback__) if f.name != "_alarm"][-3:]
