@@ -24,7 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from spine_ref.load_musclefile import default_musclefile_path
+# default_musclefile_path: the checks use spine_ref only to locate its input files
+from spine_ref.load_musclefile import default_musclefile_path, load_musclefile
 
 from .references import published_table, xlsx_reader
 from .registry import check, check_bool, compare, task
@@ -60,8 +61,6 @@ def _same_text(a: Path, b: Path) -> bool:
 
 
 def _musclefile_outputs(ctx) -> dict[str, np.ndarray]:
-    from spine_ref.load_musclefile import load_musclefile
-
     def load():
         mf = load_musclefile()
         pts = np.full((mf.n_muscles, 8), "", dtype=object)

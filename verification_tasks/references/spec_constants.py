@@ -14,7 +14,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from . import published_table
+from . import published_table, text_anatomy
 
 #: SPEC §7: fmax = 46 N/cm² × PCSA.
 SPECIFIC_TENSION_N_PER_CM2 = 46.0
@@ -52,8 +52,6 @@ def rest_lengths(params, names) -> np.ndarray:
     """x0 (m) per muscle name: the text-transcription path measured at θ = 0 with the
     independent legacy kinematics (SPEC §3: the length at the reference posture of the case)."""
     from legacy_fixtures import legacy_kinematics as lk
-
-    from . import text_anatomy
 
     paths = text_anatomy.paths()
     th = np.zeros(18)
