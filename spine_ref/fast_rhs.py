@@ -1,5 +1,5 @@
 """Compiled state derivative f(x) — numba kernels of :func:`spine_ref.spineacc.state_derivative`
-and :func:`spine_ref.spineacc.state_derivative_reflex` (SPEC §1–§7, §10; issue 10).
+and :func:`spine_ref.spineacc.state_derivative_reflex` (docs/model.md §1–§7, §10; issue 10).
 
 The numpy path (spineacc, dynam, rotate_anatomy, generalized_force, ivd_calcs, musclemodel)
 stays the reference: this module computes exactly the same quantities, in the same order of
@@ -7,16 +7,16 @@ operations where it matters, for ONE state (36,) (and a batch loop of the plain 
 explicit loops and no temporaries beyond a few small arrays:
 
 1. kinematics (rotationmatrices, origin_body): R_b = R1(λ_b + q1)·R2(q2)·R3(q3), ω_b = W_b·θ̇_b,
-   O_{b−1} = O_b + L_b·R_b·e3, Ȯ_{b−1} = Ȯ_b + L_b·ω_b × R_b·e3 (SPEC §1, §2);
+   O_{b−1} = O_b + L_b·R_b·e3, Ȯ_{b−1} = Ȯ_b + L_b·ω_b × R_b·e3 (docs/model.md §1, §2);
 2. muscle paths (rotate_anatomy.muscle_geometry): every path point R_b·p + O_b, its velocity
-   ω_b × R_b·p + Ȯ_b, segment lengths, unit vectors, ML, MV (SPEC §3);
+   ω_b × R_b·p + Ȯ_b, segment lengths, unit vectors, ML, MV (docs/model.md §3);
 3. tensions: musclemodel (plain) or musclemodel_r (reflex, on the delayed state's ML, MV; both
-   stiffness scalings, clipping, pushing, constant or series stiffness law) (SPEC §7);
+   stiffness scalings, clipping, pushing, constant or series stiffness law) (docs/model.md §7);
 4. body wrenches of muscles (generalized_force.muscle_wrenches), the load (load_wrenches: dead
    and follower kinds) and the discs (ivd_calcs: planar/twist decomposition, alignment check of
-   task 10.2, moments) (SPEC §4, §6);
+   task 10.2, moments) (docs/model.md §4, §6);
 5. dynamics (dynam.mass_matrix, bias_and_gravity, wrench_to_Q): the closed-form Mm, the
-   Newton–Euler bias Cm, Gm, and Q (SPEC §5);
+   Newton–Euler bias Cm, Gm, and Q (docs/model.md §5);
 6. θ̈ = Mm⁻¹(Q − Cm − Gm) by an in-kernel Cholesky factorisation (Mm is symmetric positive
    definite: it is Σ JᵀMJ of the six rigid bodies with positive masses and inertias).
 

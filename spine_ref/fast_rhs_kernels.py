@@ -1,5 +1,5 @@
 """The compiled pieces of :mod:`spine_ref.fast_rhs` — numba kernels of f(x) for ONE state, with
-explicit loops (SPEC §1–§7, §10; issue 10): kinematics, muscle geometry, discs, loads, muscle
+explicit loops (docs/model.md §1–§7, §10; issue 10): kinematics, muscle geometry, discs, loads, muscle
 wrenches, the dynamics solve, and the two entry kernels :func:`plain_kernel` (f(x), a batch loop)
 and :func:`reflex_kernel` (f(x, x(t−τ))). They read the model from the packed arrays of
 :func:`spine_ref.fast_rhs.pack` (offsets below) and return a status code instead of raising.
@@ -69,7 +69,7 @@ def _check_state(x):
 @_jit
 def _kinematics(fp, x, R, W, om, O, dO):
     """R (7,3,3), W (6,3,3), ω (6,3), O (7,3), Ȯ (7,3) of state x (rotationmatrices,
-    origin_body; SPEC §1, §2)."""
+    origin_body; docs/model.md §1, §2)."""
     for bdy in range(6):
         a = x[3 * bdy] + fp[_LAM + bdy]
         ca, sa = math.cos(a), math.sin(a)
@@ -118,7 +118,7 @@ def _kinematics(fp, x, R, W, om, O, dO):
 
 @_jit
 def _geometry(pts, pbody, seg, n, R, om, O, dO, pos, vel, ML, MV, u, pa):
-    """Muscle path geometry (rotate_anatomy.muscle_geometry; SPEC §3): point positions/velocities
+    """Muscle path geometry (rotate_anatomy.muscle_geometry; docs/model.md §3): point positions/velocities
     (P, 3), per segment unit vector u (S, 3) and start point pa (S, 3); ML, MV (n,). Returns
     False if a segment has zero length (the numpy path gives NaN there)."""
     P = pts.shape[0]
@@ -167,7 +167,7 @@ def _geometry(pts, pbody, seg, n, R, om, O, dO, pos, vel, ML, MV, u, pa):
 
 @_jit
 def _discs(fp, R, om, tau):
-    """Add the disc moments (ivd_calcs, disc_body_moments; SPEC §6) to τ (6, 3). Returns False
+    """Add the disc moments (ivd_calcs, disc_body_moments; docs/model.md §6) to τ (6, 3). Returns False
     if a dummy plane is misaligned beyond the task-10.2 tolerance."""
     P0 = np.empty((3, 3))
     Q = np.empty((3, 3))
@@ -246,7 +246,7 @@ def _discs(fp, R, om, tau):
 
 @_jit
 def _loads(loadf, loadi, R, O, F, tau):
-    """Add the load wrenches (generalized_force.load_wrenches; SPEC §4) to F, τ (6, 3)."""
+    """Add the load wrenches (generalized_force.load_wrenches; docs/model.md §4) to F, τ (6, 3)."""
     for ld in range(loadf.shape[0]):
         b0, b1 = loadi[ld, 0], loadi[ld, 1]
         r = np.empty(3)
@@ -332,7 +332,7 @@ def _cross(a0, a1, a2, b0, b1, b2):
 @_jit
 def _dynamics_solve(fp, x, R, W, om, F, tau, out):
     """θ̈ = Mm⁻¹(Q(F, τ) − Cm − Gm) into out[18:] (dynam.mass_matrix, bias_and_gravity,
-    wrench_to_Q; SPEC §5), Cholesky solve. Returns a status."""
+    wrench_to_Q; docs/model.md §5), Cholesky solve. Returns a status."""
     c = np.empty((6, 3))
     r = np.empty((6, 3))
     E = np.empty((18, 3))
@@ -529,7 +529,7 @@ def plain_kernel(fp, pts, pbody, seg, loadf, loadi, fmax, x0, X, A, q, b, discs,
 def reflex_kernel(fp, pts, pbody, seg, loadf, loadi, fmax, x0, x, xd, alpha0, q, b, Gp, Gd,
                   scale_alpha_t, clip, allow_pushing, law_series, kappa, discs, loads, out):
     """f(x(t), x(t−τ)) of spineacc.state_derivative_reflex for one state into out (36,)
-    (musclemodel_r: reflex activation from the delayed ML, MV; SPEC §7). Returns a status."""
+    (musclemodel_r: reflex activation from the delayed ML, MV; docs/model.md §7). Returns a status."""
     st = _check_state(x)
     if st != OK:
         return st

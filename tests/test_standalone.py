@@ -140,15 +140,18 @@ _BESIDE = re.compile(r"\.\./shared|/work/shared|shared/data|parent\s*/\s*[\"']sh
                      r"|parents\[\d\]\s*/\s*[\"']shared[\"']")
 
 
+_SCAN_EXEMPT = ("tests/test_standalone.py", "tests/test_no_spec_refs.py", "VERIFICATION.md")
+
+
 def test_no_tracked_file_names_a_path_beside_the_repository():
     """Code, tools, docs, reports, ASSUMPTIONS.md, README: no path to ../shared (fails before
     issue 17: group02.py, reproduce.py, tools/build_spreadsheets.py, tests, docs)."""
     hits = []
     for rel in _git("ls-files").splitlines() if (ROOT / ".git").exists() else []:
         p = ROOT / rel
-        # this file names the old forms on purpose; VERIFICATION.md is generated from the code
-        # (scanned here) and checked word for word by the fresh-clone test below
-        if rel in ("tests/test_standalone.py", "VERIFICATION.md") or not p.is_file():
+        # the two guard tests name the old forms on purpose; VERIFICATION.md is generated from
+        # the code (scanned here) and checked word for word by the fresh-clone test below
+        if rel in _SCAN_EXEMPT or not p.is_file():
             continue
         try:
             text = p.read_text(encoding="utf-8")

@@ -1,7 +1,7 @@
 """Muscle paths read straight from the published transcriptions of Tables A-3/A-4
 (``verification_tasks/references/published/*.csv``, not the port's input copies) with the csv
-module, in geometric order origin → node1 … → terminal (SPEC §3) — no spreadsheet, no M layout,
-no spine_ref loader. Used as the independent side of tasks 6.1 and 7.1."""
+module, in geometric order origin → node1 … → terminal (docs/model.md §3) — no spreadsheet, no M
+layout, no spine_ref loader. Used as the independent side of tasks 6.1 and 7.1."""
 from __future__ import annotations
 
 import csv
