@@ -1,10 +1,11 @@
 """OpenSim's log: never in the current folder, never on stdout unless asked.
 
-OpenSim 4.x logs through ``opensim.Logger``: by default ``[info]`` lines on stdout and a file
-``opensim.log`` in the current directory, created at its first message. :func:`import_opensim`
-imports OpenSim and applies the run's setting: the file sink removed and level ``warn`` (its
-warnings and errors still show). ``--verbose`` on the command line (:func:`verbose`) sets level
-``info`` and writes the log to ``opensim.log`` in the command's output folder instead. The setting
+OpenSim 4.x logs through ``opensim.Logger``: by default ``[info]`` lines on stdout (which carries
+only spine_ref's own lines) and a file ``opensim.log`` in the current directory, created at its
+first message. :func:`import_opensim` imports OpenSim and applies the run's setting: the file sink
+removed and the level ``off`` (OpenSim's errors still reach the caller, as Python exceptions).
+``--verbose`` on the command line (:func:`verbose`) sets level ``info`` and writes the log to
+``opensim.log`` in the command's output folder instead. The setting
 travels in two environment variables so that the OpenSim subprocesses of
 ``verification_tasks.references.opensim_model`` (run beside a casadi import) inherit it.
 """
@@ -16,8 +17,8 @@ from pathlib import Path
 
 ENV_LEVEL = "SPINE_REF_OPENSIM_LOG_LEVEL"
 ENV_FILE = "SPINE_REF_OPENSIM_LOG_FILE"
-#: OpenSim's level when nobody asked for more: warnings and errors, no [info] lines
-DEFAULT_LEVEL = "warn"
+#: OpenSim's level when nobody asked for more: nothing on stdout
+DEFAULT_LEVEL = "off"
 #: the file this process's OpenSim logs to ("" = none yet set by us; None = OpenSim's default)
 _sink: str | None = None
 
@@ -25,7 +26,9 @@ _sink: str | None = None
 def import_opensim():
     """``import opensim`` with the log set as above; returns the module."""
     global _sink
-    import opensim  # heavy optional dependency (a C++ library): only where OpenSim is used
+    # a function-local import: opensim is a heavy optional dependency (and never in the same
+    # process as casadi)
+    import opensim
 
     level = os.environ.get(ENV_LEVEL, DEFAULT_LEVEL)
     if opensim.Logger.getLevelString().lower() != level.lower():

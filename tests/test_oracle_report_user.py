@@ -150,8 +150,8 @@ def test_compare_writes_nothing_into_the_current_folder_and_no_third_party_lines
     lines on stdout."""
     _, cwd, pr = quiet
     assert sorted(p.name for p in cwd.iterdir()) == ["report"]
-    assert sorted(p.name for p in (cwd / "report").iterdir()) == ["ORACLE_COMPARISON.md",
-                                                                  "oracle_comparison.xlsx"]
+    assert sorted(p.name for p in (cwd / "report").iterdir()) == [
+        "ORACLE_COMPARISON.md", "ORACLE_COMPARISON.run.json", "oracle_comparison.xlsx"]
     third_party = [ln for ln in (pr.stdout + pr.stderr).splitlines() if ln.startswith("[info]")]
     assert not third_party, third_party
 
