@@ -22,6 +22,7 @@ import pytest
 
 from spine_ref import file_limits
 from spine_ref.load_musclefile import default_musclefile_path
+from verification_tasks.inputs import GOLDEN_DIR
 
 ROOT = Path(__file__).resolve().parent.parent
 resource = pytest.importorskip("resource")
@@ -218,7 +219,7 @@ def test_limits_leave_every_shipped_and_golden_file_alone():
     for p in sorted((ROOT / "spine_ref" / "data").glob("*.xlsx")):
         file_limits.check_xlsx(p)
     largest = 0
-    for p in sorted((ROOT / "golden").glob("*.npz")):
+    for p in sorted(GOLDEN_DIR.glob("*.npz")):
         file_limits.check_npz(p)
         with np.load(p) as z:
             largest = max([largest] + [z[k].nbytes for k in z.files])

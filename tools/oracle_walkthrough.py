@@ -41,7 +41,7 @@ def run(cmd: str, cwd: Path) -> tuple[str, int]:
     elif argv[0] == "python":
         argv[0] = sys.executable
     p = subprocess.run(argv, cwd=cwd, env=env, capture_output=True, text=True)
-    # stdout as printed: spine_ref keeps OpenSim's own log off it (spine_ref.export_osim)
+    # stdout as printed: spine_ref keeps OpenSim's own log off it unless --verbose (spine_ref.opensim_log)
     return p.stdout.rstrip("\n"), p.returncode
 
 

@@ -9,12 +9,14 @@ One registry feeds pytest (``tests/test_verification_tasks.py``) and the report
   independently of the code under test and compares ``out`` with it.
 
 The thesis facts (purpose, MATLAB files, variables, verdict, reported error) come from
-``thesis_tasks.csv`` (a copy of ``shared/data/verification_tasks.csv``); tasks without code are
+``references/published/verification_tasks.csv`` (the thesis's task table, Table 3-1 and Sections
+3.1–3.16; provenance in the README.md beside it); tasks without code are
 reported "not implemented", never as passed.
 """
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import csv
 import math
 import signal
@@ -69,11 +71,82 @@ class CheckResult:
                 "relative": self.relative, "logical": self.logical}
 
 
+#: the candidate's arrays of the task whose checks are running (name → array; set by
+#: :func:`evaluate`), so that :func:`compare` can say where in the candidate's OWN array the
+#: largest error sits, not in the slice or copy a check compares
+_CANDIDATE: contextvars.ContextVar = contextvars.ContextVar("candidate_arrays", default=None)
+#: the names the candidate gave those arrays (registry name → its name, e.g. the MATLAB names of
+#: an oracle candidate: ``mass_at_0.1m`` → ``mass_at_0p1m``); None = the registry names
+_NAMES: contextvars.ContextVar = contextvars.ContextVar("candidate_names", default=None)
+
+
+def _index_text(idx: tuple, shape: tuple) -> str:
+    one = ", ".join(str(i + 1) for i in idx)
+    zero = ", ".join(str(i) for i in idx)
+    return f"({one}) of {_size(shape)} (1-based; 0-based [{zero}])"
+
+
+def _address(a: np.ndarray, idx: tuple) -> int:
+    return a.ctypes.data + sum(int(i) * int(s) for i, s in zip(idx, a.strides))
+
+
+def _own_index(candidate, c: np.ndarray, k: int, of) -> tuple[str, tuple, tuple] | None:
+    """(name, index, shape) of element ``k`` (flat, row-major) of the compared array ``c`` in
+    the candidate's own array: the array itself, a view of it (slice, reshape: found through
+    its memory), or ``of = (name, selector)`` — the array ``name`` indexed by ``selector`` (a mask
+    or an index array, i.e. a copy) is what the check compares."""
+    arrays = _CANDIDATE.get()
+    if not arrays:
+        return None
+    if of is not None:
+        name, sel = of
+        try:
+            shape = np.shape(arrays[name])
+            flat = int(np.arange(int(np.prod(shape))).reshape(shape)[sel].ravel()[k])
+        except (KeyError, IndexError, ValueError):    # a candidate of another shape: unnamed
+            return None
+        return name, tuple(int(i) for i in np.unravel_index(flat, shape)), shape
+    idx_c = tuple(int(i) for i in np.unravel_index(k, c.shape))
+    for name, a in arrays.items():          # the array itself first (outputs may share memory)
+        if a is candidate or a is c:
+            return name, idx_c, np.shape(a)
+    for name, a in arrays.items():
+        if not isinstance(a, np.ndarray):
+            continue
+        if (a.size and a.dtype == c.dtype and a.flags.c_contiguous
+                and c.base is not None and np.may_share_memory(a, c)):
+            off = _address(c, idx_c) - a.ctypes.data
+            if 0 <= off < a.nbytes and off % a.itemsize == 0:
+                flat = off // a.itemsize
+                return name, tuple(int(i) for i in np.unravel_index(flat, a.shape)), a.shape
+    return None
+
+
+def _size(shape: tuple) -> str:
+    return "×".join(str(n) for n in shape) or "scalar"
+
+
+def _largest_at(candidate, c: np.ndarray, k: int, of, *, located: bool = True) -> str:
+    """Where the largest error sits (``located``), else only which array of what size."""
+    own = _own_index(candidate, c, k, of)
+    if own is not None:
+        name, idx, shape = own
+        name = (_NAMES.get() or {}).get(name, name)
+        return (f"largest at {name}{_index_text(idx, shape)}" if located
+                else f"{name}, {_size(shape)}")
+    idx = tuple(int(i) for i in np.unravel_index(k, c.shape))
+    return (f"largest at {_index_text(idx, c.shape)} of the compared array" if located
+            else f"compared array, {_size(c.shape)}")
+
+
 def compare(name: str, candidate, reference, tol: float, tol_reason: str, *,
-            rel: bool = False, detail: str = "") -> CheckResult:
+            rel: bool = False, detail: str = "", of: tuple | None = None) -> CheckResult:
     """Largest absolute (or, with ``rel``, relative to max|reference|) error of ``candidate``
     against ``reference``. A shape mismatch, a missing array or a NaN is a failed check with the
-    reason in ``detail`` — never an exception."""
+    reason in ``detail`` — never an exception. The detail names the largest error's place in the
+    candidate's own output array, 1-based (MATLAB's) with the 0-based beside it: found by
+    itself when ``candidate`` is an output array or a view of one; ``of = (name, selector)``
+    when the check compares ``out[name][selector]`` (a copy: mask or index array)."""
     try:
         c = np.asarray(candidate, dtype=float)
         r = np.asarray(reference, dtype=float)
@@ -94,11 +167,9 @@ def compare(name: str, candidate, reference, tol: float, tol_reason: str, *,
     if rel:
         scale = float(np.abs(r).max()) or 1.0
         err = err / scale
-    where = np.unravel_index(int(diff.argmax()), diff.shape)
     # where the largest error sits is told only when it is above a tenth of the tolerance: below,
     # it is round-off's choice, and would make the report differ between machines (issue 19)
-    d = detail or (f"largest at index {tuple(int(i) for i in where)} of shape {c.shape}"
-                   if err * 10.0 > tol else f"shape {c.shape}")
+    d = detail or _largest_at(candidate, c, int(diff.argmax()), of, located=err * 10.0 > tol)
     return CheckResult(name, err, tol, tol_reason, bool(err <= tol), d, rel)
 
 
@@ -122,7 +193,7 @@ class Context:
 
     ``params`` — the verification parameter set; ``model`` — the Model built from it and the
     shipped spreadsheets; ``stateo`` (36,), ``pango`` (18,) — the stored random inputs
-    (``golden/Stateo_Pango_Rand.mat``); ``memo(key, fn)`` caches shared expensive work.
+    (``verification_tasks/golden/Stateo_Pango_Rand.mat``); ``memo(key, fn)`` caches shared expensive work.
     """
 
     def __init__(self, progress: Callable[[str], None] | None = None):
@@ -357,7 +428,8 @@ def task(task_id: str, *, reference: str, kind: str, legacy_failure: str | None 
 def thesis_rows() -> dict[str, dict]:
     global _THESIS
     if _THESIS is None:
-        path = resources.files("verification_tasks").joinpath("thesis_tasks.csv")
+        path = resources.files("verification_tasks").joinpath("references", "published",
+                                                             "verification_tasks.csv")
         with path.open(newline="", encoding="utf-8") as fh:
             _THESIS = {row["task"]: row for row in csv.DictReader(fh)}
     return _THESIS
@@ -398,9 +470,10 @@ def get_task(task_id: str) -> Task:
 
 
 def evaluate(t: Task, ctx: Context, outputs: dict | None = None,
-             budget_s: float | None = None) -> TaskResult:
+             budget_s: float | None = None, names: dict | None = None) -> TaskResult:
     """Run one task. ``outputs`` = the candidate arrays (default: spine_ref's own, from
-    ``t.outputs_fn``). Exceptions become an ``error`` result carrying the traceback text; so
+    ``t.outputs_fn``); ``names`` = the names the candidate's files give them (for the checks'
+    details). Exceptions become an ``error`` result carrying the traceback text; so
     does running past the task's time budget (``budget_s``, default ``t.budget_s``; ``math.inf``
     for none), with where it was interrupted."""
     if not t.implemented:
@@ -412,7 +485,12 @@ def evaluate(t: Task, ctx: Context, outputs: dict | None = None,
     try:
         with time_limit(budget):
             out = t.outputs_fn(ctx) if outputs is None else outputs
-            checks = list(t.checks_fn(ctx, out))
+            token, token_n = _CANDIDATE.set(out), _NAMES.set(names)
+            try:
+                checks = list(t.checks_fn(ctx, out))
+            finally:
+                _CANDIDATE.reset(token)
+                _NAMES.reset(token_n)
     except TaskTimeout as exc:
         dt, dc = time.perf_counter() - t0, time.process_time() - c0
         where = [f for f in traceback.extract_tb(exc.__traceback__) if f.name != "_alarm"][-3:]
