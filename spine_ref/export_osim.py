@@ -73,6 +73,7 @@ from .errors import SpineRefInputError
 from .files import atomic_write
 from .kinematics import kinematics
 from .musclemodel import rest_lengths
+from .opensim_log import import_opensim
 from .optimize import optimize
 from .rotateforce import dead_directions
 from .rotationmatrices import elementary
@@ -234,7 +235,7 @@ def build_osim_model(model, alpha=None, *, name: str = "spine_ref_trunk",
     optional activations, added as a PrescribedController with constant controls. ``stiffness``
     (needs ``alpha``): one ``ExpressionBasedPathForce`` ``<muscle>_stiffness`` per muscle along its
     path, tension k·(l − x0) + c·l̇ (:class:`MuscleStiffness`)."""
-    import opensim as osim  # heavy optional dependency: imported only when exporting
+    osim = import_opensim()
 
     p = model.params
     lam = np.asarray(p.lordosis_rad, float)
@@ -290,6 +291,11 @@ def build_osim_model(model, alpha=None, *, name: str = "spine_ref_trunk",
         if a is None:
             raise SpineRefInputError("the muscles' stiffness and damping need the optimal "
                                      "activations", parameter="stiffness")
+        if not hasattr(osim, "ExpressionBasedPathForce"):
+            raise SpineRefInputError(f"the muscles' stiffness and damping need OpenSim 4.6 "
+                                     f"(ExpressionBasedPathForce); this is OpenSim "
+                                     f"{osim.__version__} — use --stiffness none",
+                                     parameter="--stiffness")
         kc = stiffness.coefficients(model.fmax_N, a)
     acts = []
     for m, mname in enumerate(model.names):
@@ -385,7 +391,7 @@ def export_osim(path, model, alpha=None, *, name: str = "spine_ref_trunk",
     """Write ``model`` (a Model) as an OpenSim model to ``path`` (``.osim``), atomically. With
     ``alpha`` (90,) also ``<stem>_controls.sto`` and ``<stem>_states.sto`` beside it; with
     ``stiffness`` the muscles' stiffness and damping elements (:func:`build_osim_model`)."""
-    import opensim as osim  # heavy optional dependency: imported only when exporting
+    osim = import_opensim()
 
     path = _check_destination(path)
     om = build_osim_model(model, alpha, name=name, stiffness=stiffness)

@@ -3,15 +3,23 @@
 Columns: task, purpose, reference used, largest absolute error, tolerance, verdict, thesis
 verdict, thesis error — then, per task, every check with its error, tolerance and the reason for
 the tolerance. Files are written atomically (temporary file + rename), so an interrupted run
-never leaves a half-written report (:func:`spine_ref.output.atomic_write`).
+never leaves a half-written report (:func:`spine_ref.files.atomic_write`).
 """
 from __future__ import annotations
 
 import datetime as _dt
+import json
+import math
 import platform
+import re
+import sys
+import zipfile
+from collections import Counter
+from decimal import ROUND_CEILING, Decimal
+from importlib import metadata
 from pathlib import Path
 
-from .files import atomic_write  # noqa: F401  (re-export: the one home of writes is spine_ref.files)
+from .files import atomic_write  # noqa: F401  (re-export: the one home of writes is files)
 
 COLUMNS = ["task", "purpose", "reference used", "largest abs error", "tolerance", "verdict",
            "thesis verdict", "thesis error"]
@@ -44,23 +52,23 @@ def rows(results, tasks) -> list[list]:
 
 
 def _summary(results) -> str:
-    from collections import Counter
     c = Counter(r.status for r in results)
     return ", ".join(f"{n} {s}" for s, n in sorted(c.items(), key=lambda kv: -kv[1]))
 
 
-#: The committed summary of the last mutation campaign (tools/mutation, docs/mutation.md).
-MUTATION_SUMMARY = Path(__file__).resolve().parents[1] / "docs" / "mutation_summary.json"
+#: The committed summary of the last mutation campaign (tools/mutation, docs/mutation.md); package
+#: data of verification_tasks, so an installed wheel's report says the same
+MUTATION_SUMMARY = Path(__file__).resolve().parents[1] / "verification_tasks" / "mutation_summary.json"
 
 
 def mutation_line(path=MUTATION_SUMMARY) -> str | None:
     """One line on the harness's mutation score, read from the committed summary JSON written by
     ``python -m tools.mutation`` (None when there is no summary)."""
-    import json
     try:
         s = json.loads(Path(path).read_text(encoding="utf-8"))
         n = s["non_equivalent"]
-        return (f"Mutation testing of the harness ([docs/mutation.md](docs/mutation.md), "
+        # named, not linked: a relative link breaks in a report written to another folder
+        return (f"Mutation testing of the harness (`docs/mutation.md` of the repository, "
                 f"{s['generated'][:10]}): of {n} non-equivalent realistic porter bugs in "
                 f"{len(s['per_module'])} numerical modules ({s['mutants']} mutants, "
                 f"{s['equivalent']} equivalent), the 33 tasks alone kill {s['killed_by_tasks']} "
@@ -71,14 +79,93 @@ def mutation_line(path=MUTATION_SUMMARY) -> str | None:
         return None
 
 
-def markdown(results, tasks, *, title="Verification report", candidate="spine_ref") -> str:
-    from tabulate import tabulate
+#: The printing rule of every error in VERIFICATION.md (stated in the report's header). The
+#: report must be a pure function of the verdicts, so that `git diff VERIFICATION.md` shows what
+#: changed: round-off may move an error anywhere below its tolerance (most tolerances here are a
+#: derived round-off bound × a safety factor of 10–100, so an error of 1 ulp may be 2 ulp on the
+#: next machine), so only what round-off cannot move is printed.
+PRINT_RULE = (
+    "Errors are printed so that round-off cannot change the text (exact values: "
+    "verification_report.xlsx): an error at or below a tenth of its tolerance is printed as its "
+    "decade relative to the tolerance — `≤ tol/10`, `≤ tol/100`, … down to `≤ tol/1e6` (its "
+    "digits are round-off); an error above a tenth of its tolerance is printed to 2 significant "
+    "digits, a failing one rounded up so it never prints at or below its tolerance; `0` is an "
+    "error that is exactly zero, `< 0` a negative margin; tolerances to 3 significant digits; a "
+    "logical check prints `—`. Tables have no column padding, so a changed row changes one line.")
 
+#: lowest decade class of an error relative to its tolerance (PRINT_RULE)
+_MIN_DECADE = 6
+
+
+def _sig2_up(x: float) -> str:
+    """x > 0 rounded up to 2 significant digits (decimal arithmetic: no binary rounding slip)."""
+    d = Decimal(repr(float(x)))
+    q = Decimal(1).scaleb(d.adjusted() - 1)
+    return f"{float(d.quantize(q, rounding=ROUND_CEILING)):.2g}"
+
+
+def fmt_error(err, tol, *, logical: bool = False, passed: bool | None = None) -> str:
+    """An error as VERIFICATION.md prints it (:data:`PRINT_RULE`)."""
+    if logical:
+        return "—"
+    if err is None:
+        return "—"
+    err, tol = float(err), float(tol)
+    if math.isnan(err):
+        return "nan"
+    if math.isinf(err):
+        return "inf" if err > 0 else "-inf"
+    if err == 0.0:
+        return "0"
+    if err < 0.0:
+        return "< 0"
+    failing = (err > tol) if passed is None else not passed
+    if failing:
+        return _sig2_up(err)
+    if tol > 0.0 and err * 10.0 <= tol:
+        k = 1
+        while k < _MIN_DECADE and err * 10.0 ** (k + 1) <= tol:
+            k += 1
+        return f"≤ tol/{10 ** k}" if k <= 3 else f"≤ tol/1e{k}"
+    return f"{err:.2g}"
+
+
+def fmt_tol(tol, *, logical: bool = False) -> str:
+    if logical or tol is None:
+        return "—"
+    return f"{float(tol):.3g}"
+
+
+def _cell(x) -> str:
+    """A markdown table cell: one line, pipes escaped (GitHub tables)."""
+    return " ".join(str(x).split()).replace("|", "\\|")
+
+
+def md_table(header, body) -> str:
+    """A GitHub-flavoured markdown table written here (no padding, no wide-character handling:
+    the text depends on nothing but the cells)."""
+    out = ["| " + " | ".join(_cell(h) for h in header) + " |",
+           "|" + "|".join("---" for _ in header) + "|"]
+    out += ["| " + " | ".join(_cell(c) for c in row) + " |" for row in body]
+    return "\n".join(out)
+
+
+def run_info_path(markdown_path) -> Path:
+    """Where the run's date, Python, machine and task times go: ``<markdown stem>.run.json`` next
+    to the report (not tracked by git; the report itself stays a function of the results)."""
+    p = Path(markdown_path)
+    return p.with_name(p.stem + ".run.json")
+
+
+def markdown(results, tasks, *, title="Verification report", candidate="spine_ref",
+             run_info: str | None = None, command: str = "spine-ref verify") -> str:
     by_id = {t.id: t for t in tasks}
+    info = run_info or "VERIFICATION.run.json"
     lines = [f"# {title}", "",
-             f"Generated by `spine-ref verify` — candidate: **{candidate}**; "
-             f"{_dt.date.today().isoformat()}; Python {platform.python_version()} on "
-             f"{platform.machine()}.", "",
+             f"Generated by `{command}` — candidate: **{candidate}**. The date, Python, "
+             f"machine, library versions and task times of the run are in `{info}` next to "
+             "this file, not here: this file is a function of the results only, so a rerun "
+             "that changes no result changes no byte.", "",
              f"{len(results)} tasks: {_summary(results)}.", "",
              *([ml, ""] if (ml := mutation_line()) else []),
              "Each task computes its reference independently of the code under test (the "
@@ -88,9 +175,17 @@ def markdown(results, tasks, *, title="Verification report", candidate="spine_re
              "ones included, is listed under the table). Franklin's compiled files "
              "and scripts are not available: tasks whose thesis verdict was *fail* either "
              "reproduce the discrepancy from his published data (2.2, 2.4) or say so and check "
-             "against an independent reference instead (9.1, 10.1).", ""]
-    table = [[_fmt(v) for v in row] for row in rows(results, tasks)]
-    lines.append(tabulate(table, headers=COLUMNS, tablefmt="github"))
+             "against an independent reference instead (9.1, 10.1).", "",
+             PRINT_RULE, ""]
+    table = []
+    for r, row in zip(results, rows(results, tasks)):
+        head = r.headline
+        row = list(row)
+        if head is not None:
+            row[3] = fmt_error(head.error, head.tol, logical=head.logical, passed=head.passed)
+            row[4] = fmt_tol(head.tol, logical=head.logical)
+        table.append([_fmt(v) for v in row])
+    lines.append(md_table(COLUMNS, table))
     lines += ["", "## Where the port departs from the thesis", "",
               "* Franklin's data errors (2.2, 2.4) are reproduced from his published data; his "
               "compiled dynamics and disc code are not available (9.1, 10.1): checked against "
@@ -117,10 +212,10 @@ def markdown(results, tasks, *, title="Verification report", candidate="spine_re
             lines.append(r.message.strip().splitlines()[0] if r.status == "error" else r.message.strip())
         if r.checks:
             lines.append("")
-            sub = [[c.name, _fmt(c.error) + (" (rel)" if c.relative else ""), _fmt(c.tol),
+            sub = [[c.name, fmt_error(c.error, c.tol, logical=c.logical, passed=c.passed)
+                    + (" (rel)" if c.relative else ""), fmt_tol(c.tol, logical=c.logical),
                     "ok" if c.passed else "FAILED", c.tol_reason, c.detail] for c in r.checks]
-            lines.append(tabulate(sub, headers=["check", "error", "tol", "", "tolerance reason",
-                                                "detail"], tablefmt="github"))
+            lines.append(md_table(["check", "error", "tol", "", "tolerance reason", "detail"], sub))
         lines.append("")
     return "\n".join(lines) + "\n"
 
@@ -131,37 +226,176 @@ def write_markdown(results, tasks, path, **kw) -> Path:
     return Path(path)
 
 
-def write_xlsx(results, tasks, path, **kw) -> Path:
-    from openpyxl import Workbook
-    from openpyxl.styles import Font, PatternFill
+#: verdict colours of the workbook (Excel's "good / bad / neutral" cell styles)
+_GREEN, _RED, _AMBER, _GREY = "C6EFCE", "FFC7CE", "FFEB9C", "EDEDED"
+#: number format of errors and tolerances in the workbook (exact values, scientific)
+SCI = "0.00E+00"
 
-    wb = Workbook()
-    ws = wb.active
-    ws.title = "tasks"
-    ws.append(COLUMNS)
+
+def verdict_colour(status: str) -> str | None:
+    """Fill colour of a verdict (task status or a check's ok/FAILED) in the workbook."""
+    if status.startswith("fail — legacy"):
+        return _AMBER          # the legacy error reproduced: expected, not a regression
+    if status.startswith("pass") or status == "ok":
+        return _GREEN
+    if status.startswith("fail") or status in ("error", "FAILED"):
+        return _RED
+    if status in ("not implemented", "not provided", "partial"):
+        return _GREY
+    return None
+
+
+def _style_sheet(ws, widths, *, sci_cols=(), wrap_cols=(), verdict_col=None, freeze="A2"):
+    """Header bold and frozen, auto-filter over the used range, column widths, errors in
+    scientific format, long text wrapped, verdicts coloured."""
+    from openpyxl.styles import Alignment, Font, PatternFill
+    from openpyxl.utils import get_column_letter
+
     for c in ws[1]:
         c.font = Font(bold=True)
-    fills = {"pass": "C6EFCE", "fail": "FFC7CE", "not implemented": "EDEDED", "error": "FFC7CE"}
+        c.alignment = Alignment(wrap_text=True, vertical="top")
+    ws.freeze_panes = freeze
+    ws.auto_filter.ref = f"A1:{get_column_letter(ws.max_column)}{max(ws.max_row, 1)}"
+    for j, w in enumerate(widths, 1):
+        ws.column_dimensions[get_column_letter(j)].width = w
+    top = Alignment(vertical="top")
+    wrap = Alignment(wrap_text=True, vertical="top")
+    for row in ws.iter_rows(min_row=2):
+        for c in row:
+            c.alignment = wrap if c.column in wrap_cols else top
+            if c.column in sci_cols and isinstance(c.value, (int, float)) \
+                    and not isinstance(c.value, bool):
+                c.number_format = SCI
+            if c.column == verdict_col and isinstance(c.value, str):
+                colour = verdict_colour(c.value)
+                if colour:
+                    c.fill = PatternFill("solid", fgColor=colour)
+
+
+def _xl_number(x):
+    """A float for a cell; non-finite values (which xlsx cannot hold) as text."""
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else ("nan" if math.isnan(x) else ("inf" if x > 0 else "-inf"))
+
+
+def _deterministic_zip(path: Path):
+    """Rewrite the zip at ``path`` with fixed member times (1980-01-01) and without the document
+    properties' creation/modification times, so that the same workbook is the same bytes
+    (openpyxl stamps both with the time of writing)."""
+    with zipfile.ZipFile(path) as z:
+        members = [(i.filename, z.read(i.filename)) for i in z.infolist()]
+    members = [(n, re.sub(rb"<dcterms:(created|modified)\b[^>]*>[^<]*</dcterms:\1>", b"", d)
+                if n == "docProps/core.xml" else d) for n, d in members]
+    with zipfile.ZipFile(path, "w") as z:
+        for name, data in members:
+            info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            z.writestr(info, data)
+
+
+def write_xlsx(results, tasks, path, *, candidate="spine_ref", title="Verification report",
+               **_) -> Path:
+    """The workbook: a summary sheet, one row per task ("tasks") and one per check ("checks"),
+    header frozen, auto-filters, verdicts coloured, errors and tolerances exact in scientific
+    format, long text wrapped. No date or machine in it (document properties without times, zip
+    members at a fixed time): the same results give the same bytes."""
+    from openpyxl import Workbook
+    from openpyxl.styles import Alignment, Font, PatternFill
+
+    wb = Workbook()
+    wb.properties.creator = "spine-ref verify"
+    summ = wb.active
+    summ.title = "summary"
+    summ.append([title, ""])
+    summ.append(["candidate", candidate])
+    summ.append(["tasks", len(results)])
+    counts = Counter(r.status for r in results)
+    for status, n in sorted(counts.items(), key=lambda kv: (-kv[1], kv[0])):
+        summ.append([status, n])
+        colour = verdict_colour(status)
+        if colour:
+            summ.cell(summ.max_row, 1).fill = PatternFill("solid", fgColor=colour)
+    checks = [c for r in results for c in r.checks]
+    summ.append(["checks", len(checks)])
+    summ.append(["checks passed", sum(c.passed for c in checks)])
+    summ.append(["checks failed", sum(not c.passed for c in checks)])
+    not_ok = [r.task_id for r in results if not r.ok]
+    summ.append(["tasks not passing", ", ".join(not_ok) or "none"])
+    summ.append(["sheets", "tasks: one row per task (headline check); checks: every check with "
+                           "its exact error and tolerance and the reason for the tolerance"])
+    summ.append(["numbers", "exact values here; VERIFICATION.md prints them by its rule: "
+                            + PRINT_RULE])
+    summ["A1"].font = Font(bold=True, size=14)
+    for row in summ.iter_rows(min_row=2):
+        row[0].font = Font(bold=True)
+        row[0].alignment = Alignment(vertical="top")
+        row[1].alignment = Alignment(wrap_text=True, vertical="top")
+    summ.column_dimensions["A"].width = 34
+    summ.column_dimensions["B"].width = 100
+
+    ws = wb.create_sheet("tasks")
+    ws.append(COLUMNS + ["checks", "failed checks"])
+    by_task = {r.task_id: r for r in results}
     for row in rows(results, tasks):
-        ws.append(row)
-        status = row[5]
-        key = ("pass" if status.startswith("pass") else "fail" if status.startswith("fail")
-               else status)
-        color = fills.get(key)
-        if status.startswith("fail — legacy"):
-            color = "FFEB9C"
-        if color:
-            ws.cell(ws.max_row, 6).fill = PatternFill("solid", fgColor=color)
-    for col, width in zip("ABCDEFGH", (7, 28, 70, 16, 12, 40, 40, 16)):
-        ws.column_dimensions[col].width = width
+        r = by_task[row[0]]
+        ws.append(row[:3] + [_xl_number(row[3]), _xl_number(row[4])] + row[5:]
+                  + [len(r.checks), sum(not c.passed for c in r.checks)])
+    _style_sheet(ws, (7, 26, 60, 14, 12, 34, 30, 16, 8, 8), sci_cols=(4, 5),
+                 wrap_cols=(2, 3, 6, 7), verdict_col=6, freeze="B2")
+
     ws2 = wb.create_sheet("checks")
-    ws2.append(["task", "check", "error", "tolerance", "relative", "passed", "tolerance reason",
-                "detail"])
-    for c in ws2[1]:
-        c.font = Font(bold=True)
+    ws2.append(["task", "check", "error", "tolerance", "relative", "logical", "verdict",
+                "tolerance reason", "detail"])
     for r in results:
         for c in r.checks:
-            ws2.append([r.task_id, c.name, c.error if c.error != float("inf") else "inf", c.tol,
-                        c.relative, c.passed, c.tol_reason, c.detail])
-    atomic_write(Path(path), lambda p: wb.save(p))
+            ws2.append([r.task_id, c.name, _xl_number(c.error), _xl_number(c.tol), c.relative,
+                        c.logical, "ok" if c.passed else "FAILED", c.tol_reason, c.detail])
+    _style_sheet(ws2, (7, 50, 12, 12, 9, 9, 9, 60, 60), sci_cols=(3, 4), wrap_cols=(2, 8, 9),
+                 verdict_col=7, freeze="C2")
+
+    def save(p):
+        wb.save(p)
+        _deterministic_zip(p)
+    atomic_write(Path(path), save)
     return Path(path)
+
+
+def run_info(results, *, candidate="spine_ref", command=None) -> dict:
+    """What is true of this run but not of its results: date, Python, machine, library
+    versions, the command, and each task's wall and CPU time."""
+    def ver(name):
+        try:
+            return metadata.version(name)
+        except metadata.PackageNotFoundError:
+            return None
+    return {
+        "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "candidate": candidate,
+        "command": command if command is not None else " ".join([Path(sys.argv[0]).name, *sys.argv[1:]]),
+        "python": platform.python_version(), "implementation": platform.python_implementation(),
+        "machine": platform.machine(), "platform": platform.platform(),
+        "versions": {n: ver(n) for n in ("spine_ref", "numpy", "scipy", "sympy", "openpyxl",
+                                         "numba", "pin", "opensim", "defusedxml")},
+        "tasks": {r.task_id: {"status": r.status, "wall_s": round(r.seconds, 3),
+                              "cpu_s": round(getattr(r, "cpu_seconds", 0.0), 3)}
+                  for r in results},
+    }
+
+
+def write_report(results, tasks, out, markdown_name="VERIFICATION.md",
+                 xlsx_name="verification_report.xlsx", *, candidate="spine_ref",
+                 title="Verification report", command="spine-ref verify"):
+    """The three files of a report in folder ``out``: the markdown and the workbook (functions of
+    the results only) and ``<markdown stem>.run.json`` (:func:`run_info`). Returns their paths.
+    ``command``: what the report's first line says wrote it."""
+    out = Path(out)
+    info = run_info_path(out / markdown_name)
+    md = write_markdown(results, tasks, out / markdown_name, candidate=candidate,
+                        run_info=info.name, title=title, command=command)
+    xl = write_xlsx(results, tasks, out / xlsx_name, candidate=candidate, title=title)
+    text = json.dumps(run_info(results, candidate=candidate), indent=2, sort_keys=True) + "\n"
+    atomic_write(info, lambda p: p.write_text(text, encoding="utf-8"))
+    return md, xl, info

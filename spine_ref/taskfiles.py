@@ -21,6 +21,7 @@ from verification_tasks.registry import thesis_rows
 
 from . import __version__
 from .errors import SpineRefInputError
+from .file_limits import check_mat, check_npz, read_json
 from .files import atomic_write, sha256
 
 FORMATS = ("npz", "mat", "json")
@@ -82,16 +83,31 @@ def _to_json(v: np.ndarray):
     return np.vectorize(f, otypes=[object])(v).tolist()
 
 
+#: JSON spellings of the non-finite numbers read as such (Python's json writes NaN/Infinity bare,
+#: which json.loads also accepts); ``null`` is handled separately (:func:`_from_json`)
+_JSON_NONFINITE = {"Inf": math.inf, "+Inf": math.inf, "Infinity": math.inf, "-Inf": -math.inf,
+                   "-Infinity": -math.inf, "NaN": math.nan}
+
+
+class JsonArray(np.ndarray):
+    """A JSON array read by :func:`load_arrays`: the values (``null`` read as NaN) and, in
+    ``nulls``, where the file had ``null`` (MATLAB's and Octave's jsonencode write NaN, Inf and
+    -Inf all as ``null``, so a null says only "not finite"; :func:`resolve_nulls` decides)."""
+
+    nulls: np.ndarray | None = None
+
+
 def _from_json(name: str, value, path: Path) -> np.ndarray:
+    nulls = []
+
     def fix(x):
         if isinstance(x, list):
             return [fix(y) for y in x]
         if x is None:
+            nulls.append(True)
             return math.nan
-        if x in ("Inf", "Infinity"):
-            return math.inf
-        if x in ("-Inf", "-Infinity"):
-            return -math.inf
+        if isinstance(x, str) and x in _JSON_NONFINITE:
+            return _JSON_NONFINITE[x]
         return x
     try:
         a = np.array(fix(value))
@@ -100,7 +116,15 @@ def _from_json(name: str, value, path: Path) -> np.ndarray:
     if a.dtype == object:
         raise OracleFileError(f"{path.name}: array '{name}' is not a rectangular array of numbers "
                               "or strings")
+    if nulls:
+        mask = np.array(_null_mask(value), dtype=bool).reshape(a.shape)
+        a = a.astype(float).view(JsonArray)
+        a.nulls = mask
     return a
+
+
+def _null_mask(x):
+    return [_null_mask(y) for y in x] if isinstance(x, list) else x is None
 
 
 def _mat_value(v: np.ndarray):
@@ -158,6 +182,28 @@ def save_arrays(path: Path, arrays: dict, fmt: str | None = None):
         raise ValueError(f"format must be one of {FORMATS}, got {fmt!r}")
 
 
+def save_structs(path: Path, content: dict, fmt: str):
+    """Write named arrays and (one level of) structs of arrays atomically as .mat (v5: a dict
+    becomes a MATLAB struct, a vector an n-by-1 column) or .json (a dict an object, a vector a flat
+    list — jsondecode gives n-by-1)."""
+    def leaf(v):
+        return v if isinstance(v, str) else np.asarray(v)
+    if fmt == "mat":
+        from scipy.io import savemat   # as save_arrays: scipy.io only where .mat is written
+        data = {k: ({kk: _mat_value(leaf(vv)) if not isinstance(vv, str) else vv
+                     for kk, vv in v.items()} if isinstance(v, dict) else _mat_value(leaf(v)))
+                for k, v in content.items()}
+        atomic_write(path, lambda p: savemat(p, data, format="5", oned_as="column"))
+    elif fmt == "json":
+        data = {k: ({kk: (vv if isinstance(vv, str) else _to_json(np.asarray(vv)))
+                     for kk, vv in v.items()} if isinstance(v, dict) else _to_json(np.asarray(v)))
+                for k, v in content.items()}
+        atomic_write(path, lambda p: p.write_text(json.dumps(data, indent=1, allow_nan=False),
+                                                  encoding="utf-8"))
+    else:
+        raise ValueError(f"format must be mat or json, got {fmt!r}")
+
+
 def load_arrays(path: Path) -> dict:
     """Read a .npz, .mat or .json file of named arrays. Anything unreadable raises
     :class:`OracleFileError` with a one-line message naming the file."""
@@ -166,15 +212,17 @@ def load_arrays(path: Path) -> dict:
     try:
         if kind == "mat":
             from scipy.io import loadmat
+            check_mat(path)     # declared sizes and compressed parts bounded before loadmat
             m = loadmat(path, squeeze_me=False, chars_as_strings=True)
             return {k: _from_mat(k, v, path) for k, v in m.items() if not k.startswith("__")}
         if kind == "json":
-            data = json.loads(path.read_text(encoding="utf-8"))
+            data = read_json(path, what="candidate .json")   # size limit, nesting depth
             if not isinstance(data, dict):
                 raise OracleFileError(f"{path.name}: expected a JSON object of named arrays, got "
                                       f"{type(data).__name__}")
             return {k: _from_json(k, v, path) for k, v in data.items()}
         if kind == "npz":
+            check_npz(path)     # zip bomb, declared array sizes: before np.load allocates
             with open(path, "rb") as fh:   # own handle: np.load leaks it on a bad zip
                 z = np.load(fh, allow_pickle=False)
                 if not hasattr(z, "files"):
@@ -184,6 +232,11 @@ def load_arrays(path: Path) -> dict:
                     return {k: z[k] for k in z.files}
     except OracleFileError:
         raise
+    except SpineRefInputError as exc:      # a limit of spine_ref.file_limits
+        raise OracleFileError(f"{path.name}: {exc.message}") from None
+    except RecursionError:
+        raise OracleFileError(f"{path.name}: nested too deeply to be an array of numbers "
+                              "or strings") from None
     except (OSError, ValueError, TypeError, KeyError, EOFError, zipfile.BadZipFile,
             NotImplementedError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]

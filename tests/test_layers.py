@@ -100,6 +100,12 @@ def test_function_local_own_imports_only_in_the_cli():
         f"{i.importer}:{i.line}: {i.text}" for i in local if i.importer != "spine_ref.cli")
     cli = (ROOT / "spine_ref" / "cli.py").read_text(encoding="utf-8")
     assert "# Start-up:" in cli   # the one-line reason, stated once for every command
+    # … and the reason holds: importing the CLI loads neither numpy nor the pipeline
+    code = ("import sys, spine_ref.cli; print([m for m in ('numpy', 'scipy', 'spine_ref.spine_main',"
+            " 'verification_tasks') if m in sys.modules])")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert r.returncode == 0 and r.stdout.strip() == "[]", r.stdout + r.stderr
 
 
 def test_every_module_has_a_layer():
@@ -125,4 +131,17 @@ def test_every_module_has_a_layer():
     ("spine_ref.output", "spine_ref.files", "atomic_write")])
 def test_old_import_paths_still_work(old, new, name):
     """Names moved down a layer stay importable from their old home (the very same object)."""
-    assert getattr(importlib.import_module(old), name) is getattr(importlib.import_module(new), name)
+    moved = getattr(importlib.import_module(new), name)
+    assert getattr(importlib.import_module(old), name) is moved
+
+
+def test_architecture_doc_describes_the_layers_as_the_code_has_them():
+    """docs/architecture.md's table of layers and its arrows are those of the contract and the
+    imports (tools/layers_picture.py --check); and the check can fail."""
+    from tools import layers_picture as lp
+
+    assert lp.main(["--check"]) == 0
+    layers = lp.contract_layers()
+    moved = [(n, d, [e for e in entries]) for n, d, entries in layers]
+    moved[-1][2].append(["spine_ref.no_such_module"])
+    assert lp.table(moved) not in lp.DOC.read_text(encoding="utf-8")
