@@ -11,7 +11,9 @@ computed twice), and ``run`` returns False (or re-raises the KeyboardInterrupt).
 * :class:`SerialExecutor` — in this process, one after another (tests, debugging, one core).
 * :class:`DaskExecutor` — Dask distributed: a local cluster of the machine's cores (one
   single-threaded worker process per core) by default, or any running cluster given by its
-  scheduler address. A worker that dies mid-task loses only that task: the scheduler reschedules it
+  scheduler address (one that does not answer within distributed's connect timeout,
+  ``distributed.comm.timeouts.connect``, 30 s by default, or a malformed address is a one-line
+  :class:`~spine_ref.errors.SpineRefInputError` naming ``--scheduler``). A worker that dies mid-task loses only that task: the scheduler reschedules it
   on another worker (distributed's ``allowed-failures``, default 3 deaths per task, after which the
   task is reported as an error row, not a crash). A finished result lives on its worker until the
   driver fetches it (at once, as it arrives), so a worker that dies in the milliseconds between
@@ -22,6 +24,8 @@ from __future__ import annotations
 
 import os
 from typing import Any, Callable, Iterable, Protocol
+
+from .errors import SpineRefInputError
 
 
 class Executor(Protocol):
@@ -84,7 +88,13 @@ class DaskExecutor(_MapMixin):
 
         self._cluster = None
         if scheduler:
-            self.client = Client(scheduler)
+            try:
+                self.client = Client(scheduler)
+            except (OSError, ValueError, TypeError) as exc:  # refused/timed out, or malformed
+                raise SpineRefInputError(
+                    f"no Dask scheduler answered at {scheduler!r} ({exc}); start one with "
+                    "`dask scheduler` and give the address it prints (tcp://HOST:PORT), or leave "
+                    "the option out for a local cluster", parameter="--scheduler") from None
         else:
             n = n_workers or os.cpu_count() or 1
             self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
