@@ -37,10 +37,11 @@ from pathlib import Path
 import numpy as np
 
 from spine_ref.dynam import dynam
-from spine_ref.export_osim import export_osim, import_opensim
+from spine_ref.export_osim import export_osim
 from spine_ref.generalized_force import disc_Q, generalized_force, load_Q
 from spine_ref.ivd_calcs import ivd_calcs
 from spine_ref.kinematics import kinematics
+from spine_ref.opensim_log import import_opensim
 from spine_ref.optimize import optimize
 from spine_ref.spine_main import Scenario, build_problem, scenario_model
 from spine_ref.spineacc import state_derivative
