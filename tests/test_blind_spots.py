@@ -1,0 +1,286 @@
+"""The blind spots of issue 19 ("Planted faults the suite missed"), each closed by a default-run
+test that fails on the kind of fault described; the planted faults that demonstrate it are listed
+in docs/mutation.md ("Blind spots of issue 19") and re-run by ``python -m tools.mutation.blind_spots``.
+
+Every expected value here comes from the definition (docs/model.md, the docstrings' promises), a
+hand calculation or an independent method — never from the code under test.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import fields, replace
+
+import numpy as np
+import pytest
+
+from spine_ref import reproduce as R
+from spine_ref.kinematics import kinematics
+from spine_ref.readings import READING_SETS, Readings
+from spine_ref.spine_main import Scenario, scenario_model
+
+SPEC = READING_SETS["spec"]
+
+
+# ------------------------------------------------------------ 1. readings against their definition
+def _R1(t):
+    """docs/model.md §1.2's R_1(t) (counter-clockwise about axis 1), typed."""
+    c, s = math.cos(t), math.sin(t)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+#: λ_pelvis of every thesis case (docs/model.md §2.4 table: −38° for all five) and λ_0 (0°)
+LAMBDA_PELVIS_DEG = -38.0
+
+
+@pytest.mark.parametrize("case", ["normal_58.1", "hypolordosis_10"])
+def test_towards_pelvis_load_is_anchored_on_the_pelvis_directly_below_the_load(case):
+    """docs/model.md §4 / spine_ref.readings: ``towards_pelvis`` — the load point is on body 0 at
+    (0, a, h) (body0_axis: a = 0.20 m, h = 0.2302 m), the terminal point is fixed on the pelvis
+    (body 6) directly below it at the pelvis origin's height. The pelvis origin is N's origin
+    (§1.1) and R_6 = R_1(λ_6) (§1.2), so the anchor in pelvis coordinates is
+    R_1(λ_6)ᵀ·(P_x, P_y, 0) with P the load point in N; with λ_0 = 0, P = O_0 + (0, a, h)."""
+    sc = Scenario(case=case, readings=SPEC.with_(load_kind="towards_pelvis"))
+    m = scenario_model(sc)
+    E = m.E
+    assert E.shape == (1, 9) and m.load_kinds == ("follower",)
+    np.testing.assert_allclose(E[0, 1:4], [0.0, 0.20, 0.2302], rtol=0, atol=1e-15)
+    assert E[0, 4] == 0 and E[0, 8] == 6            # origin on body 0, terminal on the pelvis
+    O0 = kinematics(m.params, np.zeros(36)).O[0]    # body 0's origin (kinematics: task 4.1/5.1)
+    P = O0 + np.array([0.0, 0.20, 0.2302])          # R_0 = I at θ = 0 (λ_0 = 0)
+    anchor_N = np.array([P[0], P[1], 0.0])          # below P, at the pelvis origin's height
+    t_hand = _R1(math.radians(LAMBDA_PELVIS_DEG)).T @ anchor_N
+    # coordinates ≲ 0.6 m, a few rotations and sums: 1e-14 m is ~50 eps
+    np.testing.assert_allclose(E[0, 5:8], t_hand, rtol=0, atol=1e-14)
+    # and so the cable pulls straight down at θ = 0 (the force's direction, docs/model.md §4.2)
+    d = anchor_N - P
+    np.testing.assert_allclose(d / np.linalg.norm(d), [0.0, 0.0, -1.0], rtol=0, atol=1e-15)
+
+
+def test_body0_surface_reading_measures_from_lb():
+    """``body0_surface``: 20 cm from body 0's anterior surface y = lb, lb = 0.017 m (docs/model.md
+    §2 table, thesis sets) → body-fixed y = 0.217 m; terminal 0.1 m straight below on body 0."""
+    sc = Scenario(case="normal_58.1", readings=SPEC.with_(load_anterior_from="body0_surface"))
+    E = scenario_model(sc).E
+    np.testing.assert_allclose(E[0], [2, 0.0, 0.217, 0.2302, 0, 0.0, 0.217, 0.1302, 0],
+                               rtol=0, atol=1e-15)
+
+
+# --------------------------------------------------- 2. "τm ≥ 60 ms counts as stable" on τm < 60 ms
+# Gp = 100 (10× the thesis's) makes the delayed stiffness fast: τm ≈ 23 ms at q = 0 … 40 — far
+# below 60 ms (measured with n_starts = 1: 22.9 ms at q = 0, 23.0 at q = 2, 24.2 at q = 40); the
+# thesis's Gp = 10 has τm ≈ 268 ms. Both optima are stable at τ = 0.
+def _fast_reflex(limit: bool, Gp=100.0, q=2.0):
+    from spine_ref.studies import BASE
+    return replace(BASE, Gp=Gp, q=q, n_starts=1,
+                   readings=SPEC.with_(reflex_limit_in_stable=limit))
+
+
+def test_reflex_limit_reading_rejects_a_stable_optimum_below_60_ms():
+    from spine_ref.spine_main import build_problem, delay_parts
+    from spine_ref.studies import stable_optimum_exists
+    from spine_ref.tdinvest import tdinvest
+    ok_off, opt = stable_optimum_exists(_fast_reflex(False))
+    assert ok_off and opt.success               # without the reading: stable at τ = 0 suffices
+    sc = _fast_reflex(True)
+    p, pieces = build_problem(scenario_model(sc), sc)
+    dm = tdinvest(*delay_parts(p, pieces, opt.alpha))
+    assert dm.stable_at_zero_delay and dm.tau_m < 0.060   # the premise: a sub-60 ms optimum
+    ok_on, opt_on = stable_optimum_exists(sc)
+    assert opt_on.success and not ok_on         # the reading: τm < 60 ms is not stable
+    # and a slow reflex (thesis Gp = 10, τm ≈ 0.27 s) stays stable under the reading
+    assert stable_optimum_exists(_fast_reflex(True, Gp=10.0))[0]
+
+
+def test_reflex_limit_reading_in_the_critical_stiffness_search():
+    """q_critical on the grid 0, 1, 2: without the reading the optimum is stable already at q = 0
+    (the discs); with it no q ≤ 2 is stable (τm ≈ 23 ms < 60 ms at every one)."""
+    from spine_ref.studies import q_critical
+    off = q_critical(_fast_reflex(False), q_lo=0.0, q_hi=2.0, step=1.0)
+    assert off["q_critical"] == 0.0
+    on = q_critical(_fast_reflex(True), q_lo=0.0, q_hi=2.0, step=1.0)
+    assert on["q_critical"] is None and not any(on["runs"].values())
+
+
+# ------------------------------------------- 3. claims on data that satisfy them for some members
+LOADED = {"hypolordosis_10": 10.0, "hypolordosis_32.1": 11.0, "normal_58.1": 12.0,
+          "hyperlordosis_84.1": 13.0, "hyperlordosis_89": 14.0}
+
+
+def _holds(qid, values):
+    return R.compare_qualitative(qid, None, values, "x").within
+
+
+def test_order_claim_holds_only_when_every_member_obeys():
+    assert _holds("ch5_P200_order", {"loaded_P": dict(LOADED)})
+    # each member in turn breaks the rule while the others still obey it
+    for case, bad in [("hypolordosis_10", 12.5), ("hypolordosis_32.1", 12.5),
+                      ("hyperlordosis_84.1", 11.5), ("hyperlordosis_89", 11.5),
+                      ("normal_58.1", 13.5), ("normal_58.1", 10.5)]:
+        P = dict(LOADED, **{case: bad})
+        assert not _holds("ch5_P200_order", {"loaded_P": P}), (case, bad)
+    # hyper above hypo but one hypo above another hyper (12.5 > 12.4): not "both below both"
+    P = dict(LOADED, **{"hypolordosis_32.1": 12.2, "hyperlordosis_84.1": 12.1})
+    assert not _holds("ch5_P200_order", {"loaded_P": P})
+
+
+UNLOADED = {"hypolordosis_10": 5.0, "hypolordosis_32.1": 4.0, "normal_58.1": 6.0,
+            "hyperlordosis_84.1": 9.0, "hyperlordosis_89": 8.0}
+
+
+def test_extremes_claim_needs_the_least_and_the_greatest_of_all_five():
+    assert _holds("ch5_P0_extremes", {"unloaded_P": dict(UNLOADED)})
+    for case, v in [("hypolordosis_10", 3.9), ("normal_58.1", 3.0), ("hyperlordosis_89", 9.5),
+                    ("normal_58.1", 10.0), ("hypolordosis_32.1", 9.5)]:
+        assert not _holds("ch5_P0_extremes", {"unloaded_P": dict(UNLOADED, **{case: v})}), case
+
+
+def test_qcrit_greatest_claim_needs_more_than_each_other_case():
+    T = {"hypolordosis_32.1": 10.0, "normal_58.1": 11.0, "hyperlordosis_84.1": 12.0}
+    assert _holds("ch5_qcrit_greatest", {"table_5_2": dict(T)})
+    for case, v in [("hypolordosis_32.1", 12.5), ("normal_58.1", 12.5),
+                    ("hyperlordosis_84.1", 10.5), ("hyperlordosis_84.1", 11.0),
+                    ("normal_58.1", None)]:
+        assert not _holds("ch5_qcrit_greatest", {"table_5_2": dict(T, **{case: v})}), case
+
+
+def test_nonlinear_claim_needs_every_run_approaching():
+    ok = {"status": "stable", "D_verdict": "approaching equilibrium"}
+    S = {f"{c}_{L}N": dict(ok) for c in ("hypolordosis_32.1", "normal_58.1",
+                                         "hyperlordosis_84.1") for L in (0, 200)}
+    assert _holds("ch5_nonlinear", {"simulations": S})
+    for k in S:
+        S2 = dict(S, **{k: {"status": "stable", "D_verdict": "inconclusive"}})
+        assert not _holds("ch5_nonlinear", {"simulations": S2}), k
+
+
+GAINS = (0.9, 1, 2, 4, 5, 10, 15, 20, 25, 30, 35, 40)
+
+
+def test_trend_claim_fails_on_one_rise_among_falls():
+    P = {float(q): 60.0 - q for q in GAINS}      # falls by 1 W per unit q … |P(20) − P(40)| = 20
+    P.update({20.0: 31.0, 25.0: 30.8, 30.0: 30.6, 35.0: 30.4, 40.0: 30.2})   # then little change
+    F = {float(q): 3000.0 - q for q in GAINS}
+    assert _holds("ch4_trend", {"stiffness_P": P, "stiffness_F": F})
+    for q in (2.0, 15.0, 35.0):                  # one step up, well beyond the same-optimum tolerance
+        P2 = dict(P)
+        i = sorted(P).index(q)
+        P2[q] = P[sorted(P)[i - 1]] + 1.0
+        assert not _holds("ch4_trend", {"stiffness_P": P2, "stiffness_F": F}), q
+    F2 = dict(F)
+    F2[40.0] = 3001.0                            # the force at 40 above the force at 0.9
+    assert not _holds("ch4_trend", {"stiffness_P": P, "stiffness_F": F2})
+
+
+# ----------------------------------------- 4. results-folder hash: same reading name, one field off
+def _one_field_changed(f):
+    v = getattr(SPEC, f.name)
+    if isinstance(v, bool):
+        return not v
+    if isinstance(v, float):
+        return v * 0.5 if f.name != "load_height_m" else 0.2
+    choices = {"muscle_mass_length": "rest_normal", "load_kind": "follower",
+               "load_anterior_from": "global", "stability_at_zero_delay": "Ji",
+               "disc_model": "off", "reflex_scaling": "alpha0",
+               "qcrit_table_5_2_counts": "Ji"}
+    return choices[f.name]
+
+
+def test_results_folder_hash_sees_every_reading_field_under_one_name():
+    base = Scenario(readings=Readings(name="mine"))
+    names = {base.folder_name}
+    varied = 0
+    for f in fields(Readings):
+        if f.name in ("name", "lordosis_form"):   # lordosis_form has one allowed value
+            continue
+        rd = replace(Readings(name="mine"), **{f.name: _one_field_changed(f)})
+        assert rd.name == "mine" and rd != Readings(name="mine")
+        sc = replace(base, readings=rd)
+        assert sc.label == base.label              # the readable part cannot tell them apart
+        names.add(sc.folder_name)
+        varied += 1
+        # the reproduction's cache keys, too, see the field (its file is per reading name)
+        assert R._job_key("optimum", {"case": "normal_58.1", "load_N": 200.0, "q": 20.0}, rd) \
+            != R._job_key("optimum", {"case": "normal_58.1", "load_N": 200.0, "q": 20.0},
+                          Readings(name="mine"))
+    assert varied == 11 and len(names) == varied + 1
+
+
+# ---------------------------- 5. categorical sweep levels from every design kind; store batch edges
+CAT = ("dead", "follower", "towards_pelvis")
+
+
+def _spec(method, n):
+    from spine_ref.sweep import load_spec
+    return load_spec({"name": "cat", "design": {"method": method, "n": n, "levels": 4, "seed": 3},
+                      "base": {"simulate": False},
+                      "factors": {"q": [5.0, 40.0], "readings.load_kind": {"levels": list(CAT)}}})
+
+
+def _level_by_definition(u):
+    """The module docstring: level ⌊u⌋ of u ∈ [0, L), L − 1 at the top end u = L — written as
+    a count of the thresholds 1 … L − 1 that u has reached."""
+    return CAT[sum(u >= j for j in range(1, len(CAT)))]
+
+
+@pytest.mark.parametrize("method, n, exact_counts", [
+    ("grid", 1, {c: 4 for c in CAT}),            # 4 q points × 3 levels
+    ("lhs", 30, {c: 10 for c in CAT}),           # Latin hypercube: one point per 1/30 stratum
+    ("random", 300, None), ("morris", 30, None), ("sobol", 64, None)])
+def test_categorical_factor_levels_from_every_design(method, n, exact_counts):
+    from spine_ref.sweep import design_matrix, point_definition
+    spec = _spec(method, n)
+    X = design_matrix(spec)
+    u = X[:, 1]
+    assert np.all((u >= 0) & (u <= len(CAT)))     # SALib coordinates span exactly [0, L]
+    got = [point_definition(spec, x)["readings"]["load_kind"] for x in X]
+    assert got == [_level_by_definition(v) for v in u]
+    counts = {c: got.count(c) for c in CAT}
+    if exact_counts is not None:
+        assert counts == exact_counts
+    elif method == "morris":
+        # 4 Morris levels on [0, 3]: u ∈ {0, 1, 2, 3} → dead, follower, towards_pelvis ×2
+        assert set(np.round(u, 12)) <= {0.0, 1.0, 2.0, 3.0} and all(counts.values())
+    else:
+        # uniform u on [0, 3): each level has probability 1/3; ±5σ of a binomial count
+        N = len(got)
+        sd = math.sqrt(N * (1 / 3) * (2 / 3))
+        assert all(abs(counts[c] - N / 3) <= 5 * sd for c in CAT), counts
+
+
+def test_store_lookups_across_the_batch_boundary():
+    """SQLiteStore.known/get with more keys than one SQL batch (500): 1 201 stored keys, asked
+    for together with 300 unknown ones, in an order that puts stored keys at every batch edge."""
+    from spine_ref.sweepstore import SQLiteStore
+    st = SQLiteStore(":memory:")
+    stored = [f"k{i:05d}" for i in range(1201)]
+    for k in stored:
+        assert st.put({"key": k, "status": "ok", "scalars": {"y": float(int(k[1:]))}})
+    ask = stored[::-1] + [f"x{i}" for i in range(300)]   # 1 501 keys: 4 batches
+    assert st.known(ask) == set(stored)
+    rows = st.get(ask)
+    assert set(rows) == set(stored)
+    assert all(rows[k]["y"] == float(int(k[1:])) for k in stored)
+    for edge in (499, 500, 999, 1000, 1200):
+        assert st.known([stored[edge]]) == {stored[edge]}
+
+
+def test_sweep_larger_than_one_batch_finds_every_stored_point():
+    """A 1 100-point grid through run_sweep twice: the second run computes nothing (every point
+    found in the store across the batch boundary) and has every row."""
+    from spine_ref.executor import SerialExecutor
+    from spine_ref.sweep import Evaluator, run_sweep
+    from spine_ref.sweepstore import SQLiteStore
+    spec = {"name": "big", "outputs": ["y"], "design": {"method": "grid", "levels": 100},
+            "factors": {"a": [0.0, 1.0], "b": {"levels": list(range(11))}}}
+    ev = Evaluator("sum", _sum_evaluator)
+    st = SQLiteStore(":memory:")
+    first = run_sweep(spec, st, SerialExecutor(), evaluator=ev, progress=lambda m: None)
+    assert first.computed == 1100 and first.complete
+    again = run_sweep(spec, st, SerialExecutor(), evaluator=ev, progress=lambda m: None)
+    assert again.computed == 0 and again.reused == 1100 and again.complete
+    y = again.Y("y")
+    np.testing.assert_array_equal(y, again.X[:, 0] + np.floor(again.X[:, 1]))
+
+
+def _sum_evaluator(d):
+    return {"status": "ok", "verdict": None, "scalars": {"y": d["a"] + d["b"]}, "result": None}
