@@ -284,3 +284,106 @@ def test_sweep_larger_than_one_batch_finds_every_stored_point():
 
 def _sum_evaluator(d):
     return {"status": "ok", "verdict": None, "scalars": {"y": d["a"] + d["b"]}, "result": None}
+
+
+# ------------------------------------------------------- 8. the solver pre-check path, default run
+def test_precheck_off_runs_the_solver_and_reports_instead_of_raising():
+    """Cheap default-run twin of tests/test_optimize.py::test_infeasible_without_precheck_still_
+    does_not_raise (slow: 5 starts × 1000 iterations): α1 + α2 = 3 with α ∈ [0, 1]² has no
+    solution (residual ≥ 3 − 2 = 1 at any α). With the LP pre-check the answer is "infeasible
+    equilibrium" and no solve; without it the solver runs (here 1 start, 50 iterations) and the
+    result says so — stable end points (J is constant and stable) but no equilibrium, the
+    pre-check "not checked" — instead of raising."""
+    from spine_ref.nlcon import StabilityProblem
+    from spine_ref.optimize import (STATUS_INFEASIBLE_EQUILIBRIUM, STATUS_SOLVER_FAILED,
+                                    optimize)
+    p = StabilityProblem(masses=[1.0, 1.0], Aeq=[[1.0, 1.0]], beq=[3.0], J0=np.diag([-1.0, -2.0]),
+                         Ja=np.zeros((2, 2, 2)))
+    on = optimize(p, n_starts=1, options={"maxiter": 50})
+    assert on.status == STATUS_INFEASIBLE_EQUILIBRIUM and on.starts == ()
+    assert on.precheck["feasible"] is False
+    off = optimize(p, n_starts=1, options={"maxiter": 50}, precheck=False)
+    assert off.precheck["feasible"] is None and not off.success and off.alpha is None
+    assert len(off.starts) == 1 and not off.starts[0].feasible
+    assert off.starts[0].equilibrium_residual >= 1.0 - 1e-9    # 3 − (α1 + α2) ≥ 1 on the box
+    assert off.status == STATUS_SOLVER_FAILED and "not checked" in off.reason
+
+
+# ------------------------------------- 6. certified delay sweep: magnitudes; a narrow |μ| > 1 band
+def _slow_family(seed, m=300, r=8):
+    """K_i = V_i·diag(μ_i)·V_i⁻¹ along a smooth path (known eigenvalues μ): moduli drifting
+    across 1 (one through the circle), V a smooth perturbation of a well-conditioned matrix."""
+    rng = np.random.default_rng(seed)
+    s = np.linspace(0.0, 1.0, m)[:, None]
+    mods = rng.uniform(0.3, 1.7, r)[None, :] + rng.uniform(-0.2, 0.2, r)[None, :] * s
+    mods[:, 0] = 0.8 + 0.4 * s[:, 0]                     # |μ| = 1 at s = 0.5
+    mu = mods * np.exp(1j * (2 * np.pi * rng.uniform(size=r)[None, :] + 0.5 * s))
+    V0 = rng.normal(size=(r, r)) + 1j * rng.normal(size=(r, r)) + 3 * np.eye(r)
+    V = V0[None] + 0.2 * s[:, :, None] * rng.normal(size=(r, r))[None]
+    return V @ (mu[:, :, None] * np.linalg.inv(V)), mu
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_certified_moduli_never_overstate_the_distance_from_the_unit_circle(seed):
+    """tdfind.certified_moduli's promise: the sign of every sorted |μ|_(k) − 1 exact, and a
+    bound never farther from the circle than the true modulus (|T_kk| − ρ_k ≤ |μ| outside,
+    |T_kk| + ρ_k ≥ |μ| inside): |value − 1| ≤ |true − 1|. Allowance: the true moduli are the
+    ones the family was built from; an eigenvalue of a cond(V) ≈ 10 matrix computed by eig is
+    within ~1e2·cond·eps ≈ 1e-12 of them (the anchors return eig's moduli); a lone disc that
+    meets the circle returns its eigenvalue from a fixed point accepted when its last step is
+    ≤ 1e-6 of the distance to the circle (tdfind._isolated_eigenvalue) — a computed value, not a
+    bound, so 1e-6·|true − 1| more (seen: 2e-10 at distance 0.13, seed 2)."""
+    from spine_ref.tdfind import certified_moduli
+    K, mu = _slow_family(seed)
+    true = -np.sort(-np.abs(mu), axis=1)
+    got = certified_moduli(K)
+    assert got.shape == true.shape
+    np.testing.assert_array_equal(np.sign(got - 1.0), np.sign(true - 1.0))
+    excess = np.abs(got - 1.0) - np.abs(true - 1.0)
+    allow = 1e-12 + 1e-6 * np.abs(true - 1.0)
+    assert np.all(excess <= allow), f"overstated by up to {excess.max():.3g}"
+    # bounds, not copies: most non-anchor values are strictly inside the truth (else the test
+    # would not see a certificate at all)
+    assert np.mean(excess < -1e-13) > 0.2
+
+
+def _one_cell_system():
+    """ẍ + c ẋ + k x = −g x(t − τ) (tests' closed_form_delay.second_order), lightly damped
+    (c = 0.01, ζ = 0.005), ω0 = √k placed at the middle of the sweep cell [0.998, 1] of
+    frequency_grid(4, 4000), g = 1.01·c·ω0: |μ(ω)| = g/|k − ω² + jcω| exceeds 1 only on a band
+    of ≈ 1.4e-3 rad/s around ω0, inside that one cell."""
+    from spine_ref.tdfind import frequency_grid
+    from verification_tasks.references.closed_form_delay import second_order
+    grid = frequency_grid(4.0, 4000)
+    i = int(np.searchsorted(grid, 1.0)) - 1
+    a, b = grid[i], grid[i + 1]
+    w0 = 0.5 * (a + b)
+    c, k = 0.01, w0 * w0
+    g = 1.01 * c * w0
+    return (c, k, g), second_order(c, k, g), (a, b)
+
+
+def test_lightly_damped_two_crossings_in_one_cell_keep_their_finite_margin():
+    """Chen's sweep on the system above: both crossings lie inside one grid cell and |μ| < 1 at
+    every grid point (no sign change to see), so only the near-miss rule finds them; the delay
+    margin must be the closed form's (second_order_crossings: (k − ω²)² + c²ω² = g²), confirmed
+    independently by the pseudospectral spectral abscissa (< 0 at 0.99·τm, > 0 at 1.01·τm) —
+    not "delay-independent stable"."""
+    from spine_ref.tdfind import frequency_grid, tdfind
+    from spine_ref.tdinvest import tdinvest
+    from verification_tasks.references.closed_form_delay import second_order_crossings
+    from verification_tasks.references.pseudospectral import spectral_abscissa
+    (c, k, g), (Ji, Jd), (a, b) = _one_cell_system()
+    expected = second_order_crossings(c, k, g)
+    # the premise: two crossings, both strictly inside [a, b]; |μ| < 1 at every grid point
+    assert len(expected) == 2 and all(a < w < b for w, _ in expected)
+    grid = frequency_grid(4.0, 4000)
+    assert np.all(g / np.abs(k - grid ** 2 + 1j * c * grid) < 1.0)
+    tau_m = min(t for _, t in expected)
+    assert spectral_abscissa(Ji, Jd, 0.99 * tau_m) < 0 < spectral_abscissa(Ji, Jd, 1.01 * tau_m)
+    got = sorted((x.omega, x.tau) for x in tdfind(Ji, Jd, 4.0, 4000) if x.omega > 0)
+    assert len(got) == 2, got
+    # brentq-refined: ω to a few eps over |d|μ|/dω| ≈ 1e3 here, τ = θ/ω likewise → 1e-10
+    np.testing.assert_allclose(np.array(got), np.array(sorted(expected)), rtol=1e-10)
+    dm = tdinvest(Ji, Jd)              # the delay-margin analysis on its own grid
+    assert math.isfinite(dm.tau_m) and dm.tau_m == pytest.approx(tau_m, rel=1e-10)
