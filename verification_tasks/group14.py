@@ -13,7 +13,12 @@ from spine_ref.kinematics import kinematics
 from spine_ref.musclemodel import musclemodel, musclemodel_r, rest_lengths
 from spine_ref.rotate_anatomy import muscle_lengths
 
+from spine_ref.fast_rhs import reflex_function
+from spine_ref.spineacc import state_derivative_reflex
+
+from .group03 import HAND_ROW
 from .references import spec_constants
+from .references.trunk_rhs import resting_acceleration
 from .registry import check, check_bool, compare, task
 
 EPS = np.finfo(float).eps
@@ -160,4 +165,58 @@ def checks_14_1(ctx, out):
                      detail=f"max|ΔF| = {d2:.3e} N (ε = 1e-2), {d3:.3e} N (ε = 1e-3)"))
     res.append(check_bool("hand case 2: clipping active exactly where α(t) > 1",
                           bool(out[_key((2, "alpha_t", True, False)) + "_MFR"][2] == 1.0)))
+    res += trunk_reflex_checks(ctx)
+    return res
+
+
+# ---- the trunk's delayed-reflex right-hand side with a derivative reflex (Gd ≠ 0) ------------
+#: θ̈ of the port vs the reference, relative to max|θ̈_ref|: s = (ML − x0)/x0 cancels (ML and x0
+#: from two chains, each to a few eps), amplified by (q + Gp)·fmax·α0 and by ‖Mm⁻¹‖ through the
+#: 90 muscle moments — measured 2.0e−12 of max|θ̈| = 4.3e4 rad/s² (numpy and kernel alike); 1e−11
+#: leaves a factor 5. A reflex that misses the delayed state changes θ̈ by O(1) relative.
+REFLEX_RHS_REL_TOL = 1e-11
+#: the delayed state of the check (seeded): θ_d = θ + 0.003·u, θ̇_d = 0.05·u' rad/s, current θ̇ = 0
+REFLEX_SEED = 1419
+
+
+def trunk_reflex_checks(ctx) -> list:
+    """The port's delayed-reflex RHS f(x, x(t − τ)) of the thesis trunk (normal 58.1°, 200 N at
+    T4), with the derivative reflex ON (Gd = 1 s; the thesis runs Gd = 0), on both of its paths —
+    the numpy reference (spineacc.state_derivative_reflex) and the compiled kernel
+    (fast_rhs.reflex_function, "auto") — against references.trunk_rhs evaluated independently
+    (Pinocchio, legacy chain, docs/model.md §7 typed) at a resting current state x = (θ, 0) and a
+    delayed state x(t − τ) = (θ_d, θ̇_d) ≠ x: α(t) = α0·(1 + Gp(ML(θ_d) − x0)/x0 + Gd·MV_d/x0),
+    MV_d = ∂ML/∂θ(θ_d)·θ̇_d. A check that the case can see the derivative reflex comes with it."""
+    model = ctx.thesis_model("normal_58.1", 200.0)
+    rng = np.random.default_rng(REFLEX_SEED)
+    a0 = rng.uniform(0.05, 0.3, model.n_muscles)
+    th = 0.004 * rng.uniform(-1, 1, 18)
+    th_d = th + 0.003 * rng.uniform(-1, 1, 18)
+    thdot_d = 0.05 * rng.uniform(-1, 1, 18)
+    x, xd = np.r_[th, np.zeros(18)], np.r_[th_d, thdot_d]
+    q, b, gp, gd = 20.0, 2.0, 10.0, 1.0
+    kw = dict(q=q, Gp=gp, scaling="alpha_t", load_rows=[HAND_ROW], load_magnitudes_N=[200.0],
+              load_kinds=["dead"])
+    ref, scale, _ = resting_acceleration(model.params, model.names, th, a0, delayed=(th_d, thdot_d),
+                                         Gd=gd, **kw)
+    ref_p, _, _ = resting_acceleration(model.params, model.names, th, a0,
+                                       delayed=(th_d, np.zeros(18)), Gd=gd, **kw)
+    tol = REFLEX_RHS_REL_TOL * float(np.max(np.abs(ref))) + scale
+    why = ("1e−11 of max|θ̈|: the cancellation in (ML − x0)/x0 amplified by (q + Gp)·fmax·α0 and "
+           "‖Mm⁻¹‖ (measured 2e−12), plus the reference's round-off")
+    res = [check_bool("trunk reflex RHS, Gd = 1 s: the derivative reflex moves θ̈ by more than "
+                      "1e3 × the tolerance (the case sees Gd)",
+                      bool(np.max(np.abs(ref - ref_p)) > 1e3 * tol),
+                      detail=f"max|Δθ̈| from Gd·MV_d = {np.max(np.abs(ref - ref_p)):.4g} rad/s², "
+                             f"tolerance {tol:.3g} rad/s²")]
+    npy = state_derivative_reflex(model, x, xd, a0, q, b, gp, gd, clip=False)
+    f = reflex_function(model, a0, q, b, gp, gd, clip=False, kernel="auto")
+    for label, got in (("numpy reference path (spineacc.state_derivative_reflex)", npy),
+                       ("compiled path (fast_rhs.reflex_function, numpy where numba is absent)",
+                        f(x, xd))):
+        res.append(compare(f"trunk reflex RHS, Gd = 1 s, x(t−τ) ≠ x: θ̈ of the {label} vs the "
+                           "independent model (Pinocchio, legacy chain, docs/model.md §7)",
+                           np.asarray(got)[18:], ref, tol, why))
+        res.append(compare(f"trunk reflex RHS: dθ/dt of the {label} = current θ̇ = 0",
+                           np.asarray(got)[:18], np.zeros(18), 0.0, "copied state"))
     return res

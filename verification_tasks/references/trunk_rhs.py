@@ -77,10 +77,15 @@ def disc_Q(lordosis_rad, theta, M):
     return Q
 
 
-def reflex_tension(fmax, x0, ML, alpha0, q, Gp, scaling):
-    """docs/model.md §7 tension at rest (MV = 0) with the delayed length equal to ML, N."""
+def reflex_tension(fmax, x0, ML, alpha0, q, Gp, scaling, ML_d=None, MV_d=None, Gd=0.0):
+    """docs/model.md §7 tension at rest (MV = 0), N: the delayed length ``ML_d`` and lengthening
+    speed ``MV_d`` feed the reflex α(t) = α0·(1 + Gp(ML_d − x0)/x0 + Gd·MV_d/x0); by default the
+    delayed state is the current one at rest (ML_d = ML, MV_d = 0)."""
     s = (ML - x0) / x0
-    a_t = alpha0 * (1.0 + Gp * s)
+    if ML_d is None:
+        a_t = alpha0 * (1.0 + Gp * s)
+    else:
+        a_t = alpha0 * (1.0 + Gp * (ML_d - x0) / x0 + Gd * MV_d / x0)
     if scaling == "alpha_t":
         return fmax * a_t * (1.0 + q * s)
     if scaling == "alpha0":
@@ -89,15 +94,26 @@ def reflex_tension(fmax, x0, ML, alpha0, q, Gp, scaling):
 
 
 def resting_acceleration(params, names, theta, alpha0, *, q, Gp, scaling, load_rows,
-                         load_magnitudes_N, load_kinds):
+                         load_magnitudes_N, load_kinds, delayed=None, Gd=0.0):
     """θ̈ (18,) rad/s² of the nonlinear delay model at x = x(t − τ) = (θ, 0), and a round-off
     scale (rad/s²) for the comparison: 64·eps·‖Mm⁻¹‖·(Σ|T·∂ML/∂θ| + |Q_load| + |Q_disc| + |Gm|)
-    summed term by term. Returns (θ̈, scale, details dict)."""
+    summed term by term. Returns (θ̈, scale, details dict).
+
+    ``delayed`` = (θ_d, θ̇_d) (18,) each: the delayed state x(t − τ) differs from the current
+    resting one (θ, 0); the reflex sees ML_d = ML(θ_d) and MV_d = ∂ML/∂θ(θ_d)·θ̇_d (complex step
+    of the legacy chain), scaled by the derivative gain ``Gd`` (s). The current state stays at
+    rest, so the damping term b·MV/x0 and the Coriolis terms are still zero."""
     th = np.asarray(theta, float)
     x0 = spec_constants.rest_lengths(params, names)
     fmax = spec_constants.fmax_N(names)
     ML, dML = muscle_lengths_and_arms(params, names, th)
-    T = reflex_tension(fmax, x0, ML, np.asarray(alpha0, float), q, Gp, scaling)
+    if delayed is None:
+        T = reflex_tension(fmax, x0, ML, np.asarray(alpha0, float), q, Gp, scaling)
+    else:
+        ML_d, dML_d = muscle_lengths_and_arms(params, names, np.asarray(delayed[0], float))
+        MV_d = dML_d @ np.asarray(delayed[1], float)
+        T = reflex_tension(fmax, x0, ML, np.asarray(alpha0, float), q, Gp, scaling,
+                           ML_d=ML_d, MV_d=MV_d, Gd=Gd)
     Qm = -(T @ dML)
     Ql = load_Q(params, th, load_rows, load_magnitudes_N, load_kinds)
     Md = swing_twist.disc_moments(params, th, np.zeros(18))
