@@ -347,14 +347,18 @@ def test_certified_moduli_never_overstate_the_distance_from_the_unit_circle(seed
     assert np.mean(excess < -1e-13) > 0.2
 
 
+OMEGA_MAX = 6.0     # rad/s, the sweep limit of the test (uniform cells of 6/2000 = 3e-3 rad/s)
+
+
 def _one_cell_system():
     """ẍ + c ẋ + k x = −g x(t − τ) (tests' closed_form_delay.second_order), lightly damped
-    (c = 0.01, ζ = 0.005), ω0 = √k placed at the middle of the sweep cell [0.998, 1] of
-    frequency_grid(4, 4000), g = 1.01·c·ω0: |μ(ω)| = g/|k − ω² + jcω| exceeds 1 only on a band
-    of ≈ 1.4e-3 rad/s around ω0, inside that one cell."""
+    (c = 0.01, ζ = 0.005), ω0 = √k placed at the middle of the sweep cell [0.999, 1.002] of
+    frequency_grid(6, 4000), g = 1.01·c·ω0: |μ(ω)| = g/|k − ω² + jcω| exceeds 1 only on a band
+    of ≈ 1.4e-3 rad/s around ω0, inside that one cell; at the cell's ends |μ| − 1 ≈ −0.03
+    (within the near-miss window 0.05, not much inside it), at the next grid points ≈ −0.2."""
     from spine_ref.tdfind import frequency_grid
     from verification_tasks.references.closed_form_delay import second_order
-    grid = frequency_grid(4.0, 4000)
+    grid = frequency_grid(OMEGA_MAX, 4000)
     i = int(np.searchsorted(grid, 1.0)) - 1
     a, b = grid[i], grid[i + 1]
     w0 = 0.5 * (a + b)
@@ -377,11 +381,11 @@ def test_lightly_damped_two_crossings_in_one_cell_keep_their_finite_margin():
     expected = second_order_crossings(c, k, g)
     # the premise: two crossings, both strictly inside [a, b]; |μ| < 1 at every grid point
     assert len(expected) == 2 and all(a < w < b for w, _ in expected)
-    grid = frequency_grid(4.0, 4000)
+    grid = frequency_grid(OMEGA_MAX, 4000)
     assert np.all(g / np.abs(k - grid ** 2 + 1j * c * grid) < 1.0)
     tau_m = min(t for _, t in expected)
     assert spectral_abscissa(Ji, Jd, 0.99 * tau_m) < 0 < spectral_abscissa(Ji, Jd, 1.01 * tau_m)
-    got = sorted((x.omega, x.tau) for x in tdfind(Ji, Jd, 4.0, 4000) if x.omega > 0)
+    got = sorted((x.omega, x.tau) for x in tdfind(Ji, Jd, OMEGA_MAX, 4000) if x.omega > 0)
     assert len(got) == 2, got
     # brentq-refined: ω to a few eps over |d|μ|/dω| ≈ 1e3 here, τ = θ/ω likewise → 1e-10
     np.testing.assert_allclose(np.array(got), np.array(sorted(expected)), rtol=1e-10)

@@ -242,7 +242,32 @@ def _pct(x):
     return "—" if x is None else f"{100 * x:.0f} %"
 
 
-def markdown(summary: dict) -> str:
+def _blind_spots_section(blind: dict) -> list[str]:
+    """The table of docs/mutation_blind_spots.json (tools/mutation/blind_spots.py)."""
+    recs = blind.get("records", [])
+    caught = sum(r["result"] == "caught" for r in recs)
+    lines = ["", "## Blind spots of issue 19", "",
+             "Each blind spot the issue-19 campaign found (planted faults the default run "
+             "missed) is closed by a default-run test; each planted fault below, applied alone "
+             "to a copy, makes that test fail, and the tests pass on the unmutated copy. "
+             f"Run: {blind.get('date', '')} on commit {blind.get('commit', '')}, Python "
+             f"{blind.get('python', '')}, `python -m tools.mutation.blind_spots`; wall time "
+             f"{blind.get('wall_s', 0) / 60:.1f} min. **{caught}/{len(recs)} caught.**", "",
+             "| blind spot | planted fault (module) | test that now catches it | result |",
+             "|---|---|---|---|"]
+    for r in recs:
+        tests = ", ".join(f"`{t.split('::')[-1]}`" for t in (r.get("failing") or r["tests"]))
+        lines.append(f"| {r['blind_spot']} | `{r['id']}`: {r['what']} ({r['module']}) | {tests} "
+                     f"| {r['result']} |")
+    return lines
+
+
+def _load_blind() -> dict | None:
+    p = REPO / "docs" / "mutation_blind_spots.json"
+    return json.loads(p.read_text(encoding="utf-8")) if p.is_file() else None
+
+
+def markdown(summary: dict, blind: dict | None = None) -> str:
     from tabulate import tabulate
 
     s = summary
@@ -331,6 +356,9 @@ def markdown(summary: dict) -> str:
         why = r.get("survivor_note") or "no check about this quantity yet"
         lines.append(f"* `{r['id']}` ({r['module']}): {r['what']} — {by}; missing task check: "
                      f"{why}")
+    blind = _load_blind() if blind is None else blind
+    if blind:
+        lines += _blind_spots_section(blind)
     lines += ["", "## Running it", "",
               "* full campaign (≈ the wall time above; a separate command, not part of the default "
               "test run): `nice -n 10 python -m tools.mutation` — writes docs/mutation_summary.json "
@@ -340,7 +368,9 @@ def markdown(summary: dict) -> str:
               "mutant; `--list` lists the mutants;",
               "* this page again from the JSON: `python -m tools.mutation --markdown-only`;",
               "* the machinery's own fast test: `pytest tests/test_mutation_runner.py` (two mutants, "
-              "task 1.1 and tests/test_costfun.py)."]
+              "task 1.1 and tests/test_costfun.py);",
+              "* the blind spots of issue 19 (section above): `python -m tools.mutation.blind_spots` "
+              "(`--list`, `--only ID …`) — writes docs/mutation_blind_spots.json and this file."]
     return "\n".join(lines) + "\n"
 
 
