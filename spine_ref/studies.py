@@ -40,6 +40,7 @@ LORDOSIS_CASES = ("hypolordosis_10", "hypolordosis_32.1", "normal_58.1", "hyperl
 QCRIT_CASES = ("hypolordosis_32.1", "normal_58.1", "hyperlordosis_84.1")
 BASE = Scenario(case="normal_58.1", load_N=200.0, q=20.0, b=2.0, Gp=10.0, Gd=0.0, simulate=False)
 
+
 def power_shares(names, alpha, masses) -> dict[str, float]:
     """Share of metabolic power per muscle group (fractions summing to 1)."""
     per = np.array([costfun(np.array([a]), np.array([m]))[0] for a, m in zip(alpha, masses)])
@@ -209,7 +210,11 @@ def _run_study(name, folder: Path, base: Scenario, simulate, progress, gains, ca
             ax.legend(fontsize=7, ncol=2)
             save(fig, folder / "power_shares.png")
     else:  # "qcritical" (the name is checked by run_study)
-        summary["q_critical"] = q_critical(base, step=q_step, progress=progress)
+        summary["q_critical"] = qc = q_critical(base, step=q_step, progress=progress)
+        # the search's runs, so the bracketing can be checked: one row per q tried
+        _write_rows(folder / "qcritical.csv", [
+            {"case": base.case, "load_N": base.load_N, "q": q, "stable_optimum": bool(ok),
+             "q_critical": qc["q_critical"]} for q, ok in sorted(qc["runs"].items())])
 
     atomic_write(folder / "summary.json",
                  lambda p: p.write_text(json.dumps(json_clean(summary), indent=2), encoding="utf-8"))
