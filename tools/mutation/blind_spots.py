@@ -156,6 +156,7 @@ def _pytest(root: Path, tests) -> tuple[int | None, str]:
 
 def run(demos, progress=print) -> dict:
     t0 = time.perf_counter()
+    commit = _git_rev()          # of the tree copied below (before any test runs)
     records = []
     with tempfile.TemporaryDirectory(prefix="blind-") as tmp:
         base = Path(tmp) / "base"
@@ -186,7 +187,7 @@ def run(demos, progress=print) -> dict:
             records.append(rec)
             progress(f"{d.id}: {rec['result']} {fails}")
             shutil.rmtree(root, ignore_errors=True)
-    return {"commit": _git_rev(), "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+    return {"commit": commit, "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
             "python": sys.version.split()[0], "wall_s": round(time.perf_counter() - t0, 1),
             "records": records}
 

@@ -256,7 +256,8 @@ def _blind_spots_section(blind: dict) -> list[str]:
              "| blind spot | planted fault (module) | test that now catches it | result |",
              "|---|---|---|---|"]
     for r in recs:
-        tests = ", ".join(f"`{t.split('::')[-1]}`" for t in (r.get("failing") or r["tests"]))
+        names = [t.split("::")[-1].split("[")[0] for t in (r.get("failing") or r["tests"])]
+        tests = ", ".join(f"`{n}`" for n in dict.fromkeys(names))
         lines.append(f"| {r['blind_spot']} | `{r['id']}`: {r['what']} ({r['module']}) | {tests} "
                      f"| {r['result']} |")
     return lines
