@@ -118,7 +118,7 @@ def test_order_claim_holds_only_when_every_member_obeys():
                       ("normal_58.1", 13.5), ("normal_58.1", 10.5)]:
         P = dict(LOADED, **{case: bad})
         assert not _holds("ch5_P200_order", {"loaded_P": P}), (case, bad)
-    # hyper above hypo but one hypo above another hyper (12.5 > 12.4): not "both below both"
+    # two members swapped across normal (hypo 12.2, hyper 12.1): every other member obeys
     P = dict(LOADED, **{"hypolordosis_32.1": 12.2, "hyperlordosis_84.1": 12.1})
     assert not _holds("ch5_P200_order", {"loaded_P": P})
 
@@ -157,8 +157,9 @@ GAINS = (0.9, 1, 2, 4, 5, 10, 15, 20, 25, 30, 35, 40)
 
 
 def test_trend_claim_fails_on_one_rise_among_falls():
-    P = {float(q): 60.0 - q for q in GAINS}      # falls by 1 W per unit q … |P(20) − P(40)| = 20
-    P.update({20.0: 31.0, 25.0: 30.8, 30.0: 30.6, 35.0: 30.4, 40.0: 30.2})   # then little change
+    P = {float(q): 60.0 - q for q in GAINS}      # falls by 1 W per unit q up to q = 15 …
+    P.update({20.0: 31.0, 25.0: 30.8, 30.0: 30.6, 35.0: 30.4, 40.0: 30.2})   # … then little change
+    # (|P(20) − P(40)| = 0.8 W ≤ 5 % of 31 W)
     F = {float(q): 3000.0 - q for q in GAINS}
     assert _holds("ch4_trend", {"stiffness_P": P, "stiffness_F": F})
     for q in (2.0, 15.0, 35.0):                  # one step up, well beyond the same-optimum tolerance

@@ -256,10 +256,11 @@ def _blind_spots_section(blind: dict) -> list[str]:
              "| blind spot | planted fault (module) | test that now catches it | result |",
              "|---|---|---|---|"]
     for r in recs:
-        names = [t.split("::")[-1].split("[")[0] for t in (r.get("failing") or r["tests"])]
+        names = [t.split("::")[-1] for t in (r.get("failing") or r["tests"])]
+        names = [n if n.startswith("test_task[") else n.split("[")[0] for n in names]
         tests = ", ".join(f"`{n}`" for n in dict.fromkeys(names))
-        lines.append(f"| {r['blind_spot']} | `{r['id']}`: {r['what']} ({r['module']}) | {tests} "
-                     f"| {r['result']} |")
+        cells = [r["blind_spot"], f"`{r['id']}`: {r['what']} ({r['module']})", tests, r["result"]]
+        lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
     return lines
 
 
