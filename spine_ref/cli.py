@@ -55,7 +55,8 @@ def cmd_verify(args) -> int:
     out = _verify_out(args)
     if getattr(args, "candidate", None):
         return _compare_and_report(args.candidate, only, out, args.markdown, args.xlsx,
-                                   allow_missing=getattr(args, "allow_missing", False))
+                                   allow_missing=getattr(args, "allow_missing", False),
+                                   command="spine-ref verify --candidate")
     out = _check_report_destination(out, args.markdown, args.xlsx)
     tasks = all_tasks()
     results = run_all(only=only, candidate=None, progress=_progress)
@@ -91,9 +92,11 @@ def _why(r) -> str:
     return f"{c.name}: error {c.error:.3g} > tol {c.tol:.3g}{more}"
 
 
-def _compare_and_report(directory, only, out, markdown, xlsx, *, allow_missing=False) -> int:
+def _compare_and_report(directory, only, out, markdown, xlsx, *, allow_missing=False,
+                        command="spine-ref oracle compare") -> int:
     """Compare a candidate directory (spine_ref.oracle.compare), write the report, print one line
-    per task that did not pass and the summary; exit status from oracle.verdict."""
+    per task that did not pass and the summary; exit status from oracle.verdict. ``command``:
+    the command as the user typed it, up to the directory (the report's title names it)."""
     from verification_tasks.registry import all_tasks
 
     from . import oracle
@@ -111,7 +114,10 @@ def _compare_and_report(directory, only, out, markdown, xlsx, *, allow_missing=F
     if stray:
         name += f"; files of no known task ignored: {', '.join(stray)}"
     tasks = all_tasks()
-    md, xl, _ = write_report(results, tasks, out, markdown, xlsx, candidate=name)
+    typed = " ".join([command, str(directory)] + (["--only", *only] if only else [])
+                     + (["--allow-missing"] if allow_missing else []))
+    md, xl, _ = write_report(results, tasks, out, markdown, xlsx, candidate=name,
+                             title="Comparison of a candidate implementation", command=typed)
     for r in results:
         if not r.ok and not (allow_missing and r.status == oracle.NOT_PROVIDED):
             print(f"  {r.task_id}: {r.status}: {_why(r)}")
@@ -153,8 +159,11 @@ def cmd_run(args) -> int:
         import json
 
         from .errors import SpineRefInputError
+        from .file_limits import read_json
         try:
-            d = json.loads(Path(args.scenario).read_text(encoding="utf-8"))
+            d = read_json(args.scenario, what="scenario file")   # size limit, nesting depth
+        except SpineRefInputError:
+            raise
         except (OSError, ValueError) as exc:
             raise SpineRefInputError(f"cannot read {args.scenario}: {exc}",
                                      parameter="--scenario") from None
@@ -336,6 +345,22 @@ def cmd_sweep(args) -> int:
     return 0 if run.complete else 2
 
 
+_VERBOSE_HELP = ("show third-party log lines (OpenSim's [info]) and keep OpenSim's log in "
+                 "opensim.log of the --out folder (default: warnings only, no log file)")
+
+
+def _opensim_log_to_out(fn):
+    """The command ``fn`` with OpenSim's log as ``--verbose`` asks (spine_ref.opensim_log)."""
+    def run(args):
+        if not getattr(args, "verbose", False):
+            return fn(args)
+        from . import opensim_log
+        out = _verify_out(args) if args.command == "verify" else args.out
+        with opensim_log.verbose(out):
+            return fn(args)
+    return run
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse with a one-line usage error plus a hint (not its six-line usage block)."""
 
@@ -425,7 +450,8 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--allow-missing", action="store_true",
                    help="(with --candidate) a partial candidate: tasks without files are reported "
                         "'not provided' and do not make the exit status non-zero")
-    v.set_defaults(fn=cmd_verify)
+    v.add_argument("--verbose", action="store_true", help=_VERBOSE_HELP)
+    v.set_defaults(fn=_opensim_log_to_out(cmd_verify))
 
     r = sub.add_parser("run", help="run one scenario", epilog=_exit_codes_help(),
                        formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -508,7 +534,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     g = sub.add_parser("golden", help="regenerate the golden arrays (prints what changed)")
     g.add_argument("--regenerate", action="store_true", required=True,
-                   help="required: rewrite golden/*.npz from the current code (a deliberate act)")
+                   help="required: rewrite verification_tasks/golden/*.npz from the current code "
+                        "(a deliberate act)")
     g.add_argument("--only", nargs="+", metavar="TASK",
                    help="only these tasks' arrays (default: all)")
     g.set_defaults(fn=cmd_golden)
@@ -540,7 +567,8 @@ def build_parser() -> argparse.ArgumentParser:
     oc.add_argument("--allow-missing", action="store_true",
                     help="a partial candidate: tasks without files are 'not provided' and do not "
                          "fail the run (the report says so)")
-    o.set_defaults(fn=cmd_oracle)
+    oc.add_argument("--verbose", action="store_true", help=_VERBOSE_HELP)
+    o.set_defaults(fn=_opensim_log_to_out(cmd_oracle))
 
     e = sub.add_parser("export-osim", help="write the scenario's model as an OpenSim .osim file "
                        "(+ its optimal activations as controls/states .sto)")
@@ -590,6 +618,12 @@ FIELD_OPTIONS = {"load_N": "--load", "t_end": "--time", "n_starts": "--starts", 
                  "readings": "--readings", "musclefile": "--musclefile",
                  "forcefile": "--forcefile", "simulate": "--no-simulation",
                  "spread": "--no-spread"}
+#: the fields each command sets from its options (an error on another field is not the user's
+#: option: e.g. a case name in the published table that `reproduce` reads)
+COMMAND_FIELDS = {"run": set(FIELD_OPTIONS),
+                  "export-osim": {"load_N", "q", "b", "Gp", "Gd", "n_starts", "seed", "case",
+                                  "readings"},
+                  "study": {"n_starts", "readings"}, "reproduce": {"readings"}}
 #: positional arguments by the name their errors use
 POSITIONALS = {"PATH": "PATH", "directory": "DIR", "name": "NAME"}
 
@@ -609,7 +643,7 @@ def in_users_words(exc, args) -> str:
         return text.replace(head, f"file '{scenario}', field '{par}'", 1)
     if par.startswith("--"):
         name = f"option {par}"
-    elif par in FIELD_OPTIONS and args.command in ("run", "export-osim", "study", "reproduce"):
+    elif par in COMMAND_FIELDS.get(args.command, ()):
         name = f"option {FIELD_OPTIONS[par]}"
         body = text.split(head, 1)[1] if head in text else ""
         if "_" in par:   # a distinctive field name inside the message: the option too

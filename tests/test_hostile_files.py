@@ -22,6 +22,7 @@ import pytest
 
 from spine_ref import file_limits
 from spine_ref.load_musclefile import default_musclefile_path
+from verification_tasks.inputs import GOLDEN_DIR
 
 ROOT = Path(__file__).resolve().parent.parent
 resource = pytest.importorskip("resource")
@@ -89,18 +90,18 @@ def hostile(tmp_path_factory):
     files = {}
     _replace_member(src, d / "laughs.xlsx", "xl/worksheets/sheet1.xml", LAUGHS.encode())
     files["laughs.xlsx"] = "DOCTYPE"
-    _replace_member(src, d / "bomb.xlsx", "xl/worksheets/sheet1.xml", zeros=300 << 20)
+    _replace_member(src, d / "bomb.xlsx", "xl/worksheets/sheet1.xml", zeros=80 << 20)
     files["bomb.xlsx"] = "zip bomb"
     # .npz: a header declaring 10¹² doubles over 8 bytes of data; a zip bomb of one array
     with zipfile.ZipFile(d / "task_4_1.npz", "w") as z:
         z.writestr("R.npy", _npy_header((10 ** 6, 10 ** 6)) + b"\0" * 8)
     with zipfile.ZipFile(d / "bomb.npz", "w", zipfile.ZIP_DEFLATED) as z:
         with z.open("R.npy", "w", force_zip64=True) as fh:
-            fh.write(_npy_header((300 << 17,)))
-            for _ in range(300):
+            fh.write(_npy_header((80 << 17,)))
+            for _ in range(80):
                 fh.write(b"\0" * (1 << 20))
     (d / "huge.mat").write_bytes(_mat_matrix((100_000, 100_000), 8))
-    (d / "bomb.mat").write_bytes(_mat_matrix((300 << 17, 1), 300 << 20, compressed_zeros=True))
+    (d / "bomb.mat").write_bytes(_mat_matrix((80 << 17, 1), 80 << 20, compressed_zeros=True))
     (d / "deep.json").write_text("[" * 200_000 + "]" * 200_000)
     with open(d / "huge.json", "w") as fh:
         fh.write('{"R": [')
@@ -108,6 +109,9 @@ def hostile(tmp_path_factory):
         fh.write("0.1]}")
     (d / "sweep.toml").write_text('[design]\nmethod = "random"\nn = 1000000000\n'
                                   '[factors]\nq = [5.0, 40.0]\n')
+    with open(d / "big.toml", "w") as fh:
+        fh.write('[design]\nmethod = "random"\nn = 10\n[factors]\nq = [5.0, 40.0]\n')
+        fh.write("# padding\n" * (200 << 10))
     (d / "grid.toml").write_text('[design]\nmethod = "grid"\nlevels = 100000\n'
                                  '[factors]\nq = [5.0, 40.0]\nb = [1.0, 3.0]\n')
     return d
@@ -139,13 +143,24 @@ def openpyxl_alone(p):          # defusedxml must be what openpyxl parses with
             x = x.__cause__ or x.__context__
         raise RuntimeError(" <- ".join(chain)) from None
 
+def run_scenario_cli(p):      # spine-ref run --scenario FILE: exit 2 and one line on stderr
+    import contextlib, io, tempfile
+    from spine_ref import cli
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        code = cli.main(["run", "--scenario", str(p), "--out", tempfile.mkdtemp()])
+    if code != 2:
+        return
+    raise RuntimeError(err.getvalue().strip())
+
 cases = [("laughs.xlsx", load_musclefile), ("laughs.xlsx", xlsx_reader.read_sheets),
          ("laughs.xlsx", openpyxl_alone),
          ("bomb.xlsx", load_musclefile), ("bomb.xlsx", xlsx_reader.read_sheets),
          ("task_4_1.npz", oracle.load_arrays), ("bomb.npz", oracle.load_arrays),
          ("huge.mat", oracle.load_arrays), ("bomb.mat", oracle.load_arrays),
          ("deep.json", oracle.load_arrays), ("huge.json", oracle.load_arrays),
-         ("sweep.toml", load_spec), ("grid.toml", load_spec)]
+         ("deep.json", run_scenario_cli), ("huge.json", run_scenario_cli),
+         ("sweep.toml", load_spec), ("grid.toml", load_spec), ("big.toml", load_spec)]
 print(json.dumps({"defusedxml": openpyxl.xml.DEFUSEDXML}), flush=True)
 for name, fn in cases:
     t0 = time.perf_counter()
@@ -172,8 +187,11 @@ EXPECT = {  # (file, reader) -> words the one-line error must contain
     ("bomb.mat", "load_arrays"): ["bomb.mat", "inflate", "over"],
     ("deep.json", "load_arrays"): ["deep.json", "nested too deeply"],
     ("huge.json", "load_arrays"): ["huge.json", "over the limit of 16 MiB"],
+    ("deep.json", "run_scenario_cli"): ["deep.json", "nested too deeply"],
+    ("huge.json", "run_scenario_cli"): ["huge.json", "over the limit of 16 MiB"],
     ("sweep.toml", "load_spec"): ["sweep.toml", "1,000,000,000 scenarios", "limit"],
     ("grid.toml", "load_spec"): ["grid.toml", "10,000,000,000 scenarios", "limit"],
+    ("big.toml", "load_spec"): ["big.toml", "sweep spec is 2 MiB, over the limit of 1 MiB"],
 }
 
 
@@ -201,7 +219,7 @@ def test_limits_leave_every_shipped_and_golden_file_alone():
     for p in sorted((ROOT / "spine_ref" / "data").glob("*.xlsx")):
         file_limits.check_xlsx(p)
     largest = 0
-    for p in sorted((ROOT / "golden").glob("*.npz")):
+    for p in sorted(GOLDEN_DIR.glob("*.npz")):
         file_limits.check_npz(p)
         with np.load(p) as z:
             largest = max([largest] + [z[k].nbytes for k in z.files])

@@ -31,7 +31,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from spine_ref.export_osim import import_opensim
+from spine_ref.opensim_log import import_opensim
 
 from ..registry import compare
 from .text_anatomy import paths as text_paths
