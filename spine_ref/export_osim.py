@@ -73,6 +73,7 @@ from .errors import SpineRefInputError
 from .files import atomic_write
 from .kinematics import kinematics
 from .musclemodel import rest_lengths
+from .opensim_log import import_opensim
 from .optimize import optimize
 from .rotateforce import dead_directions
 from .rotationmatrices import elementary
@@ -176,18 +177,6 @@ def _load_forces(model):
         else:
             raise SpineRefInputError(f"load {name!r}: unknown kind {kind!r}", parameter="load_kinds")
     return out
-
-
-def import_opensim():
-    """``opensim``, with OpenSim's own logging off: its ``[info]`` lines went to stdout (which
-    carries only spine_ref's own lines) and into an ``opensim.log`` in the working folder.
-    OpenSim's errors still reach the caller, as Python exceptions. (A function-local import:
-    opensim is a heavy optional dependency, and never in the same process as casadi.)"""
-    import opensim as osim
-
-    osim.Logger.removeFileSink()
-    osim.Logger.setLevelString("off")
-    return osim
 
 
 #: ``--stiffness`` of ``spine-ref export-osim``: which muscle stiffness and damping the export

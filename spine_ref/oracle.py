@@ -27,8 +27,8 @@ and (1, 1) for a scalar; a matrix is never transposed or reshaped; a JSON ``null
 NaN and ±Inf — only where the reference is not finite, :func:`resolve_nulls`); a missing
 file is "not provided", anything wrong in a file (unreadable, missing/unknown/ill-shaped/non-numeric
 array) fails the task with a one-line reason naming file and array. Expected shapes come from the
-golden arrays (``golden/``), so comparing needs neither an export nor a run of spine_ref's own
-candidate side.
+golden arrays (``verification_tasks/golden/``), so comparing needs neither an export nor a run of
+spine_ref's own candidate side.
 """
 from __future__ import annotations
 
@@ -476,7 +476,7 @@ def compare(directory, *, only=None, progress=print, ctx=None):
             checks = [check_bool(p, False) for p in problems]
             results.append(TaskResult(t.id, FAIL, checks, message="\n".join(problems)))
             continue
-        res = evaluate(t, ctx, arrays)
+        res = evaluate(t, ctx, arrays, names=name_map(arrays))   # the details name its arrays
         res.message = (res.message + f"\ncandidate file(s): {', '.join(f.name for f in files)}").strip()
         results.append(res)
     return results
