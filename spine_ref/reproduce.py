@@ -54,6 +54,15 @@ SAME_OPTIMUM_REL = 1e-5
 SAME_ALPHA_ABS = 1e-6
 #: q grid step of the thesis's critical-stiffness search (SPEC §11)
 Q_STEP = 0.1
+#: probe method of the critical-gain searches (spine_ref.studies.q_critical), part of the cache
+#: key so that results of the earlier method ("optimum": a power optimisation per probe) are not
+#: taken for the phase-one ones (issue 20)
+QCRIT_METHOD = "phase_one"
+
+
+def _qcrit_method(rd: Readings) -> str:
+    """The probe method q_critical uses under ``rd`` (the reflex limit needs the optimum)."""
+    return "optimum" if rd.reflex_limit_in_stable else QCRIT_METHOD
 #: unloaded runs of the lordosis study that the thesis published (plus the normal case, which it
 #: plots but does not give a number for)
 CASES = ("hypolordosis_10", "hypolordosis_32.1", "normal_58.1", "hyperlordosis_84.1",
@@ -220,7 +229,7 @@ def critical_gain(case: str, load_N: float, readings, *, counts: str | None = No
     if counts is not None:
         rd = rd.with_(name=rd.name + f"+qcrit_counts={counts}", stability_at_zero_delay=counts)
     key = _key("qcrit", case=case, load_N=float(load_N), n_starts=n_starts, seed=seed,
-               readings=_readings_key(rd))
+               readings=_readings_key(rd), method=_qcrit_method(rd))
     if cache is not None and cache.get(key) is not None:
         return cache.get(key)
     t0 = time.perf_counter()
@@ -231,11 +240,14 @@ def critical_gain(case: str, load_N: float, readings, *, counts: str | None = No
         r = q_critical(base, q_hi=Gp, step=Q_STEP, progress=progress)
         if r["q_critical"] is None:
             r2 = q_critical(base, q_lo=Gp, q_hi=q_hi, step=Q_STEP, progress=progress)
-            r = {**r2, "runs": {**r["runs"], **r2["runs"]}}
+            r = {**r2, "runs": {**r["runs"], **r2["runs"]},
+                 "certificates": {**r["certificates"], **r2["certificates"]}}
     else:
         r = q_critical(base, q_hi=q_hi, step=Q_STEP, progress=progress)
     out = {"q_critical": r["q_critical"], "message": r["message"],
            "runs": {f"{k:g}": bool(v) for k, v in r["runs"].items()},
+           "method": r["method"],
+           "certificates": {f"{k:g}": v for k, v in r["certificates"].items()},
            "counts": rd.stability_at_zero_delay,
            "reflex_limit_in_stable": rd.reflex_limit_in_stable,
            "time_s": time.perf_counter() - t0}
@@ -304,7 +316,7 @@ def _job_key(kind, kw, rd):
     if kind == "qcrit":
         r = rd if kw["counts"] is None else rd.with_(stability_at_zero_delay=kw["counts"])
         return _key("qcrit", case=kw["case"], load_N=kw["load_N"], n_starts=5, seed=0,
-                    readings=_readings_key(r))
+                    readings=_readings_key(r), method=_qcrit_method(r))
     return _key("simulation", case=kw["case"], load_N=kw["load_N"], n_starts=5, seed=0,
                 readings=_readings_key(rd))
 

@@ -8,7 +8,10 @@ the pure function :func:`spine_ref.spine_main.run_scenario`.
   84.1° with 200 N; optionally the nonlinear verification (D(t)) for 32.1°, 58.1°, 84.1°.
 * ``qcritical``: q_critical of the normal case with 200 N.
 
-q_critical is the smallest q (on a 0.1 grid from 0) for which a stable optimum exists. With the
+q_critical is the smallest q (on a 0.1 grid from 0) for which a stable equilibrium exists: since
+issue 20 each probe is a phase-one problem (:mod:`spine_ref.phase_one`, the smallest spectral
+abscissa over the activations that hold the equilibrium, stopping at the first stable point), not
+a full power optimisation; a failed probe carries its certificate. With the
 disc stiffness of SPEC §6 (50 N·m/rad on every axis) the optimum is stable already at q = 0 —
 the discs alone stabilise; with the discs off (reading ``disc_model="off"``) a critical gain between
 5 and 20 appears (ASSUMPTIONS.md A-11.2; the thesis's q_critical values are not in SPEC). Searched by
@@ -84,26 +87,82 @@ def stable_optimum_exists(sc: Scenario) -> tuple[bool, object]:
     return ok, opt
 
 
+#: q_critical's probe methods: "phase_one" — the smallest spectral abscissa over the
+#: equilibrium-feasible activations (:func:`spine_ref.phase_one.phase_one`; default, issue 20);
+#: "optimum" — a full power optimisation per probe (:func:`stable_optimum_exists`, the method
+#: before issue 20, kept for the reading ``reflex_limit_in_stable``, which phase one cannot test).
+QCRIT_METHODS = ("phase_one", "optimum")
+
+
+def stable_point_exists(sc: Scenario, warm=()) -> tuple[bool, object]:
+    """Phase one (:func:`spine_ref.phase_one.phase_one`) of ``sc``: whether some activation in
+    [0, 1]^n holding the equilibrium has max Re λ ≤ −margin (the optimiser's acceptance tests),
+    with the same seeded starts as the optimisation plus ``warm`` and the equilibrium LP's point.
+    Returns (stable, PhaseOneResult)."""
+    from .phase_one import phase_one
+    from .spine_main import build_problem, scenario_model
+
+    problem, _ = build_problem(scenario_model(sc), sc)
+    r = phase_one(problem, sc.margin, n_starts=sc.n_starts, seed=sc.seed, warm=warm)
+    return bool(r.stable), r
+
+
 def q_critical(base: Scenario, q_lo: float = 0.0, q_hi: float = 40.0, step: float = 0.1,
-               progress=lambda m: None) -> dict:
-    """Smallest q on the grid q_lo, q_lo+step, … ≤ q_hi with a stable optimum (bisection)."""
+               progress=lambda m: None, method: str | None = None) -> dict:
+    """Smallest q on the grid q_lo, q_lo+step, … ≤ q_hi at which a stable equilibrium exists
+    (bisection, monotonicity in q assumed, ASSUMPTIONS.md A-11.1).
+
+    ``method`` (:data:`QCRIT_METHODS`; None: "phase_one" unless the readings count the reflex
+    limit τm ≥ 60 ms as part of "stable", which needs the optimum): "phase_one" asks, per probe,
+    whether the smallest spectral abscissa over the equilibrium-feasible activations is
+    ≤ −margin — exactly whether the power optimisation has a feasible point — and stops at the
+    first stable point; a failed probe carries the certificate (the smallest abscissa found, at
+    which start, its α). Warm starts: each probe also starts from the stable α of the nearest
+    stable probe above and the certificate α of the nearest unstable probe below.
+    Returns {q_critical, message, runs {q: bool}, method, certificates {q: {...}}}; with no
+    stable point up to q_hi, q_critical is None and the message gives q_hi's certificate."""
+    from .errors import SpineRefInputError
+    if method is None:
+        method = "optimum" if base.readings.reflex_limit_in_stable else "phase_one"
+    if method not in QCRIT_METHODS:
+        raise SpineRefInputError(f"must be one of {QCRIT_METHODS}, got {method!r}",
+                                 parameter="method")
+    if method == "phase_one" and base.readings.reflex_limit_in_stable:
+        raise SpineRefInputError("phase one cannot test the reading reflex_limit_in_stable "
+                                 "(τm ≥ 60 ms needs the optimum): use method='optimum'",
+                                 parameter="method")
     grid = np.round(np.arange(q_lo, q_hi + step / 2, step), 10)
-    runs = {}
+    runs, certs, points = {}, {}, {}
 
     def ok(i):
         q = float(grid[i])
         if q not in runs:
-            progress(f"  q_critical search ({base.case}, {base.load_N:g} N): q = {q:g}")
-            runs[q] = stable_optimum_exists(replace(base, q=q))[0]
+            progress(f"  q_critical search ({base.case}, {base.load_N:g} N, {method}): q = {q:g}")
+            sc = replace(base, q=q)
+            if method == "optimum":
+                runs[q] = stable_optimum_exists(sc)[0]
+            else:
+                above = [points[k] for k in sorted(points) if k > q and runs[k]][:1]
+                below = [points[k] for k in sorted(points, reverse=True) if k < q
+                         and not runs[k]][:1]
+                runs[q], r = stable_point_exists(sc, warm=above + below)
+                points[q] = r.alpha
+                c = r.certificate()
+                c.pop("alpha")
+                certs[q] = c
         return runs[q]
 
+    out = {"method": method, "runs": runs, "certificates": certs}
     if not ok(len(grid) - 1):
-        return {"q_critical": None, "message": f"no stable optimum up to q = {q_hi:g}", "runs": runs}
+        c = certs.get(float(grid[-1]))
+        why = "" if c is None else f": {c['message']}"
+        return {**out, "q_critical": None,
+                "message": f"no stable equilibrium up to q = {q_hi:g}{why}"}
     if ok(0):
         why = (" (no active short-range stiffness needed: the discs alone stabilise)"
                if grid[0] == 0 and base.discs else "")
-        return {"q_critical": float(grid[0]), "message": f"stable already at q = {grid[0]:g}{why}",
-                "runs": runs}
+        return {**out, "q_critical": float(grid[0]),
+                "message": f"stable already at q = {grid[0]:g}{why}"}
     lo, hi = 0, len(grid) - 1  # ok(lo) False, ok(hi) True
     while hi - lo > 1:
         mid = (lo + hi) // 2
@@ -111,8 +170,11 @@ def q_critical(base: Scenario, q_lo: float = 0.0, q_hi: float = 40.0, step: floa
             hi = mid
         else:
             lo = mid
-    return {"q_critical": float(grid[hi]), "message": f"unstable at q = {grid[lo]:g}, stable at "
-            f"q = {grid[hi]:g} (bisection on a {step:g} grid, monotonicity assumed)", "runs": runs}
+    c = certs.get(float(grid[lo]))
+    why = "" if c is None else f" (smallest spectral abscissa found there {c['min_abscissa']:.4g} 1/s)"
+    return {**out, "q_critical": float(grid[hi]),
+            "message": f"unstable at q = {grid[lo]:g}{why}, stable at q = {grid[hi]:g} "
+                       f"(bisection on a {step:g} grid, monotonicity assumed; {method})"}
 
 
 def json_clean(o):

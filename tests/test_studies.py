@@ -29,11 +29,13 @@ def test_stiffness_study_power_does_not_rise_with_q(tmp_path):
 
 
 @pytest.mark.slow  # default run: test_q_critical_with_discs_is_zero (same search, one bracket)
-def test_q_critical_with_discs_off_is_bracketed_by_the_runs():
-    """Discs off: a critical gain exists; the bisection's neighbours must be unstable/stable."""
+@pytest.mark.parametrize("method", ["phase_one", "optimum"])
+def test_q_critical_with_discs_off_is_bracketed_by_the_runs(method):
+    """Discs off: a critical gain exists; the bisection's neighbours must be unstable/stable —
+    the same for both probe methods (phase one, and a power optimisation per probe)."""
     # an unstable case makes every start run to its iteration limit: 2 starts, a coarse grid
     base = replace(BASE, readings=BASE.readings.with_(disc_model="off"), n_starts=2)
-    r = q_critical(base, q_lo=0.0, q_hi=20.0, step=10.0)
+    r = q_critical(base, q_lo=0.0, q_hi=20.0, step=10.0, method=method)
     qc = r["q_critical"]
     assert qc == 10.0, r  # the 0.1-grid value is 9.9 (ASSUMPTIONS.md A-11.2)
     assert r["runs"] == {20.0: True, 0.0: False, 10.0: True}
