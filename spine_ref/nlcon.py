@@ -42,7 +42,17 @@ DEFAULT_MARGIN = 1e-6
 #: spectral abscissa by at most smoothing·ln(N) (3.6e−3 for N = 36), i.e. it is conservative.
 DEFAULT_SMOOTHING = 1e-3
 
-FORMULATIONS = ("all", "abscissa", "lse")
+FORMULATIONS = ("all", "abscissa", "lse", "leading")
+
+#: Rows of the ``"leading"`` formulation: the LEADING_ROWS largest real parts, sorted (issue 20).
+#: The feasible set is that of "all" (the largest real part ≤ −margin implies every other one
+#: is); 4 rows carry the gradients of up to two active conjugate pairs or four real eigenvalues
+#: (the synthetic problem has two active real eigenvalues, the trunk one), so the gradient does
+#: not jump when the leading eigenvalue changes as with "abscissa", and SLSQP's subproblem has 4
+#: instead of 36 stability rows. Measured (docs/optimisation.md): 1 → 1.4 s, 2 → 0.81, 4 → 0.81,
+#: 8 → 1.16, 36 → 1.39 s for 5 starts on the synthetic problem; on the trunk 4 rows took 0.16 s
+#: against 0.27 s for all 36.
+LEADING_ROWS = 4
 
 
 def _freeze(a: np.ndarray) -> np.ndarray:
@@ -251,7 +261,7 @@ def sorted_eigvals(J: np.ndarray) -> np.ndarray:
 
 
 def eigen_sensitivity(J: np.ndarray | None, dJ_flat: np.ndarray, full: bool = False, *,
-                      eig=None) -> SpectralData:
+                      eig=None, rows: int | None = None) -> SpectralData:
     """Eigenvalues of J and their derivatives w.r.t. the coefficients of an affine family.
 
     J : (N, N) real; dJ_flat : (n, N·N) real, row m = ∂J/∂α_m flattened (C order).
@@ -263,9 +273,25 @@ def eigen_sensitivity(J: np.ndarray | None, dJ_flat: np.ndarray, full: bool = Fa
     J is real, so a conjugate pair has conjugate derivatives: only eigenvalues with Im λ ≥ 0 are
     computed (k ≈ N/2 for an oscillatory mechanical system) and the partner is copied; only the
     real part is formed unless ``full``.
+
+    rows : only the first ``rows`` eigenvalues of the sorted order get their derivative (``dre``
+    has ``rows`` rows; the "leading" formulation needs no more); not with ``full``.
     """
     lam, vl, vr = sorted_eig(J) if eig is None else eig
     N = lam.shape[0]
+    if rows is not None and not full:
+        k = min(int(rows), N)
+        d = np.einsum("ai,ai->i", vl[:, :k].conj(), vr[:, :k])
+        ad = np.abs(d)
+        floor = 1.0 / _DEFECTIVE_CONDITION
+        ph = np.where(ad > 0, d / np.where(ad > 0, ad, 1.0), 1.0)
+        d = np.where(ad < floor, floor * ph, d)
+        u = vl[:, :k] / np.conj(d)[None, :]
+        O = (u.conj()[:, None, :] * vr[None, :, :k]).reshape(N * N, k)
+        full_cond = 1.0 / np.maximum(np.abs(np.einsum("ai,ai->i", vl.conj(), vr)),
+                                     np.finfo(float).tiny)
+        return SpectralData(eigenvalues=lam, dre=(dJ_flat @ np.ascontiguousarray(O.real)).T,
+                            condition=full_cond)
     denom = np.einsum("ai,ai->i", vl.conj(), vr)
     absd = np.abs(denom)
     floor = 1.0 / _DEFECTIVE_CONDITION
@@ -319,6 +345,8 @@ def constraint_values(re: np.ndarray, margin: float = DEFAULT_MARGIN, formulatio
     eigenvectors needed: SLSQP's line search asks for c only)."""
     if formulation == "all":
         return re + margin
+    if formulation == "leading":
+        return re[:LEADING_ROWS] + margin
     if formulation == "abscissa":
         return np.array([re[0] + margin])
     if formulation == "lse":
@@ -333,6 +361,8 @@ def constraint_jacobian(re: np.ndarray, dre: np.ndarray, formulation: str = "all
     """∂c/∂α of :func:`constraint_from_spectrum`; dre (N, n) = ∂Re λ_i/∂α_m (α real)."""
     if formulation == "all":
         return dre
+    if formulation == "leading":
+        return dre[:LEADING_ROWS]
     if formulation == "abscissa":
         return dre[:1].copy()
     if formulation == "lse":
@@ -363,6 +393,8 @@ def nlcon(alpha, problem: StabilityProblem, margin: float = DEFAULT_MARGIN,
         ``"all"`` (default) — c_i = Re λ_i + margin for all N eigenvalues, sorted by descending
         real part, shape (N,) (nlcon.mlx's ``real(eig(J))``, sorted so that c is continuous);
         ``"abscissa"`` — c = max_i Re λ_i + margin, shape (1,);
+        ``"leading"`` — the first LEADING_ROWS (4) components of "all", shape (4,) (the same
+        feasible set; the optimiser's default since issue 20);
         ``"lse"`` — c = s·ln Σ_i exp(Re λ_i / s) + margin, shape (1,), a smooth upper bound of the
         spectral abscissa (over-estimates it by at most s·ln N), s = ``smoothing`` in 1/s.
 

@@ -29,7 +29,8 @@ from spine_ref.costfun import costfun
 from spine_ref.errors import SpineRefInputError
 from spine_ref.model import SPECIFIC_TENSION_N_PER_CM2
 from spine_ref.musclemodel import MUSCLE_DENSITY_KG_PER_M3
-from spine_ref.nlcon import (DEFAULT_MARGIN, DEFAULT_SMOOTHING, FORMULATIONS, StabilityProblem,
+from spine_ref.nlcon import (DEFAULT_MARGIN, DEFAULT_SMOOTHING, FORMULATIONS, LEADING_ROWS,
+                             StabilityProblem,
                              constraint_jacobian, constraint_values, eigen_sensitivity,
                              sorted_eig, sorted_eigvals)
 
@@ -352,7 +353,8 @@ class _Evaluator:
         self._eig(a)
         if self._G is None:
             sd = eigen_sensitivity(None, self.problem.sensitivity_flat(a),
-                                   eig=sorted_eig(self._J))
+                                   eig=sorted_eig(self._J),
+                                   rows=LEADING_ROWS if self.formulation == "leading" else None)
             self._G = constraint_jacobian(sd.eigenvalues.real, sd.dre, self.formulation,
                                           self.smoothing)
         return self._c, self._G
@@ -490,9 +492,9 @@ def _run_start(problem, index, a0, method, opts, ev, As, bs, margin, ctol) -> St
 # ---------------------------------------------------------------------------- main entry
 def optimize(problem: StabilityProblem, n_starts: int = 5, seed: int | None = 0,
              margin: float = DEFAULT_MARGIN, method: str = "SLSQP", options: dict | None = None,
-             formulation: str = "all", smoothing: float = DEFAULT_SMOOTHING,
+             formulation: str = "leading", smoothing: float = DEFAULT_SMOOTHING,
              start_points=None, precheck: bool = True,
-             blas_threads: int | None = 1) -> OptimizationResult:
+             blas_threads: int | None = 1, phase_one=None) -> OptimizationResult:
     """Minimise metabolic power subject to equilibrium, bounds and stability (SPEC §8).
 
     Ports ``optimize.m`` (problem set-up) and ``run_fmincon.mlx`` (multi-start fmincon).
@@ -506,12 +508,19 @@ def optimize(problem: StabilityProblem, n_starts: int = 5, seed: int | None = 0,
     margin : stability margin in 1/s, constraint Re λ ≤ −margin (default 1e−6, see nlcon).
     method : "SLSQP" (default) or "trust-constr" (independent second solver, see :func:`confirm`).
     options : overrides of :func:`solver_options` (scipy option names).
-    formulation, smoothing : stability-constraint formulation (see :func:`spine_ref.nlcon.nlcon`).
+    formulation, smoothing : stability-constraint formulation (see :func:`spine_ref.nlcon.nlcon`);
+        default "leading" (the LEADING_ROWS = 4 largest real parts; the feasible set of "all",
+        1.0–2.1× faster on the thesis scenarios, issue 20, docs/optimisation.md).
     start_points : optional (k, n) explicit starts (then ``n_starts``/``seed`` are not used to
         draw them; ``seed`` is recorded as None).
     precheck : run :func:`check_equilibrium` first (an LP; gives a clear "infeasible
         equilibrium" instead of five failed solves).
     blas_threads : OpenBLAS threads during the call (restored afterwards); None = leave alone.
+    phase_one : the caller's :func:`spine_ref.phase_one.phase_one` result of the same problem and
+        margin, or None. When it found no stable point (``stable is False``) no start is run:
+        the status is "no stable solution from any start" and the reason its certificate (the
+        smallest spectral abscissa it reached, issue 20) — the feasibility question answered
+        directly instead of by five power optimisations running to their limits.
 
     Returns an :class:`OptimizationResult`; never raises for solver trouble.
     """
@@ -557,6 +566,11 @@ def optimize(problem: StabilityProblem, n_starts: int = 5, seed: int | None = 0,
     if pre["feasible"] is False:
         return _empty(STATUS_INFEASIBLE_EQUILIBRIUM,
                       "no α in [0,1]^n satisfies Aeq·α = beq: " + str(pre["message"]), pre)
+
+    if phase_one is not None and phase_one.stable is False:
+        return _empty(STATUS_NO_STABLE, "phase one (smallest spectral abscissa over the "
+                      f"equilibrium-feasible activations) found no stable point: "
+                      f"{phase_one.message}", dict(pre, phase_one=phase_one.certificate()))
 
     As, bs, rank, n_rows = _solver_equality(problem)
     if rank < n_rows:

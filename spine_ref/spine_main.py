@@ -30,7 +30,9 @@ from .model import MUSCLE_GROUPS, _path_arrays, build_model, muscle_group
 from .model_parameters import lordosis_case
 from .musclemodel import muscle_masses, rest_lengths
 from .nlcon import StabilityProblem
+from .optimality import SAME_OPTIMUM_REL
 from .optimize import optimize
+from .phase_one import phase_one
 from .output import write_results  # noqa: F401  (re-export for existing callers)
 from .readings import RIB1_SOURCE_Y_M, Readings
 # the scenario's values and the verdicts live one layer down (spine_ref.scenario); re-exported
@@ -342,9 +344,8 @@ def delay_parts(problem, pieces, alpha):
 
 # ---------------------------------------------------------------------------------------------
 # the optimum's spread over the starts (issue 7)
-#: starts whose power is within this fraction of the best are taken to have reached the same
-#: optimum (10× the SLSQP ftol 1e−6 of ASSUMPTIONS A-8, so start-to-start round-off is included).
-SAME_OPTIMUM_REL = 1e-5
+#: SAME_OPTIMUM_REL (spine_ref.optimality): starts whose power is within this fraction of the
+#: best are taken to have reached the same optimum.
 #: activations equal to this (max abs) are the same point: τm is not recomputed for them
 SAME_ALPHA_ABS = 1e-6
 
@@ -405,7 +406,11 @@ def run_scenario(sc: Scenario, progress=lambda msg: None) -> ScenarioResult:
 
     progress(f"{sc.label}: optimising ({sc.n_starts} starts)")
     t1 = time.perf_counter()
-    opt = optimize(problem, n_starts=sc.n_starts, seed=sc.seed, margin=sc.margin)
+    # phase one first (issue 20): 12–26 ms where a stable point exists (the equilibrium LP's
+    # point usually is one), and where none does the certificate replaces five power
+    # optimisations running to their limits (a discs-off scenario: 2 s instead of 9 s of CPU)
+    gate = phase_one(problem, sc.margin, n_starts=sc.n_starts, seed=sc.seed)
+    opt = optimize(problem, n_starts=sc.n_starts, seed=sc.seed, margin=sc.margin, phase_one=gate)
     res.optimization = opt
     timings["optimisation"] = time.perf_counter() - t1
     if not opt.success:

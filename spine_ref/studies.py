@@ -29,10 +29,12 @@ from pathlib import Path
 import numpy as np
 
 from .costfun import costfun
+from .errors import SpineRefInputError
 from .files import atomic_write
 from .model import MUSCLE_GROUPS, muscle_group
 from .optimize import optimize
 from .output import write_results
+from .phase_one import phase_one
 from .plots import _plt, save
 from .spine_main import Scenario, build_problem, delay_parts, run_scenario, scenario_model
 from .tdinvest import tdinvest
@@ -84,9 +86,6 @@ def stable_point_exists(sc: Scenario, warm=()) -> tuple[bool, object]:
     [0, 1]^n holding the equilibrium has max Re λ ≤ −margin (the optimiser's acceptance tests),
     with the same seeded starts as the optimisation plus ``warm`` and the equilibrium LP's point.
     Returns (stable, PhaseOneResult)."""
-    from .phase_one import phase_one
-    from .spine_main import build_problem, scenario_model
-
     problem, _ = build_problem(scenario_model(sc), sc)
     r = phase_one(problem, sc.margin, n_starts=sc.n_starts, seed=sc.seed, warm=warm)
     return bool(r.stable), r
@@ -106,7 +105,6 @@ def q_critical(base: Scenario, q_lo: float = 0.0, q_hi: float = 40.0, step: floa
     stable probe above and the certificate α of the nearest unstable probe below.
     Returns {q_critical, message, runs {q: bool}, method, certificates {q: {...}}}; with no
     stable point up to q_hi, q_critical is None and the message gives q_hi's certificate."""
-    from .errors import SpineRefInputError
     if method is None:
         method = "optimum" if base.readings.reflex_limit_in_stable else "phase_one"
     if method not in QCRIT_METHODS:

@@ -19,7 +19,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from spine_ref.spine_main import Scenario, run_scenario
@@ -79,14 +78,30 @@ def baseline(tmp_path_factory):
 
 
 def _same_result(new, old):
-    """Today's result equals the baseline's: same optimum (both run the same SLSQP iterations from
-    the same starts; 1e-9 absolute in α is far below SLSQP's ftol 1e-6 yet above the round-off of
-    a different summation order), and the same τm to tdfind's brentq tolerance (1e-15·ω in ω,
-    i.e. relative ~1e-12 in τ = θ/ω; 1e-10 relative leaves room for θ's round-off)."""
+    """Today's result is the baseline's optimum — as a member of the optimal set, not as bits
+    (issue 20: the optimiser's path changed; the optimum is not unique, issue 7):
+
+    * today's α* is a member of the optimal set whose power is the baseline's
+      (spine_ref.optimality.membership: power to SAME_OPTIMUM_REL, bounds, equilibrium, stability,
+      KKT), and so is the baseline's α* under today's problem;
+    * τm as a function of α is unique: today's tdinvest at the baseline's α* gives the baseline's
+      τm to 1e-10 relative (tdfind's brentq tolerance, relative ~1e-12 in τ = θ/ω, plus θ's
+      round-off);
+    * today's τm lies within the spread of τm over today's starts that reach the optimal power,
+      together with the baseline's α* (tau_in_spread)."""
+    from spine_ref.optimality import membership, tau_in_spread
+    from spine_ref.reproduce import optimum_spread
+    from spine_ref.tdinvest import tdinvest
     assert new.verdict == old.verdict and new.status == old.status
-    np.testing.assert_allclose(new.optimization.alpha, old.optimization.alpha, rtol=0, atol=1e-9)
-    a, b = new.delay.tau_m, old.delay.tau_m
+    p = new.problem
+    P_old = old.optimization.power
+    m = membership(p, new.optimization.alpha, P_old, new.scenario.margin)
+    assert m["ok"], (m["failed"], m["checks"])
+    assert membership(p, old.optimization.alpha, new.optimization.power, new.scenario.margin)["ok"]
+    a, b = tdinvest(*p.jacobian_parts(old.optimization.alpha)).tau_m, old.delay.tau_m
     assert (a == b) or (math.isfinite(a) and abs(a - b) <= 1e-10 * abs(b)), (a, b)
+    sp = optimum_spread(new.optimization, p, None)
+    assert tau_in_spread(new.delay.tau_m, list(sp["tau_m_s"]) + [b]), (new.delay.tau_m, sp)
 
 
 @pytest.mark.benchmark(group="scenario without simulation: today vs baseline")

@@ -120,16 +120,52 @@ SOLVER_GROUPS = {12: 1e-5, 15: 1e-2, 16: 1e-2}
 #: checks the same outputs against their independent references (test_task[15.1], test_task[16.1]).
 _SLOW_GOLDEN = {"12.2", "15.1", "16.1"}   # 12.2: three 5-start optimisations, checked by test_task[12.2]
 
+#: Tasks whose outputs are computed at the optimiser's α* (group12.thesis_optimum, memoised per
+#: (case, load)), with the scenarios they use. The minimum-power optimum is not unique (issue 7:
+#: starts at the same power differ in α* and τm), so since issue 20 their golden arrays are not
+#: compared with the port's own α* (which a different solver path moves within the optimal set):
+#: (1) every output is recomputed at the GOLDEN α* (the memo pre-filled with it) and compared with
+#: the golden arrays as before — what is unique is the map α ↦ outputs (eigenvalues, power, τm,
+#: the simulations); (2) the port's own α* of each scenario must be a member of the optimal set
+#: (spine_ref.optimality.membership: the golden optimal power to SAME_OPTIMUM_REL, feasibility,
+#: the KKT residual); (3) the port's τm lies within the spread of τm over its starts that reach
+#: the optimal power together with the golden α* (tau_in_spread). tests/test_optimality.py shows
+#: that a wrong cost or a wrong constraint fails (2), and a wrong delayed part fails (1)/(3).
+_THESIS = ("normal_58.1", 200.0)
+OPTIMUM_TASKS = {"12.2": (("normal_58.1", 200.0), ("normal_58.1", 0.0),
+                          ("hypolordosis_32.1", 200.0), ("hyperlordosis_84.1", 200.0)),
+                 "12.5": (_THESIS,), "12.6": (_THESIS,),
+                 "15.1": (_THESIS, ("hypolordosis_32.1", 200.0), ("hyperlordosis_84.1", 200.0)),
+                 "16.1": (_THESIS,)}
 
-@pytest.mark.parametrize("task_id", [pytest.param(t, marks=pytest.mark.slow) if t in _SLOW_GOLDEN else t
-                                     for t in sorted(_MANIFEST.get("tasks", {}))])
-def test_golden_regression(task_id):
-    """Outputs equal the golden arrays. Same code and inputs: only BLAS/ordering differences
-    across machines remain, ~1e-15 relative; 1e-11 relative to each array's max is generous for
-    that and far tighter than any modelling change. Solver-made outputs: see SOLVER_GROUPS."""
-    t = get_task(task_id)
-    gold = oracle.load_arrays(golden.golden_path(task_id))
-    new = t.outputs_fn(_CTX)
+
+def _golden_alpha(case, load):
+    """The golden α* of a scenario: task 12.2's arrays (golden/task_12_2.npz, manifest)."""
+    return oracle.load_arrays(golden.golden_path("12.2"))[f"alpha_{case}_{load:g}N"]
+
+
+def _context_at_golden_optimum(cases):
+    """A Context whose memoised optimum of each case is the port's result with α* replaced by
+    the golden α* (and everything derived from α recomputed by evaluate_point)."""
+    from dataclasses import replace as dc_replace
+
+    from spine_ref.optimize import evaluate_point
+    from verification_tasks.group12 import thesis_optimum
+    ctx = Context()
+    for case, load in cases:
+        rec = thesis_optimum(_CTX, case, load)
+        a = np.asarray(_golden_alpha(case, load), dtype=float)
+        pt = evaluate_point(rec["problem"], a, rec["result"].margin)
+        res = dc_replace(rec["result"], alpha=a, power=pt["power"],
+                         muscle_force_sum=pt["muscle_force_sum"], eigenvalues=pt["eigenvalues"],
+                         max_real_eigenvalue=pt["max_real_eigenvalue"],
+                         equilibrium_residual=pt["equilibrium_residual"],
+                         forces=rec["problem"].forces(a))
+        ctx.memo(("thesis_optimum", case, load), lambda: {**rec, "result": res})
+    return ctx
+
+
+def _compare(t, gold, new):
     assert set(gold) == set(new), f"arrays differ: {sorted(set(gold) ^ set(new))}"
     for k, g in gold.items():
         v = np.asarray(new[k])
@@ -142,6 +178,43 @@ def test_golden_regression(task_id):
             assert np.abs(v[fin] - g[fin]).max(initial=0) <= rtol * scale, k
         else:
             assert np.array_equal(v, g), k
+
+
+def _check_port_optimum_is_a_member(task_id, cases):
+    from spine_ref.optimality import membership, tau_in_spread
+    from spine_ref.reproduce import optimum_spread
+    from spine_ref.tdinvest import tdinvest
+    from verification_tasks.group12 import _hand_power, _ref_masses, thesis_optimum
+    for case, load in cases:
+        rec = thesis_optimum(_CTX, case, load)
+        problem, res = rec["problem"], rec["result"]
+        a_gold = _golden_alpha(case, load)
+        # the optimal power from the golden α* by the hand-written cost and the reference masses
+        # (neither is the code under test)
+        P_ref = _hand_power(a_gold, _ref_masses(rec["model"]))
+        m = membership(problem, res.alpha, P_ref, res.margin)
+        assert m["ok"], (task_id, case, load, m["failed"], m["checks"])
+        if task_id == "15.1":
+            sp = optimum_spread(res, problem, rec["pieces"])
+            tau_gold = tdinvest(*problem.jacobian_parts(a_gold)).tau_m
+            tau = tdinvest(*problem.jacobian_parts(res.alpha)).tau_m
+            assert tau_in_spread(tau, list(sp["tau_m_s"]) + [tau_gold]), (case, tau, sp)
+
+
+@pytest.mark.parametrize("task_id", [pytest.param(t, marks=pytest.mark.slow) if t in _SLOW_GOLDEN else t
+                                     for t in sorted(_MANIFEST.get("tasks", {}))])
+def test_golden_regression(task_id):
+    """Outputs equal the golden arrays. Same code and inputs: only BLAS/ordering differences
+    across machines remain, ~1e-15 relative; 1e-11 relative to each array's max is generous for
+    that and far tighter than any modelling change. Solver-made outputs: see SOLVER_GROUPS; the
+    optimum's tasks: see OPTIMUM_TASKS (what is unique about a non-unique optimum)."""
+    t = get_task(task_id)
+    gold = oracle.load_arrays(golden.golden_path(task_id))
+    if task_id in OPTIMUM_TASKS:
+        _compare(t, gold, t.outputs_fn(_context_at_golden_optimum(OPTIMUM_TASKS[task_id])))
+        _check_port_optimum_is_a_member(task_id, OPTIMUM_TASKS[task_id])
+    else:
+        _compare(t, gold, t.outputs_fn(_CTX))
 
 
 _CTX = Context()

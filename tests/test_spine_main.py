@@ -79,15 +79,20 @@ def test_no_stable_solution_is_reported(no_stiffness):
     assert o.status == STATUS_NO_STABLE and not o.success and o.alpha is None
     assert o.precheck["feasible"] is True       # the equilibrium alone is feasible
     assert r.delay is None and r.simulation is None
-    assert len(o.starts) == 2 and all(s.exit_status != -1 for s in o.starts)
-    # recomputed independently of the optimiser: every end point is unstable
-    for s in o.starts:
-        lam = np.linalg.eigvals(r.problem.jacobian(s.alpha))
-        assert lam.real.max() > -o.margin + CTOL
-        assert not s.stable and not s.feasible
-        assert math.isclose(lam.real.max(), s.max_real_eigenvalue, rel_tol=1e-9)
-    best = min(s.max_real_eigenvalue for s in o.starts)
-    assert f"{best:.6g}" in o.reason
+    # since issue 20 phase one answers first (spine_ref.phase_one): no power start is run, the
+    # certificate of its starts (the equilibrium LP's point + the 2 seeded starts) is reported
+    cert = o.precheck["phase_one"]
+    assert o.starts == () and cert["stable"] is False and len(cert["starts"]) == 3
+    # recomputed independently of the solver: every end point is unstable, and the certificate's
+    # point is the least unstable of them, where the equilibrium holds
+    for label, mre, res_s, _, _ in cert["starts"]:
+        assert mre > -o.margin + CTOL, label
+    a = np.asarray(cert["alpha"])
+    lam = np.linalg.eigvals(r.problem.jacobian(a))
+    assert math.isclose(lam.real.max(), cert["min_abscissa"], rel_tol=1e-9)
+    assert cert["min_abscissa"] == min(s[1] for s in cert["starts"] if s[2] <= CTOL)
+    assert np.max(np.abs(r.problem.Aeq @ a - r.problem.beq) / np.max(np.abs(r.problem.Aeq), 1)) <= CTOL
+    assert f"{cert['min_abscissa']:.6g}" in o.reason
 
 
 def test_no_muscle_stiffness_but_reflex_is_stable_with_too_short_delay_margin():
