@@ -33,11 +33,12 @@ TARGETS = ["tests/test_bench_state_derivative.py::test_f_single",
            "tests/test_bench_scenario_speed.py"]
 
 
-def run_benchmarks() -> tuple[dict, str, str, dict]:
+def run_benchmarks(targets=None) -> tuple[dict, str, str, dict]:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "bench.json"
         before = _uptime()
-        cmd = [sys.executable, "-m", "pytest", *TARGETS, "--benchmark-enable", "-p", "no:cacheprovider",
+        cmd = [sys.executable, "-m", "pytest", *(targets or TARGETS), "--benchmark-enable",
+               "-p", "no:cacheprovider",
                "--benchmark-columns=min,median,rounds", f"--benchmark-json={out}", "-q"]
         env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""),
                "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS", "1")}
@@ -107,15 +108,21 @@ def main(argv=None) -> int:
     print(text)
     if "--print" in argv:
         return 0
-    doc = DOC.read_text(encoding="utf-8")
-    if START not in doc:
-        sys.exit(f"{DOC}: markers {START} … {END} not found")
-    doc = re.sub(re.escape(START) + ".*?" + re.escape(END), lambda m: f"{START}\n{text}\n{END}",
-                 doc, flags=re.S)
-    tmp = DOC.with_suffix(".md.tmp")
-    tmp.write_text(doc, encoding="utf-8")
-    os.replace(tmp, DOC)
+    write_generated(DOC, START, END, text)
     return 0
+
+
+def write_generated(path: Path, start: str, end: str, text: str) -> None:
+    """Replace what lies between the markers ``start`` … ``end`` of ``path`` by ``text``
+    (atomically: a temporary sibling renamed over the file)."""
+    doc = path.read_text(encoding="utf-8")
+    if start not in doc:
+        sys.exit(f"{path}: markers {start} … {end} not found")
+    doc = re.sub(re.escape(start) + ".*?" + re.escape(end), lambda m: f"{start}\n{text}\n{end}",
+                 doc, flags=re.S)
+    tmp = path.with_suffix(".md.tmp")
+    tmp.write_text(doc, encoding="utf-8")
+    os.replace(tmp, path)
 
 
 if __name__ == "__main__":

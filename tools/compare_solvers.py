@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import os
-import re
 import sys
 import time
 from pathlib import Path
@@ -24,6 +23,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tools"))
+from bench_issue10 import write_generated  # noqa: E402
 from spine_ref.optimize import (_BlasThreads, _Evaluator, _solver_equality,  # noqa: E402
                                 evaluate_point, optimize, synthetic_problem)
 from spine_ref.spine_main import Scenario, build_problem, scenario_model  # noqa: E402
@@ -116,12 +117,7 @@ def main():
     block = "\n".join(txt)
     print(block)
     if not a.print:
-        s = DOC.read_text(encoding="utf-8")
-        new = re.sub(re.escape(START) + ".*?" + re.escape(END), START + "\n" + block + "\n" + END,
-                     s, flags=re.S)
-        if new == s and START not in s:
-            sys.exit(f"markers {START} … {END} not found in {DOC}")
-        DOC.write_text(new, encoding="utf-8")
+        write_generated(DOC, START, END, block)
 
 
 if __name__ == "__main__":

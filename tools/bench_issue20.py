@@ -1,0 +1,122 @@
+"""Issue 20's speed targets, measured side by side, into docs/performance.md (between
+``<!-- generated:issue20:start/end -->``):
+
+* one pytest-benchmark run of tests/test_bench_scenario_speed.py (one scenario without
+  simulation: today, spread off — the baseline's work — against the baseline commit 6510a41,
+  extracted with git archive) and tests/test_bench_issue20.py (a feasible and an infeasible
+  scenario; the direct critical-stiffness search of Table 5-2's normal case);
+* with ``--reproduce``: ``spine-ref reproduce --readings thesis`` from a cold cache (a fresh
+  temporary folder, ``--no-cache``), its CPU time (user + system of the process and its worker
+  processes, from ``resource.getrusage(RUSAGE_CHILDREN)``) and reproduction.json's ``compute_s``
+  (the sum of each computation's wall time).
+
+Usage: ``PYTHONPATH=$PWD nice -n 10 python tools/bench_issue20.py [--reproduce] [--print]``.
+"""
+from __future__ import annotations
+
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "tools"))
+from bench_fast_rhs import _uptime  # noqa: E402
+from bench_issue10 import run_benchmarks, write_generated  # noqa: E402
+
+DOC = ROOT / "docs" / "performance.md"
+START, END = "<!-- generated:issue20:start -->", "<!-- generated:issue20:end -->"
+TARGETS = ["tests/test_bench_scenario_speed.py::test_bench_scenario_baseline",
+           "tests/test_bench_scenario_speed.py::test_bench_scenario_today_no_spread",
+           "tests/test_bench_issue20.py"]
+#: the issue's figure for today's reproduce --readings thesis, cold cache (CPU s, 2 workers)
+BEFORE_REPRODUCE_CPU_S = 469.0
+
+
+def fmt(v):
+    return f"{v * 1e3:.0f} ms" if v < 1 else f"{v:.2f} s"
+
+
+def reproduce_cold() -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "repro"
+        env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+        before = _uptime()
+        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t0 = time.perf_counter()
+        r = subprocess.run([sys.executable, "-m", "spine_ref.cli", "reproduce", "--readings",
+                            "thesis", "--out", str(out), "--no-cache"], cwd=ROOT, env=env,
+                           capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        after = _uptime()
+        if r.returncode != 0:
+            sys.exit(f"reproduce failed:\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}")
+        doc = json.loads((out / "reproduction.json").read_text())
+    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+    return {"cpu_s": cpu, "wall_s": wall, "compute_s": doc["compute_s"],
+            "summary": doc["summary"], "before": before, "after": after}
+
+
+def table(st, before, after, data, rep) -> str:
+    mi = {k: v["min"] for k, v in st.items()}
+    me = {k: v["median"] for k, v in st.items()}
+    ro = {k: v["rounds"] for k, v in st.items()}
+    base, today = "test_bench_scenario_baseline", "test_bench_scenario_today_no_spread"
+    feas, inf, qc = ("test_bench_feasible_scenario", "test_bench_infeasible_scenario",
+                     "test_bench_qcrit_table_5_2_normal")
+    r1 = mi[base] / mi[today]
+    r2 = mi[inf] / mi[feas]
+    rows = [
+        ("one scenario without simulation, today (spread off: the baseline's work — Jacobians, "
+         "5-start optimisation, delay margin)", today, f"{r1:.2f}× faster than the baseline",
+         "≥ 5× faster", "yes" if r1 >= 5 else "**no**"),
+        ("the same, baseline commit 6510a41", base, "1", "", ""),
+        ("a feasible scenario (thesis, spread off)", feas, "1", "", ""),
+        ("an infeasible scenario (discs off, q = 5: no stable equilibrium)", inf,
+         f"{r2:.2f}× the feasible one", "≤ 3×", "yes" if r2 <= 3 else "**no**"),
+        ("critical stiffness of Table 5-2's normal case (`thesis`, Ji), direct: phase one per "
+         "probe", qc, "", "", ""),
+    ]
+    mach = data["machine_info"]
+    lines = [f"Command: `python tools/bench_issue20.py{' --reproduce' if rep else ''}` — one "
+             f"pytest-benchmark run of {', '.join('`' + x + '`' for x in TARGETS)}; OpenBLAS "
+             f"1 thread. Machine: {mach.get('cpu', {}).get('brand_raw', mach.get('processor'))},"
+             f" {os.cpu_count()} cores, Python {mach['python_version']}; "
+             f"{data['datetime'][:16].replace('T', ' ')} UTC.",
+             f"Load: `{before}` before, `{after}` after.", "",
+             "| what | min | median | rounds | ratio (min / min) | goal | met? |",
+             "|---|---|---|---|---|---|---|"]
+    for label, k, ratio, goal, met in rows:
+        lines.append(f"| {label} | {fmt(mi[k])} | {fmt(me[k])} | {ro[k]} | {ratio} | {goal} | "
+                     f"{met} |")
+    if rep:
+        ok = rep["cpu_s"] <= 90
+        lines += ["", f"`spine-ref reproduce --readings thesis --no-cache` (2 workers), cold "
+                  f"cache: **{rep['cpu_s']:.0f} s of CPU** (process + workers; goal ≤ 90 s: "
+                  f"{'met' if ok else '**not met**'}; the issue's figure before: "
+                  f"{BEFORE_REPRODUCE_CPU_S:.0f} s), {rep['wall_s']:.0f} s wall; "
+                  f"reproduction.json's compute_s (the sum of each computation's wall time, "
+                  f"inflated by the load) {rep['compute_s']:.0f} s; {rep['summary']}.",
+                  f"Load: `{rep['before']}` before, `{rep['after']}` after."]
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    st, before, after, data = run_benchmarks(TARGETS)
+    rep = reproduce_cold() if "--reproduce" in argv else None
+    text = table(st, before, after, data, rep)
+    print(text)
+    if "--print" in argv:
+        return 0
+    write_generated(DOC, START, END, text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
