@@ -1,6 +1,6 @@
 """Membership of a point in the optimal set of the power optimisation (issue 20).
 
-The minimum-power optimum of SPEC §8 (docs/model.md §8) is not unique (issue 7: starts that
+The minimum-power optimum of docs/model.md §8 is not unique (issue 7: starts that
 reach the same power differ in α* and in the delay margin τm), so a check of a computed optimum
 pins what *is* unique about it — not α* or τm as bits:
 

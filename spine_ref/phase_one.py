@@ -1,6 +1,6 @@
 """Phase one of the stability-constrained optimisation: is there a stable equilibrium at all?
 
-For a :class:`spine_ref.nlcon.StabilityProblem` (SPEC §8, docs/model.md §8) this solves
+For a :class:`spine_ref.nlcon.StabilityProblem` (docs/model.md §8) this solves
 
     minimise   t   over (α, t)
     subject to Aeq·α = beq (row-scaled, as the optimiser),  0 ≤ α ≤ 1,
