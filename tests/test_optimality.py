@@ -4,7 +4,7 @@ solver's path, and it rejects the optimum of a wrong port — a wrong cost, a wr
 
 The reference optimal power is that of the golden α of task 12.2 (golden/task_12_2.npz, the
 thesis scenario, provenance in golden/manifest.json) evaluated by the hand-written cost of
-verification_tasks/group12.py (`_hand_power`, math module, SPEC §8's formula).
+verification_tasks/group12.py (`_hand_power`, math module, docs/model.md §8's formula).
 """
 import numpy as np
 import pytest
