@@ -49,9 +49,30 @@ PHASE_ONE_FTOL = 1e-6
 PHASE_ONE_MAXITER = FMINCON_DEFAULTS["MaxIterations"]
 
 
+#: A start whose spectral abscissa is far above −margin and has stalled is stopped: over the last
+#: STALL_ITERATIONS iterations (at equilibrium-feasible iterates) it fell by less than
+#: STALL_FRACTION of its distance to −margin — at that pace it would need more than
+#: STALL_ITERATIONS / STALL_FRACTION = 10 000 further iterations (10× the iteration limit) to
+#: reach a stable point, so the start is taken to have found its local minimum (to within that
+#: fraction) and the certificate is its best point. Near the boundary (a distance of order the
+#: progress per iteration) this never triggers, so a probe next to q_critical runs to SLSQP's own
+#: stop as before. Measured: unstable probes and scenarios take 20–40 instead of 70–90
+#: iterations per start (docs/optimisation.md).
+STALL_ITERATIONS = 10
+#: no stall test before this many equilibrium-feasible iterates (SLSQP's first steps can be short)
+STALL_MIN_ITERATIONS = 20
+STALL_FRACTION = 1e-3
+
+
 class _Found(Exception):
     def __init__(self, alpha):
         super().__init__("stable feasible point")
+        self.alpha = alpha
+
+
+class _Stalled(Exception):
+    def __init__(self, alpha):
+        super().__init__("stalled far from the margin")
         self.alpha = alpha
 
 
@@ -155,14 +176,33 @@ def phase_one(problem: StabilityProblem, margin: float = DEFAULT_MARGIN, *, n_st
             try:
                 t_start = max(_abscissa(problem, a0) + 1.0, floor)
                 z0 = np.r_[a0, t_start]
+                hist = []     # (abscissa, α) at equilibrium-feasible iterates
+
+                def stall(z):
+                    a = np.clip(z[:n], 0.0, 1.0)
+                    if _scaled_residual(problem, s_row, a)[1] > ctol:
+                        return
+                    hist.append((float(eig(z)["re"][0]), a))
+                    if len(hist) >= max(STALL_MIN_ITERATIONS, STALL_ITERATIONS + 1):
+                        best_now = min(h[0] for h in hist)
+                        best_then = min(h[0] for h in hist[:-STALL_ITERATIONS])
+                        gap = best_now + margin
+                        if gap > 0 and best_then - best_now < STALL_FRACTION * gap:
+                            raise _Stalled(min(hist, key=lambda h: h[0])[1])
+
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
                     res = so.minimize(lambda z: z[n], z0, jac=lambda z: np.r_[np.zeros(n), 1.0],
                                       method="SLSQP", bounds=bounds, constraints=cons,
+                                      callback=stall,
                                       options={"ftol": PHASE_ONE_FTOL, "maxiter": PHASE_ONE_MAXITER})
                 a, nit, msg = np.clip(res.x[:n], 0.0, 1.0), int(res.nit), str(res.message)
             except _Found as f:
                 a, nit, msg = f.alpha, -1, "stopped at a stable feasible point"
+            except _Stalled as f:
+                a, nit, msg = f.alpha, len(hist), (
+                    f"stalled: the abscissa fell by < {STALL_FRACTION:g} of its distance to "
+                    f"−margin over {STALL_ITERATIONS} iterations")
             except Exception as exc:   # solver trouble is recorded, never raised
                 rec.append((label, float("nan"), float("nan"), 0, f"{type(exc).__name__}: {exc}"))
                 continue
