@@ -492,7 +492,7 @@ def _run_start(problem, index, a0, method, opts, ev, As, bs, margin, ctol) -> St
 # ---------------------------------------------------------------------------- main entry
 def optimize(problem: StabilityProblem, n_starts: int = 5, seed: int | None = 0,
              margin: float = DEFAULT_MARGIN, method: str = "SLSQP", options: dict | None = None,
-             formulation: str = "leading", smoothing: float = DEFAULT_SMOOTHING,
+             formulation: str = "all", smoothing: float = DEFAULT_SMOOTHING,
              start_points=None, precheck: bool = True,
              blas_threads: int | None = 1, phase_one=None) -> OptimizationResult:
     """Minimise metabolic power subject to equilibrium, bounds and stability (docs/model.md §8).
@@ -509,8 +509,10 @@ def optimize(problem: StabilityProblem, n_starts: int = 5, seed: int | None = 0,
     method : "SLSQP" (default) or "trust-constr" (independent second solver, see :func:`confirm`).
     options : overrides of :func:`solver_options` (scipy option names).
     formulation, smoothing : stability-constraint formulation (see :func:`spine_ref.nlcon.nlcon`);
-        default "leading" (the LEADING_ROWS = 4 largest real parts; the feasible set of "all",
-        1.0–2.1× faster on the thesis scenarios, issue 20, docs/optimisation.md).
+        "leading" (the LEADING_ROWS = 4 largest real parts; the feasible set of "all") is
+        1.0–2.1× faster on the thesis scenarios (issue 20, docs/optimisation.md) but not yet the
+        default: at its optimum two verification checks whose premises hold only on the
+        default path fail (16.1's delayed equilibrium solved to round-off, cond 3e12 there).
     start_points : optional (k, n) explicit starts (then ``n_starts``/``seed`` are not used to
         draw them; ``seed`` is recorded as None).
     precheck : run :func:`check_equilibrium` first (an LP; gives a clear "infeasible
