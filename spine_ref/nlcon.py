@@ -394,7 +394,7 @@ def nlcon(alpha, problem: StabilityProblem, margin: float = DEFAULT_MARGIN,
         real part, shape (N,) (nlcon.mlx's ``real(eig(J))``, sorted so that c is continuous);
         ``"abscissa"`` — c = max_i Re λ_i + margin, shape (1,);
         ``"leading"`` — the first LEADING_ROWS (4) components of "all", shape (4,) (the same
-        feasible set; the optimiser's default since issue 20);
+        feasible set; issue 20, docs/optimisation.md);
         ``"lse"`` — c = s·ln Σ_i exp(Re λ_i / s) + margin, shape (1,), a smooth upper bound of the
         spectral abscissa (over-estimates it by at most s·ln N), s = ``smoothing`` in 1/s.
 

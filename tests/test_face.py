@@ -58,7 +58,7 @@ def below_limit():
 # hypolordosis 10° unloaded: the minimum-power optimum is degenerate (1 and 5 starts give the
 # same power to 1e-7 relative but τm 0.035 s and 0.016 s), so only "< 60 ms" is checked there.
 # hyperlordosis 84.1°, 200 N likewise (issue 20): five starts at the same power to 1e-7 relative
-# give τm 0.036…0.054 s, one start 0.054 (this tree) or 0.057 s (main before issue 20) against the
+# give τm 0.036…0.054 s, one start 0.054 ("leading" rows) or 0.057 s ("all") against the
 # issue's 0.055; τm is pinned where it is unique — at the golden α* and within the spread of the
 # optimum's starts (test_golden_regression[15.1]), the optimum by its membership ([12.2]).
 @pytest.mark.parametrize("name, tau_issue", [("hypolordosis 10°, 0 N", None),

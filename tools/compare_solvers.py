@@ -1,5 +1,6 @@
-"""Choose the optimiser by measurement (issue 20): SLSQP with all 36 stability rows (the method
-before issue 20), SLSQP with the 4 leading rows (``formulation="leading"``, the default since),
+"""Choose the optimiser by measurement (issue 20): SLSQP with all 36 stability rows (the
+default), SLSQP with the 4 leading rows (``formulation="leading"``, the fastest; not yet the
+default, docs/optimisation.md),
 and IPOPT (cyipopt, limited-memory Hessian) on the same problems, same 5 seeded starts, same
 derivatives (analytic ∇P, the linear equilibrium rows, the eigenvalue sensitivities).
 
@@ -105,8 +106,8 @@ def main():
         rows.append(cells)
         print(" | ".join(cells), flush=True)
     after = os.popen("uptime").read().strip()
-    head = ["problem (5 seeded starts)", "SLSQP, all 36 rows (before)", "SLSQP, 4 leading rows "
-            "(chosen)", "all / leading"] + (["IPOPT (cyipopt, L-BFGS, 4 leading rows)"]
+    head = ["problem (5 seeded starts)", "SLSQP, all 36 rows (default)", "SLSQP, 4 leading rows "
+            "(fastest; not yet default)", "all / leading"] + (["IPOPT (cyipopt, L-BFGS, 4 leading rows)"]
                                             if have_ipopt else [])
     txt = [f"Command: `python tools/compare_solvers.py --rounds {a.rounds}`; CPU seconds per "
            f"5-start run (best of {a.rounds}; IPOPT 1 round) · best feasible power · feasible "
