@@ -230,8 +230,10 @@ def simulation_verdict(case: str, load_N: float, readings, *, n_starts=5, seed=0
     if cache is not None and cache.get(key) is not None:
         return cache.get(key)
     t0 = time.perf_counter()
+    # spread off: the other starts' delay margins (issue 7) are not part of this job's output
+    # (the optimum job of the same scenario reports them) and the verdict does not use them
     res = run_scenario(Scenario(case=case, load_N=float(load_N), n_starts=n_starts, seed=seed,
-                                simulate=True, readings=rd))
+                                simulate=True, readings=rd, spread=False))
     s = res.simulation
     trend = None if s is None else getattr(s, "trend", None)
     out = {"status": res.status, "verdict_code": getattr(res, "verdict", None),
