@@ -48,6 +48,8 @@ from .tdinvest import tdinvest
 #: t_end / τ (the method of steps caps every step at τ, so the cost grows like t_end / τ:
 #: 1e4 intervals ≈ minutes; the thesis scenario needs 19)
 MAX_DELAY_INTERVALS = 10_000
+
+
 @dataclass
 class ScenarioResult:
     """What one scenario gave. ``verdict`` is a code of :data:`VERDICTS` and ``verdict_reason``
@@ -69,6 +71,8 @@ class ScenarioResult:
     #: non-unique optimum: τm and eigenvalues over the starts reaching the optimum
     #: (spine_ref.reproduce.optimum_spread), None when not computed
     optimum_spread: dict | None = None
+    #: the scenario's Model (what spine_ref.plots.plot_trunk draws), None when not built
+    model: object = None
 
     @property
     def ok(self) -> bool:
@@ -181,7 +185,9 @@ def _thesis_model(sc: Scenario):
         pts = np.concatenate([model.E[:, 1:4], model.E[:, 5:8]])
         check_coordinate_scale(pts, [f"{n} ({w})" for w in ("origin", "terminal")
                                      for n in model.load_names],
-                               file=sc.forcefile, what="load point")
+                               file=sc.forcefile, what="load point",
+                               prefixes=[f"{w}_" for w in ("origin", "terminal")
+                                         for _ in model.load_names])
         return model
     if sc.loads is not None:   # the loads replace the thesis load
         return model
@@ -352,8 +358,8 @@ SAME_ALPHA_ABS = 1e-6
 
 def optimum_spread(opt, problem, pieces, rel: float = SAME_OPTIMUM_REL, best_tau=None) -> dict:
     """Non-unique optimum (issue 7; run_scenario's and spine_ref.reproduce's): over the feasible
-    starts whose power is within ``rel`` of the best, the delay margin τm (s, Chen's method on that start's (Ji, Jd)), the rightmost
-    eigenvalue (1/s) and the activations' spread. A start whose activations equal the best's to
+    starts whose power is within ``rel`` of the best, the delay margin τm (s, Chen's method on
+    that start's (Ji, Jd)), the rightmost eigenvalue (1/s) and the activations' spread. A start whose activations equal the best's to
     :data:`SAME_ALPHA_ABS` reuses the best's τm (``best_tau`` if given) instead of recomputing.
     Returns {n_same, indices, best_index (position of the chosen start in the lists), power_W,
     tau_m_s, max_real_eigenvalue, alpha_max_abs_diff, tau_m_range_s, power_range_W}."""
@@ -390,7 +396,7 @@ def run_scenario(sc: Scenario, progress=lambda msg: None) -> ScenarioResult:
     timings = {}
     t0 = time.perf_counter()
     model = scenario_model(sc)
-    res = ScenarioResult(sc, status="ok", muscle_names=model.names)
+    res = ScenarioResult(sc, status="ok", muscle_names=model.names, model=model)
     res.messages.extend(sc.warnings)
 
     def finish():

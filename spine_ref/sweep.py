@@ -12,11 +12,11 @@ A sweep spec (TOML, ``spine-ref sweep SPEC.toml``; or a dict for :func:`load_spe
     [base.readings]              # reading fields (spine_ref.readings), or readings = "spec"
     load_kind = "dead"
 
-    [design]
+    [design]                     # required: method; n (every method but grid); levels (grid)
     method = "morris"            # grid | random | lhs | morris | sobol
     n = 20                       # morris trajectories; sobol base samples; random/lhs samples
-    levels = 4                   # morris grid levels; grid: points per range factor
-    seed = 0
+    levels = 4                   # morris grid levels (default 4); grid: points per range factor
+    seed = 0                     # default 0 (the design line on stderr marks defaults used)
 
     [factors]                    # Scenario field or nested reading field "readings.<field>"
     q = [5.0, 40.0]                                   # a range (uniform)
@@ -55,6 +55,7 @@ from typing import Callable
 import numpy as np
 
 from .errors import SpineRefInputError
+from .file_limits import check_file_size
 from .executor import DaskExecutor
 from .readings import Readings, get_readings
 from .spine_main import Scenario, run_scenario
@@ -64,6 +65,15 @@ from .sweep_analysis import (analyse, indices_table, morris_partial,  # noqa: F4
 from .sweepstore import canonical_json, code_version, open_store, point_key
 
 METHODS = ("grid", "random", "lhs", "morris", "sobol")
+#: The largest design a sweep may ask for, in scenarios (design points): refused above it, before
+#: the design is built (issue 19: a spec asking for 10⁹ scenarios would build a design matrix of
+#: 8·10⁹·k bytes). At ≥ 1 s per scenario, 10⁶ are ≥ 6 days on 2 cores — past any study here (the
+#: largest committed sweep, a 1000-trajectory Morris over 6 factors, is 7000 points); the design
+#: is then ≤ 8·k MB.
+MAX_POINTS = 1_000_000
+#: the largest sweep spec file, bytes: a spec is a few hundred bytes (docs/sensitivity.md's are
+#: < 1 KB); 1 MiB parses in milliseconds
+MAX_SPEC_BYTES = 1 << 20
 #: scalar results of a scenario row (units: W, N, s, 1/s, 1, —, N·m)
 SCENARIO_OUTPUTS = ("power_W", "muscle_force_N", "tau_m_s", "max_re_lambda", "stable")
 
@@ -103,6 +113,44 @@ class SweepSpec:
     seed: int = 0
     outputs: tuple[str, ...] = SCENARIO_OUTPUTS
     source: str = "<dict>"
+    #: design keys the spec did not give (their defaults were used; said by :meth:`describe`)
+    defaulted: tuple[str, ...] = ()
+
+    def describe(self, n_points: int) -> str:
+        """One line: the method, its size keys (defaults marked) and the number of points."""
+        parts = [self.method] + ([] if self.method == "grid" else [f"n = {self.n}"])
+        if self.method in ("grid", "morris"):
+            parts.append(f"levels = {self.levels}" + (" (default)" if "levels" in self.defaulted
+                                                       else ""))
+        if self.method != "grid":
+            parts.append(f"seed = {self.seed}" + (" (default)" if "seed" in self.defaulted
+                                                   else ""))
+        k = len(self.factors)
+        return (f"design of {self.source}: {', '.join(parts)}; {k} factor{'s' * (k != 1)} → "
+                f"{n_points} design points")
+
+    @property
+    def n_points(self) -> int:
+        """The number of design points (scenarios) the design asks for, computed without building
+        it: grid Π levels; Morris n·(k + 1); Sobol (first and total order) n·(k + 2); random and
+        LHS n."""
+        k = len(self.factors)
+        if self.method == "grid":
+            return math.prod(len(f.levels) if f.levels else self.levels for f in self.factors)
+        if self.method == "morris":
+            return self.n * (k + 1)
+        if self.method == "sobol":
+            return self.n * (k + 2)
+        return self.n
+
+    def check_size(self) -> None:
+        """Refuse a design of more than :data:`MAX_POINTS` scenarios, naming the spec."""
+        n = self.n_points
+        if n > MAX_POINTS:
+            raise SpineRefInputError(
+                f"the {self.method} design asks for {n:,} scenarios, over the limit of "
+                f"{MAX_POINTS:,} (lower design.n or design.levels, or use fewer factors)",
+                file=self.source, parameter="design")
 
     @property
     def problem(self) -> dict:
@@ -123,6 +171,7 @@ def load_spec(spec, *, source: str | None = None) -> SweepSpec:
         except ImportError:  # Python 3.10
             import tomli as tomllib
         try:
+            check_file_size(path, MAX_SPEC_BYTES, "sweep spec")   # before it is read
             d = tomllib.loads(path.read_text(encoding="utf-8"))
         except FileNotFoundError:
             raise SpineRefInputError("no such sweep spec", file=str(path)) from None
@@ -140,20 +189,40 @@ def load_spec(spec, *, source: str | None = None) -> SweepSpec:
     known = {"name", "base", "design", "factors", "outputs"}
     if set(d) - known:
         raise bad(f"unknown keys {sorted(set(d) - known)}; known: {sorted(known)}", "spec")
-    design = dict(d.get("design", {}))
-    method = design.pop("method", "morris")
+    design = d.get("design")
+    if not isinstance(design, dict) or not design:
+        raise bad("missing: a sweep needs a [design] table with method = "
+                  f"{' | '.join(repr(m) for m in METHODS)} (and n = the sample size)", "design")
+    design = dict(design)
+    if "method" not in design:
+        raise bad(f"missing: method = one of {', '.join(repr(m) for m in METHODS)}",
+                  "design.method")
+    method = design.pop("method")
     if method not in METHODS:
         raise bad(f"must be one of {METHODS}, got {method!r}", "design.method")
-    n, levels, seed = design.pop("n", 10), design.pop("levels", 4), design.pop("seed", 0)
-    if design:
-        raise bad(f"unknown keys {sorted(design)} (n, levels, seed, method)", "design")
-    for k, v in (("n", n), ("levels", levels), ("seed", seed)):
-        if isinstance(v, bool) or not isinstance(v, int) or v < (0 if k == "seed" else 1):
-            raise bad(f"must be a positive integer, got {v!r}", f"design.{k}")
-    factors = []
     raw = d.get("factors", {})
     if not raw:
         raise bad("a sweep needs at least one factor", "factors")
+    # the keys that set the design's size are never silently defaulted: n for every method but
+    # grid (it has none), levels for a grid with a range factor (its points per range)
+    if method != "grid" and "n" not in design:
+        raise bad(f"missing: n = {N_MEANING[method]} (no default: it sets the design's size)",
+                  "design.n")
+    if method == "grid" and "levels" not in design and any(
+            not (isinstance(fv, dict) and "levels" in fv) for fv in raw.values()):
+        raise bad("missing: levels = points per range factor of the grid (no default: it sets "
+                  "the design's size)", "design.levels")
+    defaulted = tuple(k for k in ("levels", "seed") if k not in design
+                      and not (k == "levels" and method not in ("grid", "morris")))
+    n, levels, seed = design.pop("n", 0), design.pop("levels", 4), design.pop("seed", 0)
+    if design:
+        raise bad(f"unknown keys {sorted(design)} (n, levels, seed, method)", "design")
+    for k, v in (("n", n), ("levels", levels), ("seed", seed)):
+        if k == "n" and method == "grid" and v == 0:
+            continue
+        if isinstance(v, bool) or not isinstance(v, int) or v < (0 if k == "seed" else 1):
+            raise bad(f"must be a positive integer, got {v!r}", f"design.{k}")
+    factors = []
     for name, fv in raw.items():
         key = f"factors.{name}"
         if isinstance(fv, (list, tuple)):
@@ -182,8 +251,15 @@ def load_spec(spec, *, source: str | None = None) -> SweepSpec:
     outputs = tuple(d.get("outputs", SCENARIO_OUTPUTS))
     sp = SweepSpec(name=str(d.get("name", "sweep")), base=dict(d.get("base", {})),
                    factors=tuple(factors), method=method, n=n, levels=levels, seed=seed,
-                   outputs=outputs, source=src)
+                   outputs=outputs, source=src, defaulted=defaulted)
+    sp.check_size()
     return sp
+
+
+#: what ``n`` of a design is, per method (messages and :meth:`SweepSpec.describe`)
+N_MEANING = {"random": "the number of random samples", "lhs": "the number of Latin-hypercube "
+             "samples", "morris": "the number of Morris trajectories (each k + 1 points)",
+             "sobol": "the number of Sobol base samples (each k + 2 points)"}
 
 
 # ------------------------------------------------------------------------------------ design
@@ -191,6 +267,7 @@ def design_matrix(spec: SweepSpec) -> np.ndarray:
     """The design points (n_points, n_factors) in SALib's coordinates (bounds; level index for
     categorical factors): grid, uniform random, Latin hypercube (SALib), Morris trajectories
     (SALib, ``levels`` grid levels), Sobol/Saltelli (SALib, first and total order)."""
+    spec.check_size()     # before anything of the size of the design is allocated
     pr, k = spec.problem, len(spec.factors)
     if spec.method == "grid":
         axes = [np.arange(len(f.levels), dtype=float) if f.levels
@@ -408,11 +485,12 @@ def run_sweep(spec, store, executor=None, *, evaluator: Evaluator = SCENARIO, pr
     Points already stored (same definition, evaluator and code version) are not computed again.
     ``should_stop()`` true stops early (in-flight points are finished and stored)."""
     spec = load_spec(spec)
-    store = open_store(store)
     version = version or code_version()
     X = design_matrix(spec)
+    say = progress if progress is not None else (lambda m: print(m, file=sys.stderr, flush=True))
+    say(spec.describe(len(X)))
     defs, keys = {}, []
-    for i, u in enumerate(X):
+    for i, u in enumerate(X):   # every point is checked before the store is created
         try:
             dfn = evaluator.canon(point_definition(spec, u))
         except SpineRefInputError as exc:
@@ -420,9 +498,10 @@ def run_sweep(spec, store, executor=None, *, evaluator: Evaluator = SCENARIO, pr
         k = point_key(dfn, evaluator.name, version)
         keys.append(k)
         defs.setdefault(k, dfn)
+    store = open_store(store)
     stored = store.known(defs)
     todo = [k for k in defs if k not in stored]
-    prog = Progress(len(defs), len(defs) - len(todo), out=progress)
+    prog = Progress(len(defs), len(defs) - len(todo), out=say)
     prog.update(None, force=True)
     host = socket.gethostname()
 
