@@ -2,19 +2,20 @@
 non-unique quantities (issue 20): it accepts every optimum of the right problem whatever the
 solver's path, and it rejects the optimum of a wrong port — a wrong cost, a wrong constraint.
 
-The reference optimal power is that of the golden α of task 12.2 (golden/task_12_2.npz, the
-thesis scenario, provenance in golden/manifest.json) evaluated by the hand-written cost of
+The reference optimal power is that of the golden α of task 12.2 (verification_tasks/golden/task_12_2.npz,
+the thesis scenario, provenance in its manifest.json) evaluated by the hand-written cost of
 verification_tasks/group12.py (`_hand_power`, math module, docs/model.md §8's formula).
 """
 import numpy as np
 import pytest
 
 import spine_ref.optimize as O
+from spine_ref.golden import golden_path
 from spine_ref.optimality import SAME_OPTIMUM_REL, kkt_residual, membership, tau_in_spread
 from spine_ref.spine_main import Scenario, build_problem, scenario_model
 from verification_tasks.group12 import _hand_power
 
-GOLDEN = np.load("golden/task_12_2.npz")
+GOLDEN = np.load(golden_path("12.2"))
 
 
 @pytest.fixture(scope="module")
@@ -124,6 +125,6 @@ def test_wrong_reflex_changes_tau_at_the_golden_optimum(thesis):
     problem, pieces, a_gold, _ = thesis
     Ji, Jd = problem.jacobian_parts(a_gold)
     tau = tdinvest(Ji, Jd).tau_m
-    gold15 = np.load("golden/task_15_1.npz")["model_tau_m"][0]
+    gold15 = np.load(golden_path("15.1"))["model_tau_m"][0]
     assert tau == pytest.approx(gold15, rel=1e-6)
     assert not tau_in_spread(tdinvest(Ji, 0.5 * Jd).tau_m, [tau])

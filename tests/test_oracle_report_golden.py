@@ -140,7 +140,7 @@ OPTIMUM_TASKS = {"12.2": (("normal_58.1", 200.0), ("normal_58.1", 0.0),
 
 
 def _golden_alpha(case, load):
-    """The golden α* of a scenario: task 12.2's arrays (golden/task_12_2.npz, manifest)."""
+    """The golden α* of a scenario: task 12.2's arrays (verification_tasks/golden/task_12_2.npz, manifest)."""
     return oracle.load_arrays(golden.golden_path("12.2"))[f"alpha_{case}_{load:g}N"]
 
 
