@@ -65,7 +65,7 @@ def cmd_verify(args) -> int:
     # the report's own categories (report._summary), so console and report say the same
     print(f"{len(results)} tasks: {_summary(results)}")
     for r in bad:
-        print(f"  {r.task_id}: {r.status} {r.message.splitlines()[0] if r.message else ''}")
+        print(f"  {r.task_id}: {r.status}: {_why(r)}")   # as the candidate comparison says it
     print(f"wrote {md} and {xl}")
     return 1 if bad else 0
 

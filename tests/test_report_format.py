@@ -153,6 +153,18 @@ def test_partial_runs_do_not_replace_the_report_in_the_current_folder(tmp_path, 
     assert (tmp_path / "mine" / "VERIFICATION.md").is_file()
 
 
+def test_verify_names_the_failing_check(tmp_path, monkeypatch, capsys):
+    """A failing task's console line says which check failed and by how much (it printed only
+    "15.1: fail" when the task had no message)."""
+    from spine_ref import cli
+    from verification_tasks import registry
+
+    failing = TaskResult("4.1", FAIL, [CheckResult("R vs legacy", 2e-3, 1e-3, "tight", False)])
+    monkeypatch.setattr(registry, "run_all", lambda **kw: [failing])
+    assert cli.main(["verify", "--only", "4.1", "--out", str(tmp_path)]) == 1
+    assert "  4.1: fail: R vs legacy: error 0.002 > tol 0.001" in capsys.readouterr().out
+
+
 def test_partial_run_default_is_said_in_the_help(capsys):
     from spine_ref import cli
     with pytest.raises(SystemExit):
