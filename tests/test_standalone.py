@@ -108,8 +108,12 @@ def _allowed_roots(info) -> list[Path]:
 
 def _outside(info) -> list[str]:
     roots = _allowed_roots(info)
+    # the data folder beside the repository is outside even when the repository itself sits in
+    # the temporary folder (a CI clone in /tmp with shared/ beside it would otherwise pass as tmp)
+    beside = [(ROOT.parent / "shared").resolve()]
     return [p for p in info["opened"]
-            if not any(Path(p).resolve().is_relative_to(r) for r in roots)]
+            if any(Path(p).resolve().is_relative_to(b) for b in beside)
+            or not any(Path(p).resolve().is_relative_to(r) for r in roots)]
 
 
 def test_representative_run_opens_nothing_outside_the_repository(probe):
