@@ -29,7 +29,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import mpmath
 import numpy as np
 import scipy.linalg
 from scipy.optimize import brentq
@@ -220,180 +219,89 @@ def certified_moduli(K: np.ndarray, stride: int = ANCHOR_STRIDE) -> np.ndarray:
     """Sorted (descending) moduli of the eigenvalues of each K[i] (shape (m, r, r) → (m, r)),
     exact in the sign of |μ|_(k) − 1 and otherwise bounds, at a fraction of ``eigvals``' cost.
 
-    Every ``stride``-th matrix (the anchors; every matrix when m ≤ 2·stride) gets a full
-    eigen-decomposition K_a = V·diag(μ)·V⁻¹. Each matrix K is transformed by its nearest anchor's
+    Every ``stride``-th matrix (the anchors) gets a full eigen-decomposition K_a = V·diag(μ)·V⁻¹;
+    its moduli are returned exactly. Each other matrix K is transformed by its nearest anchor's
     X = V⁻¹: T = X·K·V, nearly diagonal because K changes little between neighbouring
-    frequencies (diagonal up to round-off at the anchor itself). Gershgorin's theorem applied to
-    X·K·X⁻¹ (similar to K): every eigenvalue lies in a disc |z − T_kk| ≤ ρ_k (row sums of the
-    off-diagonal |T|, or column sums), and each connected component of the discs holds as many
-    eigenvalues as discs. If no disc meets the unit circle, each component lies wholly inside or
-    outside it, so the number of eigenvalues outside equals the number of discs outside, and the
-    sorted values returned — |T_kk| − ρ_k for a disc outside, |T_kk| + ρ_k for a disc inside (the
-    disc's point nearest the circle) — have exactly the signs of the true sorted |μ| − 1, with
-    |value − 1| never more than the disc allows. An anchor returns its decomposition's own moduli
-    when their signs are the certified ones. A lone disc that meets the circle, isolated from
-    the others, gets its eigenvalue by a fixed point (:func:`_isolated_eigenvalue`).
+    frequencies. Gershgorin's theorem applied to X·K·X⁻¹ (similar to K): every eigenvalue lies in
+    a disc |z − T_kk| ≤ ρ_k (row sums of the off-diagonal |T|, or column sums), and each connected
+    component of the discs holds as many eigenvalues as discs. If no disc meets the unit circle,
+    each component lies wholly inside or outside it, so the number of eigenvalues outside equals
+    the number of discs outside, and the sorted values returned — |T_kk| − ρ_k for a disc outside,
+    |T_kk| + ρ_k for a disc inside (the disc's point nearest the circle) — have exactly the signs
+    of the true sorted |μ| − 1, with |value − 1| never more than the disc allows. Matrices whose
+    discs meet the circle (near a crossing) get exact ``eigvals``.
 
-    Matrices left uncertified (near a crossing, or eigenvectors turning too fast since the
-    anchor) are certified again with their own decomposition, and if their discs still meet the
-    circle (an eigenvalue closer to it than double round-off can resolve — numpy's ``eig`` is
-    backward stable only, its moduli are off by up to eps·‖K‖·cond(V), which can flip the sign of
-    a modulus within 1e-9 of 1), in extended precision (:func:`_mp_certified_moduli`). Only a
-    matrix whose eigenvalue lies within ~2⁻⁴⁰⁰·cond of the circle, or is defective on it, gets
-    ``eigvals``' moduli uncertified.
-
-    Round-off: T is computed as X·K·V, not X·K·X⁻¹; with F = X·V − I, X·K·X⁻¹ = T·(I + F)⁻¹, so
-    the entries of the exact similar matrix differ from T by at most
-    E = ‖T‖_F·‖F‖_F/(1 − ‖F‖_F) plus the products' own round-off; ‖F‖_F is the computed norm plus
-    that of the round-off of X·V, ≤ 4·r·eps·‖X‖_F‖V‖_F, and T's round-off is
-    ≤ 4·r·eps·‖X‖_F‖K‖_F‖V‖_F (two products of r terms, complex: Higham's γ_r per product, with
-    a factor 2 for complex arithmetic); each disc is widened by r·E (centre shift E plus
-    (r − 1)·E in the radius). A decomposition whose eigenvectors are numerically singular
-    (‖F‖_F ≥ 1/2) certifies nothing."""
+    Round-off: T is computed as X·K·V, not X·K·X⁻¹; with F = X·V − I (computed),
+    X·K·X⁻¹ = T·(I + F)⁻¹, so the entries of the exact similar matrix differ from T by at most
+    E = ‖T‖_F·‖F‖_F/(1 − ‖F‖_F) plus the products' own round-off 4·r·eps·‖X‖_F‖K‖_F‖V‖_F; each
+    disc is widened by r·E (centre shift E plus (r − 1)·E in the radius). An anchor whose
+    eigenvectors are numerically singular (‖F‖_F ≥ 1/2) certifies nothing."""
     K = np.asarray(K)
     m, r = K.shape[0], K.shape[-1]
     out = np.empty((m, r))
-    if m == 0:
+    if m <= 2 * stride or r == 0:
+        if m:
+            out[:] = eigvals_moduli(K)
         return out
-    if r == 0:
-        return out
-    if m <= 2 * stride:
-        stride = 1
     anchors = np.arange(0, m, stride)
     mu_a, V = np.linalg.eig(K[anchors])
-    ia = np.minimum(np.rint(np.arange(m) / stride).astype(int), anchors.size - 1)
-    vals, ok = _gershgorin_certified(K, V, ia)
-    va = vals[anchors]
-    _keep_own_moduli(va, ok[anchors], mu_a)
-    vals[anchors] = va
-    out[ok] = vals[ok]
-    todo = np.flatnonzero(~ok)
-    if todo.size and stride > 1:
-        # their own decomposition: T diagonal up to round-off (anchors already had theirs)
-        todo = todo[todo % stride != 0]
-        if todo.size:
-            mu_t, Vt = np.linalg.eig(K[todo])
-            vt, okt = _gershgorin_certified(K[todo], Vt, np.arange(todo.size))
-            _keep_own_moduli(vt, okt, mu_t)
-            out[todo[okt]] = vt[okt]
-            ok[todo[okt]] = True
-    for i in np.flatnonzero(~ok):
-        v = _mp_certified_moduli(K[i])
-        out[i] = eigvals_moduli(K[i:i + 1])[0] if v is None else v
-    return out
-
-
-def _keep_own_moduli(vals, ok, mu):
-    """In place: a matrix certified with its own decomposition (eigenvalues ``mu``) keeps eig's
-    sorted moduli instead of the disc bounds where they have the certified signs."""
-    own = _descending(np.abs(mu))
-    keep = ok & np.all(np.sign(own - 1.0) == np.sign(vals - 1.0), axis=1)
-    vals[keep] = own[keep]
-
-
-def _gershgorin_certified(K, V, ia):
-    """Certified sorted moduli of each K[i] from the eigenvectors V[ia[i]] (see
-    :func:`certified_moduli`): (values (m, r), certified mask (m,)); values are meaningful only
-    where certified."""
-    m, r = K.shape[0], K.shape[-1]
-    vals = np.full((m, r), np.nan)
-    ok = np.zeros(m, bool)
+    exact = np.zeros(m, bool)
+    exact[anchors] = True
+    out[anchors] = _descending(np.abs(mu_a))
     try:
         X = np.linalg.inv(V)
     except np.linalg.LinAlgError:
-        return vals, ok
-    eps = np.finfo(float).eps
-    nx, nv = np.linalg.norm(X, axis=(1, 2)), np.linalg.norm(V, axis=(1, 2))
-    F = np.linalg.norm(X @ V - np.eye(r), axis=(1, 2)) + 4 * r * eps * nx * nv
-    T = X[ia] @ K @ V[ia]
-    Fa = F[ia]
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        E = (np.linalg.norm(T, axis=(1, 2)) * Fa / (1.0 - Fa)
-             + 4 * r * eps * nx[ia] * np.linalg.norm(K, axis=(1, 2)) * nv[ia])
-    E = np.where(Fa < 0.5, E, np.inf)[:, None]                              # (m, 1)
-    z = np.diagonal(T, axis1=1, axis2=2)                                    # (m, r) centres
-    c = np.abs(z)
-    A = np.abs(T)
-    rho_row = A.sum(axis=2) - c + r * E                                     # disc radii,
-    rho_col = A.sum(axis=1) - c + r * E                                     # widened by r·E
-    d = np.abs(c - 1.0)
-    for rho in (rho_row, rho_col):
-        good = np.all(d > rho, axis=1) & ~ok
-        if np.any(good):
-            vals[good] = _descending(_nearest_circle_point(c[good], rho[good]))
-            ok |= good
-    # one disc meets the circle but is isolated from every other disc, and all the others
-    # are clear of the circle: that disc holds exactly one (simple) eigenvalue; find it by a
-    # fixed point of the Schur complement and take its exact modulus (_isolated_eigenvalue).
-    # Isolated: |T_kk − T_jj| > ρ_k + ρ_j for every j ≠ k (then the other components are
-    # each wholly inside or outside the circle and keep their discs' signs).
-    idx = np.flatnonzero(~ok & (np.sum(d <= rho_row, axis=1) == 1))
-    kk = np.argmin(d[idx] - rho_row[idx], axis=1)
-    rows_l = np.arange(idx.size)
-    zk, rk = z[idx, kk][:, None], rho_row[idx, kk][:, None]
-    gap = np.abs(z[idx] - zk) - rho_row[idx] - rk
-    gap[rows_l, kk] = np.inf
-    iso = np.all(gap > 0, axis=1)
-    idx, kk = idx[iso], kk[iso]
-    if idx.size:
-        mu_k, good = _isolated_eigenvalue(T[idx], kk, rho_row[idx])
-        sel = idx[good]
-        v = _nearest_circle_point(c[sel], rho_row[sel])
-        v[np.arange(sel.size), kk[good]] = np.abs(mu_k[good])
-        vals[sel] = _descending(v)
-        ok[sel] = True
-    return vals, ok
-
-
-#: working precisions (bits) of :func:`_mp_certified_moduli`, tried in turn
-MP_PRECISIONS = (106, 212, 424)
-
-
-def _mp_certified_moduli(K1: np.ndarray) -> np.ndarray | None:
-    """Sorted moduli of one matrix's eigenvalues with the exact sign of |μ| − 1, by the Gershgorin
-    certificate of :func:`certified_moduli` in extended precision (mpmath, each precision of
-    MP_PRECISIONS in turn: the discs shrink with the unit round-off 2⁻ᵖ). The double matrix is
-    converted exactly, so the certificate is about the very matrix given. None when no precision
-    separates every disc from the unit circle. Each value is |T_kk| rounded to double, nudged to
-    the nearest double on the certified side of 1 if rounding reached 1."""
-    r = K1.shape[0]
-    rows = K1.astype(complex).tolist()
-    for prec in MP_PRECISIONS:
-        with mpmath.workprec(prec):
-            M = mpmath.matrix(rows)
-            try:
-                _, V = mpmath.eig(M)
-                X = mpmath.inverse(V)
-            except ZeroDivisionError:
-                continue
-            u = mpmath.mpf(2) ** (1 - prec)
-            nx, nv = mpmath.mnorm(X, "f"), mpmath.mnorm(V, "f")
-            F = mpmath.mnorm(X * V - mpmath.eye(r), "f") + 4 * r * u * nx * nv
-            if F >= 0.5:
-                continue
-            T = X * M * V
-            E = (mpmath.mnorm(T, "f") * F / (1 - F)
-                 + 4 * r * u * nx * mpmath.mnorm(M, "f") * nv)
-            c = [abs(T[k, k]) for k in range(r)]
-            # Gershgorin by rows, then by columns (each family whole)
-            for radius in ([sum(abs(T[k, j]) for j in range(r) if j != k) + r * E
-                            for k in range(r)],
-                           [sum(abs(T[j, k]) for j in range(r) if j != k) + r * E
-                            for k in range(r)]):
-                if all(abs(ck - 1) > rk for ck, rk in zip(c, radius)):
-                    out = np.array([_double_on_side(ck) for ck in c])
-                    return _descending(out[None])[0]
-    return None
-
-
-def _double_on_side(x) -> float:
-    """``x`` (an mpf ≠ 1) rounded to double, on the same side of 1 as x."""
-    v = float(x)
-    if x > 1 and v <= 1.0:
-        return float(np.nextafter(1.0, 2.0))
-    if x < 1 and v >= 1.0:
-        return float(np.nextafter(1.0, 0.0))
-    return v
+        X = None
+    rest = np.flatnonzero(~exact)
+    if X is not None and rest.size:
+        F = np.linalg.norm(X @ V - np.eye(r), axis=(1, 2))                  # (n_anchors,)
+        nx, nv = np.linalg.norm(X, axis=(1, 2)), np.linalg.norm(V, axis=(1, 2))
+        ia = np.minimum(np.rint(rest / stride).astype(int), anchors.size - 1)
+        Kr = K[rest]
+        T = X[ia] @ Kr @ V[ia]
+        Fa = F[ia]
+        eps = np.finfo(float).eps
+        with np.errstate(divide="ignore", invalid="ignore"):
+            E = (np.linalg.norm(T, axis=(1, 2)) * Fa / (1.0 - Fa)
+                 + 4 * r * eps * nx[ia] * np.linalg.norm(Kr, axis=(1, 2)) * nv[ia])
+        E = np.where(Fa < 0.5, E, np.inf)[:, None]                          # (k, 1)
+        z = np.diagonal(T, axis1=1, axis2=2)                                # (k, r) centres
+        c = np.abs(z)
+        A = np.abs(T)
+        rho_row = A.sum(axis=2) - c + r * E                                 # disc radii,
+        rho_col = A.sum(axis=1) - c + r * E                                 # widened by r·E
+        d = np.abs(c - 1.0)
+        ok = np.zeros(rest.size, bool)
+        for rho in (rho_row, rho_col):
+            good = np.all(d > rho, axis=1) & ~ok
+            if np.any(good):
+                out[rest[good]] = _descending(_nearest_circle_point(c[good], rho[good]))
+                ok |= good
+        exact[rest[ok]] = True
+        # one disc meets the circle but is isolated from every other disc, and all the others
+        # are clear of the circle: that disc holds exactly one (simple) eigenvalue; find it by a
+        # fixed point of the Schur complement and take its exact modulus (_isolated_eigenvalue).
+        # Isolated: |T_kk − T_jj| > ρ_k + ρ_j for every j ≠ k (then the other components are
+        # each wholly inside or outside the circle and keep their discs' signs).
+        idx = np.flatnonzero(~ok & (np.sum(d <= rho_row, axis=1) == 1))
+        kk = np.argmin(d[idx] - rho_row[idx], axis=1)
+        rows_l = np.arange(idx.size)
+        zk, rk = z[idx, kk][:, None], rho_row[idx, kk][:, None]
+        gap = np.abs(z[idx] - zk) - rho_row[idx] - rk
+        gap[rows_l, kk] = np.inf
+        iso = np.all(gap > 0, axis=1)
+        idx, kk = idx[iso], kk[iso]
+        if idx.size:
+            mu_k, good = _isolated_eigenvalue(T[idx], kk, rho_row[idx])
+            sel = idx[good]
+            vals = _nearest_circle_point(c[sel], rho_row[sel])
+            vals[np.arange(sel.size), kk[good]] = np.abs(mu_k[good])
+            out[rest[sel]] = _descending(vals)
+            exact[rest[sel]] = True
+    todo = np.flatnonzero(~exact)
+    if todo.size:
+        out[todo] = eigvals_moduli(K[todo])
+    return out
 
 
 def _isolated_eigenvalue(T, k, rho, n_iter: int = 3):
