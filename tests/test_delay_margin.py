@@ -437,8 +437,20 @@ def test_certified_moduli_falls_back_to_eigvals_near_the_circle(monkeypatch):
     monkeypatch.setattr(tf.np.linalg, "eigvals", lambda A: calls.append(A.shape) or real(A))
     got = tf.certified_moduli(K)
     assert calls and calls[-1][0] > 0
-    np.testing.assert_array_equal(np.sign(got - 1.0),
-                                  np.sign(-np.sort(-np.abs(mu), axis=1) - 1.0))
+    # The sign is exact only where the moduli are resolvable in double precision at all. K is
+    # formed in floating point (V·diag(μ)·V⁻¹: ‖δK‖ ≲ 4r·eps·cond(V)·max|μ|) and eigvals is
+    # backward stable (‖δK‖ ≲ 4r·eps·‖K‖), so by Bauer–Fike the eigenvalues of the K we hold and
+    # those eigvals returns lie within cond(V)·(those two) of μ. Where |μ| is closer to the circle
+    # than that, neither μ's sign nor any double-precision method's is the truth (with numpy
+    # 2.4.6 row 152, cond(V) = 2.4e4, lands the 1 + 1e-9 eigenvalue inside), so the sign is
+    # asserted where the bound resolves it — most rows — and nowhere else.
+    eps = np.finfo(float).eps
+    condV = np.linalg.cond(V)
+    bound = condV * 4 * r * eps * (condV * np.abs(mu).max(axis=1) + np.linalg.norm(K, 2, axis=(1, 2)))
+    ref = -np.sort(-np.abs(mu), axis=1)
+    resolved = np.abs(ref - 1.0) > bound[:, None]
+    assert resolved[:, :2].mean() > 0.1, "too few resolvable points: the test would check nothing"
+    np.testing.assert_array_equal(np.sign(got - 1.0)[resolved], np.sign(ref - 1.0)[resolved])
 
 
 @pytest.mark.parametrize("case", ["36", "switch", "two-in-one-cell", "block"])
