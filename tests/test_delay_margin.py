@@ -496,3 +496,24 @@ def test_certified_moduli_lone_disc_overlapping_another_is_not_trusted(monkeypat
     assert calls and calls[-1] == m // 2            # every odd matrix went to eigvals
     exact = -np.sort(-np.abs(real(K)), axis=1)
     np.testing.assert_array_equal(np.sign(got - 1.0), np.sign(exact - 1.0))
+
+
+def test_singular_band_is_round_off_narrow_at_a_simple_crossing_and_wide_near_a_double_one():
+    """verification_tasks.group15.singular_band, the derived tolerance of 15.1's ω_c check: at a
+    simple, well-separated crossing (x' = −x − 2x(t − τ) ⊕ a stable mode; ω = √3, ωτ = 2π/3 in
+    closed form) the band where Δ(jω) is singular to n·eps is round-off narrow; at a crossing
+    ω → 0 (a near-double pair ±jω, ω = 1e−6 rad/s, built to be a root) it is orders wider."""
+    from verification_tasks.group15 import singular_band
+    w = math.sqrt(3.0)
+    tau = 2 * math.pi / 3 / w
+    Ji = np.diag([-1.0, -5.0])
+    Jd = np.diag([-2.0, 0.0])
+    assert singular_band(Ji, Jd, tau, w) < 1e-12
+    # scalar a + b e^{-jωτ} = jω with a = −b·cos(ωτ), tiny ω: b = 1, ωτ = 1e-6·0.05 → quasi-static
+    wq, tq = 1e-6, 0.05
+    b = -wq / math.sin(wq * tq)            # from jω = a + b·e^{−jωτ}: imaginary part
+    a = -b * math.cos(wq * tq)             # real part
+    Jiq, Jdq = np.diag([a, -5.0]), np.diag([b, 0.0])
+    D = 1j * wq * np.eye(2) - Jiq - Jdq * np.exp(-1j * wq * tq)
+    assert abs(np.linalg.svd(D, compute_uv=False)[-1]) < 1e-12      # (wq, tq) is a root
+    assert singular_band(Jiq, Jdq, tq, wq) > 1e3 * singular_band(Ji, Jd, tau, w) + 1e-9
