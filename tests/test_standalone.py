@@ -282,8 +282,11 @@ def _files_the_harness_reads(probe) -> set[str]:
     out = set()
     for p in probe["opened"]:
         q = Path(p)
+        # the distribution's own metadata (PKG-INFO, read for `spine-ref --version`) is the
+        # checkout's *.egg-info here and the wheel's *.dist-info there: not harness data
         if q.is_relative_to(ROOT) and not q.is_relative_to(ROOT / "tests") \
-                and "__pycache__" not in q.parts and q.is_file():
+                and "__pycache__" not in q.parts and q.is_file() \
+                and not any(part.endswith(".egg-info") for part in q.parts):
             out.add(q.relative_to(ROOT).as_posix())
     for d in (inputs.GOLDEN_DIR, refs.PUBLISHED_DIR, group02.REPO_DATA):
         out |= {f.relative_to(ROOT).as_posix() for f in d.iterdir() if f.is_file()}
