@@ -229,7 +229,11 @@ def certified_moduli(K: np.ndarray, stride: int = ANCHOR_STRIDE) -> np.ndarray:
     the number of discs outside, and the sorted values returned — |T_kk| − ρ_k for a disc outside,
     |T_kk| + ρ_k for a disc inside (the disc's point nearest the circle) — have exactly the signs
     of the true sorted |μ| − 1, with |value − 1| never more than the disc allows. Matrices whose
-    discs meet the circle (near a crossing) get exact ``eigvals``.
+    discs meet the circle (near a crossing) get ``eigvals``, which is backward stable only: its
+    moduli lie within cond(V)·O(r·eps·‖K‖) of the true ones (Bauer–Fike), so an eigenvalue closer
+    to the circle than that has no sign any double-precision method can certify (an mpmath
+    certificate was tried and took minutes per trunk sweep; tests/test_delay_margin.py asserts
+    the sign wherever that bound resolves it).
 
     Round-off: T is computed as X·K·V, not X·K·X⁻¹; with F = X·V − I (computed),
     X·K·X⁻¹ = T·(I + F)⁻¹, so the entries of the exact similar matrix differ from T by at most
