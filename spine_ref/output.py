@@ -1,18 +1,9 @@
-"""Every file and folder spine_ref writes goes through here (DESIGN.md: one home for writers).
+"""A scenario's results folder, and the old home of the writers (DESIGN.md: one home for writers).
 
-The writers live in :mod:`spine_ref.files` (the lowest layer, so every layer can write) and are
-re-exported here, their old home:
+The writers live in :mod:`spine_ref.files` (the lowest layer, so every layer can write; its
+docstring says what each guarantees) and are re-exported here, their old home:
+:func:`atomic_write`, :func:`atomic_folder`, :func:`check_output_dir`, :func:`check_output_file`.
 
-* :func:`atomic_write` — a file is written to a temporary sibling and renamed onto its name only
-  when the writer returned, so an interrupted write never leaves a half-written file. The file
-  gets the user's umask (``0o666 & ~umask``), like a file opened with ``open(path, "w")``;
-  :func:`tempfile.mkstemp` alone would leave it 0600.
-* :func:`atomic_folder` — a results folder is built in a temporary sibling ``.<name>.tmp-…`` and
-  renamed onto ``<name>`` only when complete; a failure half-way removes the temporary folder
-  and leaves any earlier ``<name>`` untouched.
-* :func:`check_output_dir` / :func:`check_output_file` — the destination is checked *before*
-  any computation (a file where a folder is expected, a read-only folder, a folder where a file
-  is expected), raising :class:`~spine_ref.errors.SpineRefInputError` naming the option.
 * :func:`write_results` — the results folder of one scenario (JSON, CSV, plots). The pipeline
   (:func:`spine_ref.spine_main.run_scenario`) only computes; drawing and writing happen here.
 """

@@ -93,6 +93,13 @@ SANE_MIN_TAU_S = 0.01
 SANE_SINGULAR = 1e-8
 
 
+def singular_ratio(Ji, Jd, tau, omega) -> float:
+    """σmin/σmax of the characteristic matrix Δ(jω) = jωI − Ji − Jd·e^(−jωτ) (0 for a root)."""
+    D = 1j * omega * np.eye(Ji.shape[0]) - Ji - Jd * np.exp(-1j * omega * tau)
+    sv = np.linalg.svd(D, compute_uv=False)
+    return float(sv[-1] / sv[0])
+
+
 def delay_inputs_sanity(Ji, Jd, tau_m, omega_c) -> tuple[bool, str]:
     """(ok, reason): the delay-margin inputs of a simulation checked on the reference side before
     any long run (issue 13): finite, ≥ 10 ms, phase ≤ 2π, a root of Δ(jω)."""
@@ -104,12 +111,11 @@ def delay_inputs_sanity(Ji, Jd, tau_m, omega_c) -> tuple[bool, str]:
                        f"floor; the 5 s simulation would need ≥ {5.0 / max(tm, 1e-300):.3g} steps)")
     if not (0.0 <= wc * tm <= 2 * math.pi * (1 + 1e-12)):
         return False, f"phase ω_c·τm = {wc * tm:.4g} rad outside [0, 2π]"
-    D = 1j * wc * np.eye(Ji.shape[0]) - Ji - Jd * np.exp(-1j * wc * tm)
-    sv = np.linalg.svd(D, compute_uv=False)
-    if not sv[-1] / sv[0] <= SANE_SINGULAR:
+    ratio = singular_ratio(Ji, Jd, tm, wc)
+    if not ratio <= SANE_SINGULAR:
         return False, (f"(τm, ω_c) = ({tm:.4g} s, {wc:.4g} rad/s) is not a root of the "
-                       f"characteristic matrix: σmin/σmax = {sv[-1] / sv[0]:.3g} > {SANE_SINGULAR:g}")
-    return True, f"τm = {tm:.4g} s, ω_c = {wc:.4g} rad/s, σmin/σmax(Δ) = {sv[-1] / sv[0]:.2g}"
+                       f"characteristic matrix: σmin/σmax = {ratio:.3g} > {SANE_SINGULAR:g}")
+    return True, f"τm = {tm:.4g} s, ω_c = {wc:.4g} rad/s, σmin/σmax(Δ) = {ratio:.2g}"
 
 
 def thesis_delay_sanity(ctx, case=THESIS_CASE, load_N=THESIS_LOAD) -> tuple[bool, str]:
@@ -206,8 +212,7 @@ def singular_band(Ji, Jd, tau, omega) -> float:
     floor = n * np.finfo(float).eps
 
     def singular(w):
-        sv = np.linalg.svd(1j * w * np.eye(n) - Ji - Jd * np.exp(-1j * w * tau), compute_uv=False)
-        return sv[-1] / sv[0] <= floor
+        return singular_ratio(Ji, Jd, tau, w) <= floor
 
     def side(sign):
         lo, hi = 0.0, 1e-6
@@ -268,10 +273,8 @@ def model_checks_15_1(ctx, out: dict) -> list:
                            "ω_c where Δ(jω) stays singular to round-off (σmin/σmax ≤ n·eps), "
                            f"here ±{band:.2g} relative (floor 1e−3: Newton's eps·‖Ji‖/(|Δ′|·2ω_c))",
                            rel=True))
-        D = 1j * wc * np.eye(Ji.shape[0]) - Ji - Jd * np.exp(-1j * wc * tm)
-        sv = np.linalg.svd(D, compute_uv=False)
         res.append(check(f"{case}: Δ(jω_c) = jω_cI − Ji − Jd·e^(−jω_c τm) is singular",
-                         sv[-1] / sv[0], 1e-12,
+                         singular_ratio(Ji, Jd, tm, wc), 1e-12,
                          "σ_min/σ_max of an exactly singular matrix evaluated in floating point: "
                          "≲ n·eps = 8e−15, plus the brentq error of ω (4·eps relative)"))
         sim = thesis_sim(ctx, 0.99, case)
