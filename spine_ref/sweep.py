@@ -57,11 +57,12 @@ import numpy as np
 from .errors import SpineRefInputError
 from .file_limits import check_file_size
 from .executor import DaskExecutor
+from .phase_one import phase_one
 from .readings import Readings, get_readings
 from .spine_main import Scenario, run_scenario
 # what the results say (SALib indices, the outputs folder): spine_ref.sweep_analysis, re-exported
-from .sweep_analysis import (analyse, indices_table, morris_partial,  # noqa: F401
-                             plot_indices, write_outputs)
+from .sweep_analysis import (analyse, indices_table, level_fractions,  # noqa: F401
+                             morris_partial, plot_fractions, plot_indices, write_outputs)
 from .sweepstore import canonical_json, code_version, open_store, point_key
 
 METHODS = ("grid", "random", "lhs", "morris", "sobol")
@@ -76,6 +77,17 @@ MAX_POINTS = 1_000_000
 MAX_SPEC_BYTES = 1 << 20
 #: scalar results of a scenario row (units: W, N, s, 1/s, 1, —, N·m)
 SCENARIO_OUTPUTS = ("power_W", "muscle_force_N", "tau_m_s", "max_re_lambda", "stable")
+#: further scalars of every scenario row, defined also where there is no stable optimum (issue 20;
+#: :func:`stability_scalars`): ``equilibrium_feasible`` 1 when some α ∈ [0, 1]^n holds the
+#: equilibrium (the LP pre-check), else 0; ``stable_equilibrium`` 1 when a stable one exists (a
+#: feasible optimum, or phase one's stable point), 0 when phase one found none or there is no
+#: equilibrium; ``p1_min_abscissa_1_s`` the smallest spectral abscissa phase one reached when it
+#: found no stable point (its certificate, :meth:`spine_ref.phase_one.PhaseOneResult.certificate`;
+#: NaN otherwise); ``stability_deficit_1_s`` 0 where a stable equilibrium exists, that certificate
+#: where none was found, NaN where there is no equilibrium. (A row's ``cpu_s``, beside
+#: ``elapsed_s``, is the scenario's CPU time on its worker thread, s: a timing, not a result.)
+STABILITY_OUTPUTS = ("equilibrium_feasible", "stable_equilibrium", "p1_min_abscissa_1_s",
+                     "stability_deficit_1_s")
 
 
 # ------------------------------------------------------------------------------------ spec
@@ -359,31 +371,75 @@ def verdict_of(res) -> str:
     return "stable"
 
 
-def scenario_row(res, elapsed: float | None = None) -> dict:
-    """The store row of a ScenarioResult: scalars of :data:`SCENARIO_OUTPUTS` (NaN where the step
-    did not run), plus ω_c and the equilibrium residual; the rest is ``res.to_json()``."""
+def stability_gate(res) -> dict | None:
+    """The phase-one answer for a ScenarioResult, as a certificate dict
+    (:meth:`spine_ref.phase_one.PhaseOneResult.certificate`): the one the optimiser recorded
+    (``precheck["phase_one"]``, when phase one found no stable point), else — when there is no
+    optimum although the equilibrium is feasible (the power starts failed where phase one may have
+    found a stable point) — phase one run again on the scenario's problem (deterministic: same
+    problem, margin, starts and seed as run_scenario's). None when a feasible optimum exists (it is
+    itself a stable equilibrium), the equilibrium is infeasible, or there is no problem."""
+    o = res.optimization
+    if o is None or o.success:
+        return None
+    pre = o.precheck if isinstance(o.precheck, dict) else {}
+    if isinstance(pre.get("phase_one"), dict):
+        return pre["phase_one"]
+    if pre.get("feasible") is False or res.problem is None:
+        return None
+    sc = res.scenario
+    return phase_one(res.problem, sc.margin, n_starts=sc.n_starts, seed=sc.seed).certificate()
+
+
+def stability_scalars(res, gate: dict | None) -> dict:
+    """The :data:`STABILITY_OUTPUTS` of a result and its :func:`stability_gate`."""
+    o, nan = res.optimization, math.nan
+    pre = o.precheck if o is not None and isinstance(o.precheck, dict) else {}
+    eq = (nan if o is None else 0.0 if pre.get("feasible") is False
+          or o.status == "infeasible equilibrium" else 1.0)
+    if o is not None and o.success:
+        st = 1.0
+    elif gate is not None and gate.get("stable") is not None:
+        st = 1.0 if gate["stable"] else 0.0
+    else:
+        st = 0.0 if eq == 0.0 else nan
+    p1 = float(gate["min_abscissa"]) if gate is not None and gate.get("stable") is False else nan
+    deficit = 0.0 if st == 1.0 else (p1 if st == 0.0 and eq == 1.0 else nan)
+    return {"equilibrium_feasible": eq, "stable_equilibrium": st, "p1_min_abscissa_1_s": p1,
+            "stability_deficit_1_s": deficit}
+
+
+def scenario_row(res, elapsed: float | None = None, cpu: float | None = None) -> dict:
+    """The store row of a ScenarioResult: scalars of :data:`SCENARIO_OUTPUTS` and
+    :data:`STABILITY_OUTPUTS` (NaN where the step did not run), plus ω_c, the equilibrium residual
+    (timings: ``elapsed_s`` wall, ``cpu_s`` CPU time of the worker thread); the rest is
+    ``res.to_json()``, with the phase-one certificate when there is one."""
     o, d = res.optimization, res.delay
     nan = math.nan
     verdict = verdict_of(res)
+    cert = stability_gate(res)
     scal = {"power_W": o.power if o is not None and o.success else nan,
             "muscle_force_N": o.muscle_force_sum if o is not None and o.success else nan,
             "max_re_lambda": o.max_real_eigenvalue if o is not None and o.success else nan,
             "equilibrium_residual": o.equilibrium_residual if o is not None and o.success else nan,
             "tau_m_s": d.tau_m if d is not None else nan,
             "omega_c_rad_s": d.omega_c if d is not None else nan,
-            "stable": 1.0 if verdict == "stable" else 0.0}
+            "stable": 1.0 if verdict == "stable" else 0.0,
+            **stability_scalars(res, cert)}
     js = res.to_json()
     js.pop("timings_s", None)  # wall-clock: kept in elapsed_s, not in the deterministic JSON
+    if cert is not None:
+        js["phase_one"] = {k: v for k, v in cert.items() if k != "time_s"}
     return {"status": res.status, "verdict": verdict,
             "scalars": {k: float(v) for k, v in scal.items()}, "result": js,
-            "elapsed_s": elapsed}
+            "elapsed_s": elapsed, "cpu_s": cpu}
 
 
 def evaluate_scenario(definition: dict) -> dict:
     """Worker function: run the scenario of ``definition`` (``Scenario.to_dict()`` form) and
     return its store row. Never raises for solver trouble (run_scenario reports it); an
     unexpected exception becomes an error row with its traceback."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.thread_time()
     try:
         res = run_scenario(Scenario.from_dict({**definition,
                                                "readings": _readings(definition["readings"])}))
@@ -391,8 +447,8 @@ def evaluate_scenario(definition: dict) -> dict:
         import traceback
         return {"status": f"error: {type(exc).__name__}: {exc}", "verdict": "error", "scalars": {},
                 "result": {"traceback": traceback.format_exc()},
-                "elapsed_s": time.perf_counter() - t0}
-    row = scenario_row(res, time.perf_counter() - t0)
+                "elapsed_s": time.perf_counter() - t0, "cpu_s": time.thread_time() - c0}
+    row = scenario_row(res, time.perf_counter() - t0, time.thread_time() - c0)
     row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
     return row
 
@@ -510,7 +566,8 @@ def run_sweep(spec, store, executor=None, *, evaluator: Evaluator = SCENARIO, pr
                 "sweep": spec.name, "definition_json": canonical_json(defs[k]),
                 "status": row.get("status"), "verdict": row.get("verdict"),
                 "result_json": json.dumps(row.get("result"), sort_keys=True, default=str),
-                "elapsed_s": row.get("elapsed_s"), "worker": row.get("worker", host),
+                "elapsed_s": row.get("elapsed_s"), "cpu_s": row.get("cpu_s"),
+                "worker": row.get("worker", host),
                 "finished_at": datetime.now(timezone.utc).isoformat(timespec="seconds"),
                 "scalars": row.get("scalars", {})}
         store.put(full)

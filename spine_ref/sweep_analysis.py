@@ -180,6 +180,56 @@ def plot_indices(analysis: dict, path) -> Path | None:
     return Path(path)
 
 
+def level_fractions(run, output: str) -> dict:
+    """The mean of a 0/1 ``output`` (e.g. ``stable``) at each value each factor takes over the
+    design (a Morris design visits a grid of ``levels`` values per factor; categorical factors by
+    level name): {factor: [(value, mean over the finite points there, number of finite points)]},
+    values in the factor's order (range factors ascending, levels as listed). Points where the
+    output is NaN are left out of both counts."""
+    Y = run.Y(output)
+    fin = np.isfinite(Y)
+    out = {}
+    for j, f in enumerate(run.spec.factors):
+        vals = [f.value(float(u)) for u in run.X[:, j]]
+        keys = list(f.levels) if f.levels else sorted({round(float(v), 12) for v in vals})
+        col = [v if f.levels else round(float(v), 12) for v in vals]
+        rows = []
+        for key in keys:
+            m = np.array([c == key for c in col]) & fin
+            if m.any() or f.levels:
+                rows.append((key, float(Y[m].mean()) if m.any() else math.nan, int(m.sum())))
+        out[f.name] = rows
+    return out
+
+
+def plot_fractions(run, outputs, path, *, factors=None) -> Path:
+    """One panel per factor (``factors``, default all): the mean of each 0/1 output of
+    ``outputs`` against the factor's value (:func:`level_fractions`)."""
+    plt = _plt()
+    fr = {o: level_fractions(run, o) for o in outputs}
+    names = list(factors) if factors is not None else [f.name for f in run.spec.factors]
+    ncol = min(4, len(names))
+    nrow = math.ceil(len(names) / ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(3.4 * ncol, 2.7 * nrow), squeeze=False)
+    for ax, name in zip(axes.flat, names):
+        for i, o in enumerate(outputs):
+            rows = fr[o][name]
+            x = np.arange(len(rows))
+            ax.plot(x, [r[1] for r in rows], "o-", ms=4, lw=1, color=f"C{i}", label=o)
+            ax.set_xticks(x, [str(r[0]) if isinstance(r[0], str) else f"{r[0]:.3g}" for r in rows],
+                          fontsize=6, rotation=30 if any(isinstance(r[0], str) for r in rows)
+                          else 0)
+        ax.set_ylim(-0.03, 1.03)
+        ax.set_title(name.replace("readings.", "r."), fontsize=8)
+        ax.tick_params(labelsize=6)
+    for ax in list(axes.flat)[len(names):]:
+        ax.axis("off")
+    axes.flat[0].legend(fontsize=6, loc="best")
+    fig.tight_layout()
+    save(fig, Path(path))
+    return Path(path)
+
+
 def write_outputs(run, out_dir, *, plots: bool = True) -> Path:
     """The outputs of ``run`` (:class:`spine_ref.sweep.SweepRun`) in ``out_dir``: results.csv
     (every point of the design's store rows), indices.csv, indices.md, indices.png, sweep.json

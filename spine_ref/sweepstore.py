@@ -87,7 +87,7 @@ class ResultStore(Protocol):
 
 
 _FIXED = ("key", "code_version", "evaluator", "sweep", "definition_json", "status", "verdict",
-          "result_json", "elapsed_s", "worker", "finished_at")
+          "result_json", "elapsed_s", "worker", "finished_at", "cpu_s")
 
 
 class SQLiteStore:
@@ -104,8 +104,11 @@ class SQLiteStore:
         self._db.execute(
             "CREATE TABLE IF NOT EXISTS results (key TEXT PRIMARY KEY, code_version TEXT, "
             "evaluator TEXT, sweep TEXT, definition_json TEXT, status TEXT, verdict TEXT, "
-            "result_json TEXT, elapsed_s REAL, worker TEXT, finished_at TEXT)")
+            "result_json TEXT, elapsed_s REAL, worker TEXT, finished_at TEXT, cpu_s REAL)")
         self._columns = self._existing_columns()
+        if "cpu_s" not in self._columns:   # a store from before cpu_s (issue 20): add it, NULL
+            self._db.execute('ALTER TABLE results ADD COLUMN "cpu_s" REAL')
+            self._columns = self._existing_columns()
 
     def _existing_columns(self) -> list[str]:
         return [r[1] for r in self._db.execute("PRAGMA table_info(results)")]
