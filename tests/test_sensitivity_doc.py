@@ -1,0 +1,164 @@
+"""The generated region of the wide screening in docs/sensitivity.md says what its run found
+(issue 20): the per-point results the run wrote (docs/sensitivity_wide_morris_1000_results.csv)
+are the design of tools/sweeps/wide_morris_1000.toml, and the verdict counts, stability classes,
+stable fractions per factor value and the Morris μ* of the 0/1 outputs in the text are recomputed
+here from that file — counted and differenced by hand, not by the tool's or SALib's code — and
+the index tables equal the committed indices file."""
+from __future__ import annotations
+
+import csv
+import math
+import re
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from spine_ref.sweep import design_matrix, load_spec
+
+ROOT = Path(__file__).resolve().parent.parent
+NAME = "wide_morris_1000"
+DOC = ROOT / "docs" / "sensitivity.md"
+RESULTS = ROOT / "docs" / f"sensitivity_{NAME}_results.csv"
+INDICES = ROOT / "docs" / f"sensitivity_{NAME}_indices.csv"
+SPEC = ROOT / "tools" / "sweeps" / f"{NAME}.toml"
+#: the text prints 3 significant digits (floatfmt ".3g"): a printed x is within half a unit of
+#: its third digit, 5e-3 relative, of the value
+REL = 5e-3
+BINARY = ("stable", "stable_equilibrium", "equilibrium_feasible")
+
+pytestmark = pytest.mark.skipif(not RESULTS.exists(), reason="the wide screening has not been run")
+
+
+def _region():
+    doc = DOC.read_text(encoding="utf-8")
+    m = re.search(rf"<!-- generated:{NAME}:start -->\n(.*?)<!-- generated:{NAME}:end -->", doc,
+                  re.S)
+    assert m, "no generated region for the wide screening"
+    return m.group(1)
+
+
+def _rows():
+    with open(RESULTS, newline="", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _num(x):
+    return math.nan if x in ("", "None", "nan") else float(x)
+
+
+def _table_after(text, header_start):
+    """The GitHub table following the line that starts with ``header_start``: list of dicts."""
+    lines = text.splitlines()
+    i = next(k for k, ln in enumerate(lines) if ln.startswith(header_start))
+    j = next(k for k in range(i + 1, len(lines)) if lines[k].startswith("|"))
+    head = [c.strip() for c in lines[j].strip("|").split("|")]
+    out = []
+    for ln in lines[j + 2:]:
+        if not ln.startswith("|"):
+            break
+        out.append(dict(zip(head, (c.strip() for c in ln.strip("|").split("|")))))
+    return out
+
+
+def _close(printed, value):
+    p = float(printed)
+    if math.isnan(value) or math.isnan(p):
+        return math.isnan(value) and math.isnan(p)
+    return abs(p - value) <= REL * abs(value) + 1e-12
+
+
+def test_results_file_is_the_design_of_the_spec():
+    sp = load_spec(SPEC)
+    X = design_matrix(sp)
+    rows = _rows()
+    assert len(rows) == len(X) == sp.n_points
+    for r, u in zip(rows, X):
+        for f, x in zip(sp.factors, u):
+            v = f.value(float(x))
+            assert (r[f.name] == v) if f.levels else float(r[f.name]) == pytest.approx(v, abs=1e-12)
+
+
+def test_verdict_counts_and_stability_classes():
+    rows, text = _rows(), _region()
+    line = next(ln for ln in text.splitlines() if ln.startswith("Verdicts over the design: "))
+    got = dict((k, int(v)) for k, v in re.findall(r"(\w+): (\d+)", line))
+    assert got == dict(Counter(r["verdict"] for r in rows))
+    cls = Counter()
+    for r in rows:
+        eq, st, p = (_num(r["equilibrium_feasible"]), _num(r["stable_equilibrium"]),
+                     _num(r["power_W"]))
+        if eq == 0:
+            cls["no equilibrium"] += 1
+        elif st == 0:
+            cls["no stable one found"] += 1
+        elif math.isnan(p):
+            cls["no optimum from the power starts"] += 1
+        else:
+            cls[f"verdict {r['verdict']}"] += 1
+    line = next(ln for ln in text.splitlines() if ln.startswith("Stability classes"))
+    line = line.split("Stability classes: ", 1)[1]
+    printed = {k.strip(): int(v) for k, v in re.findall(r"([^:;]+): (\d+)", line)}
+    for key, n in cls.items():
+        assert [v for k, v in printed.items() if k.endswith(key)] == [n], (key, printed)
+    assert sum(printed.values()) == len(rows)
+
+
+def test_stable_fraction_per_factor_value():
+    sp = load_spec(SPEC)
+    rows, table = _rows(), _table_after(_region(), "Fraction of the design points")
+    assert len(table) == sum(len(f.levels) if f.levels else 4 for f in sp.factors)
+    for t in table:
+        f = next(x for x in sp.factors if x.name == t["factor"])
+        at = [r for r in rows if (r[f.name] == t["value"] if f.levels
+                                  else float(r[f.name]) == pytest.approx(float(t["value"]),
+                                                                         rel=1e-3))]
+        for o in ("stable_equilibrium", "stable"):
+            y = [_num(r[o]) for r in at if not math.isnan(_num(r[o]))]
+            assert int(t[f"n ({o})"]) == len(y), (t, o)
+            if y:   # printed with 3 decimals
+                assert abs(float(t[f"{o} fraction"]) - sum(y) / len(y)) <= 5e-4 + 1e-12, (t, o)
+
+
+def test_morris_mu_star_of_the_binary_outputs_by_hand():
+    """Elementary effect of step j of a trajectory: (y_{j+1} − y_j)/Δ, Δ the step in units of
+    the factor's range (SALib's Morris coordinates); μ* the mean of |effect| per factor (Morris
+    1991). The 0/1 outputs are finite everywhere, so every step counts."""
+    sp = load_spec(SPEC)
+    X = design_matrix(sp)
+    b = np.array(sp.problem["bounds"], dtype=float)
+    U = (X - b[:, 0]) / (b[:, 1] - b[:, 0])
+    rows, text = _rows(), _region()
+    k = len(sp.factors)
+    for o in BINARY:
+        if o not in sp.outputs:
+            continue
+        y = np.array([_num(r[o]) for r in rows])
+        assert np.all(np.isfinite(y)), o
+        ee = {i: [] for i in range(k)}
+        for t in range(len(rows) // (k + 1)):
+            for j in range(k):
+                a, c = t * (k + 1) + j, t * (k + 1) + j + 1
+                d = U[c] - U[a]
+                i = int(np.argmax(np.abs(d)))
+                ee[i].append((y[c] - y[a]) / d[i])
+        mu_star = {sp.factors[i].name: float(np.mean(np.abs(v))) for i, v in ee.items()}
+        table = _table_after(text, f"**{o}**")
+        assert {t["factor"] for t in table} == set(mu_star)
+        for t in table:
+            assert _close(t["μ*"], mu_star[t["factor"]]), (o, t, mu_star[t["factor"]])
+
+
+def test_index_tables_equal_the_indices_file():
+    sp = load_spec(SPEC)
+    text = _region()
+    with open(INDICES, newline="", encoding="utf-8") as fh:
+        idx = list(csv.DictReader(fh))
+    for o in sp.outputs:
+        table = _table_after(text, f"**{o}**")
+        ref = {r["factor"]: r for r in idx if r["output"] == o}
+        assert {t["factor"] for t in table} == set(ref), o
+        for t in table:
+            for col, key in (("μ*", "mu_star"), ("σ", "sigma"), ("μ", "mu")):
+                assert _close(t[col], _num(ref[t["factor"]][key])), (o, t["factor"], col)
