@@ -201,6 +201,28 @@ def _check_port_optimum_is_a_member(task_id, cases):
             assert tau_in_spread(tau, list(sp["tau_m_s"]) + [tau_gold]), (case, tau, sp)
 
 
+#: Arrays of 15.1 and 16.1 computed from the trunk's forward-difference Jacobian at its optimum
+#: (the quasi-static mode at max Re λ ≈ −1e−6 1/s): they amplify the round-off of the Jacobian.
+#: A forward difference with step h turns the machine's round-off of θ̈ (≈ eps·|θ̈|) into an
+#: error ≈ eps/h relative in J, and which round-off a machine makes depends on its BLAS kernels:
+#: measured on an AMD EPYC (the goldens' manifest records only "x86_64"), the golden commit's own
+#: code (632730c) gives task 12.4's Ja 9.3e−10 (relative) away from its golden, which moves the critical eigenvalue
+#: by 3e−8 1/s (−1.0012e−6 → −1.0301e−6) and with it ω_c, the slopes and the simulations (whose
+#: adaptive step count changes: 506 vs 507 points). These arrays are compared only where the
+#: Jacobian's round-off is the golden machine's (12.4's arrays to 1e−13 relative); elsewhere
+#: the test says so and test_task[15.1]/[16.1] check the same outputs against their
+#: independent references (closed forms, the pseudospectral reference, the linear simulation).
+_JACOBIAN_ROUNDOFF_ARRAYS = {"15.1": ("model_",), "16.1": ("model_", "pipeline_")}
+
+
+def _jacobian_roundoff_drift() -> float:
+    """max |Ja − Ja_golden| / max |Ja_golden| of task 12.4 on this machine (relative)."""
+    gold = oracle.load_arrays(golden.golden_path("12.4"))
+    new = get_task("12.4").outputs_fn(_CTX)
+    return max(float(np.abs(np.asarray(new[k]) - gold[k]).max() / np.abs(gold[k]).max())
+               for k in ("Ja", "Jp"))
+
+
 @pytest.mark.parametrize("task_id", [pytest.param(t, marks=pytest.mark.slow) if t in _SLOW_GOLDEN else t
                                      for t in sorted(_MANIFEST.get("tasks", {}))])
 def test_golden_regression(task_id):
@@ -210,11 +232,26 @@ def test_golden_regression(task_id):
     optimum's tasks: see OPTIMUM_TASKS (what is unique about a non-unique optimum)."""
     t = get_task(task_id)
     gold = oracle.load_arrays(golden.golden_path(task_id))
+    skipped = []
+    if task_id in _JACOBIAN_ROUNDOFF_ARRAYS:
+        drift = _jacobian_roundoff_drift()
+        if drift > 1e-13:     # 1e-13: a few hundred eps, what BLAS reordering alone gives
+            pre = _JACOBIAN_ROUNDOFF_ARRAYS[task_id]
+            skipped = sorted(k for k in gold if k.startswith(pre))
+            gold = {k: v for k, v in gold.items() if k not in skipped}
     if task_id in OPTIMUM_TASKS:
-        _compare(t, gold, t.outputs_fn(_context_at_golden_optimum(OPTIMUM_TASKS[task_id])))
+        new = t.outputs_fn(_context_at_golden_optimum(OPTIMUM_TASKS[task_id]))
+        _compare(t, gold, {k: v for k, v in new.items() if k not in skipped})
         _check_port_optimum_is_a_member(task_id, OPTIMUM_TASKS[task_id])
     else:
         _compare(t, gold, t.outputs_fn(_CTX))
+    if skipped:
+        pytest.skip(f"{task_id}: the other arrays equal their goldens; {len(skipped)} arrays "
+                    f"computed from the trunk's forward-difference Jacobian were not compared: "
+                    f"on this machine task 12.4's Jacobian differs from the golden machine's by "
+                    f"{drift:.2g} relative (round-off amplified by the difference step), which "
+                    f"these outputs amplify again (see _JACOBIAN_ROUNDOFF_ARRAYS); "
+                    f"test_task[{task_id}] checks them against independent references")
 
 
 _CTX = Context()

@@ -62,7 +62,46 @@ def reproduce_cold() -> dict:
             "summary": doc["summary"], "before": before, "after": after}
 
 
-def table(st, before, after, data, rep) -> str:
+def breakdown(rounds: int = 3) -> dict:
+    """Where one scenario's time goes (today, spread off, the benchmark's scenario), from
+    cProfile: the minimum over ``rounds`` of each part's time. C functions (SLSQP's core
+    ``_slsqplib.slsqp``, LAPACK) carry no profiler overhead of their own; the Python parts do,
+    so the parts are reported as shares of the profiled total."""
+    import cProfile
+    import pstats
+
+    from spine_ref.scenario import Scenario
+    from spine_ref.spine_main import run_scenario
+    sc = Scenario(simulate=False, spread=False)
+    run_scenario(sc)
+    best: dict = {}
+    for _ in range(rounds):
+        pr = cProfile.Profile()
+        pr.enable()
+        res = run_scenario(sc)
+        pr.disable()
+        stats = pstats.Stats(pr).stats
+        part = {"total": 0.0, "slsqp_core": 0.0, "slsqp_calls": 0, "delay_margin": 0.0,
+                "jacobian_pieces": 0.0, "phase_one": 0.0}
+        for (fname, _line, func), (_cc, nc, tt, ct, _callers) in stats.items():
+            if func == "run_scenario":
+                part["total"] = max(part["total"], ct)
+            elif "_slsqplib.slsqp" in func:        # the builtin: '<built-in method …slsqp>'
+                part["slsqp_calls"] += nc
+                part["slsqp_core"] += tt
+            elif func == "tdinvest":
+                part["delay_margin"] = max(part["delay_margin"], ct)
+            elif func == "build_problem":
+                part["jacobian_pieces"] = max(part["jacobian_pieces"], ct)
+            elif func == "phase_one" and fname.endswith("phase_one.py"):
+                part["phase_one"] = max(part["phase_one"], ct)
+        part["iterations"] = sum(s.iterations for s in res.optimization.starts)
+        for k, v in part.items():
+            best[k] = min(best.get(k, v), v)
+    return best
+
+
+def table(st, before, after, data, rep, parts=None) -> str:
     mi = {k: v["min"] for k, v in st.items()}
     me = {k: v["median"] for k, v in st.items()}
     ro = {k: v["rounds"] for k, v in st.items()}
@@ -94,6 +133,17 @@ def table(st, before, after, data, rep) -> str:
     for label, k, ratio, goal, met in rows:
         lines.append(f"| {label} | {fmt(mi[k])} | {fmt(me[k])} | {ro[k]} | {ratio} | {goal} | "
                      f"{met} |")
+    if parts:
+        b5 = mi[base] / 5
+        lines += ["", f"Where today's scenario spends its time (cProfile, minimum of 3 runs, same "
+                  f"process after the benchmarks): total {fmt(parts['total'])}; SLSQP's own core "
+                  f"(`_slsqplib.slsqp`: {parts['slsqp_calls']} calls, {parts['iterations']} iterations over the 5 starts) "
+                  f"{fmt(parts['slsqp_core'])}; delay margin (`tdinvest`) "
+                  f"{fmt(parts['delay_margin'])}; Jacobian pieces {fmt(parts['jacobian_pieces'])}; "
+                  f"phase one {fmt(parts['phase_one'])}. A 5× speed-up needs the whole scenario in "
+                  f"{fmt(b5)} (the baseline's min / 5): SLSQP's core alone is "
+                  f"{parts['slsqp_core'] / b5:.2f} of that budget and the delay margin "
+                  f"{parts['delay_margin'] / b5:.2f}."]
     if rep:
         ok = rep["cpu_s"] <= 90
         lines += ["", f"`spine-ref reproduce --readings thesis --no-cache` (2 workers), cold "
@@ -109,8 +159,9 @@ def table(st, before, after, data, rep) -> str:
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     st, before, after, data = run_benchmarks(TARGETS)
+    parts = breakdown()
     rep = reproduce_cold() if "--reproduce" in argv else None
-    text = table(st, before, after, data, rep)
+    text = table(st, before, after, data, rep, parts)
     print(text)
     if "--print" in argv:
         return 0
