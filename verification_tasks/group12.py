@@ -342,14 +342,31 @@ def checks_12_5(ctx, out):
     # relative of |J0| + Σα|Ja| (90 products summed).
     absJ = (np.abs(pieces.J0) + np.abs(pieces.Jd0)
             + np.tensordot(np.abs(a), np.abs(pieces.Ja) + np.abs(pieces.Jda), axes=1))
-    tol_i = kappa * EPS * (2 * nJ + 90 * float(np.linalg.norm(absJ, 2)))
+    # Another implementation forms its own forward-difference Jacobian: its θ̈ evaluations round
+    # differently, and a forward difference of step δ turns that into ≈ eps·|terms|/δ (≈ 1e−9
+    # relative) in J — far above LAPACK's bound. The round-off level of THIS Jacobian is measured
+    # by a twin with the step scaled by 1 + 2⁻¹⁰: the truncation error changes by only 2⁻¹⁰ of
+    # itself, the round-off pattern entirely. Row k of J is (θ̈_k(x + δe_j) − θ̈_k(x))/δ, whose
+    # round-off comes from θ̈_k's evaluations and so has one size for every column j: the bound
+    # E_k = 2·max_j |J_δ − J_δ'|_kj (2: the port's and a candidate's round-off, each ≈ the twin's
+    # difference / √2, add up to ≤ √2 of it, rounded up). First-order componentwise perturbation:
+    # |Δλ_i| ≤ (Σ_k |w_ik| E_k)(Σ_j |v_ij|) / |w_iᴴ v_i|.
+    twin = ctx.memo(("group12", "forward_roundoff_twin"),
+                    lambda: jacobian_pieces(m, Q_GAIN, B_GAIN, 10.0, 0.0, method="forward",
+                                            step=pieces.step * (1 + 2.0 ** -10)))
+    E_row = 2.0 * np.max(np.abs(twin.Ji(a) + twin.Jd(a) - J), axis=1)        # (36,)
+    fd_i = ((np.abs(vl).T @ E_row) * np.abs(vr).sum(axis=0)
+            / np.abs(np.einsum("ai,ai->i", vl.conj(), vr)))
+    tol_i = kappa * EPS * (2 * nJ + 90 * float(np.linalg.norm(absJ, 2))) + fd_i
     cz = cand[:, 0] + 1j * cand[:, 1] if cand.shape == (36, 2) else np.full(36, np.nan)
     ratio = float(np.max(np.abs(cz - lam2) / tol_i)) if np.all(np.isfinite(cz)) else np.inf
     res.append(check("reported eigenvalues vs np.linalg.eigvals(Ji + Jd), |Δλ_i| / tol_i", ratio,
-                     1.0, "tol_i = κ_i·eps·(2‖J‖₂ + 90‖|J0|+Σα|Ja|‖₂): LAPACK bound for each "
-                     "eig call plus the assembly rounding; κ_i from left/right eigenvectors",
-                     detail=f"‖J‖₂ = {nJ:.3g}, κ(critical) = {kappa[0]:.3g}, tol(critical) = "
-                            f"{tol_i[0]:.2g} 1/s"))
+                     1.0, "tol_i = κ_i·eps·(2‖J‖₂ + 90‖|J0|+Σα|Ja|‖₂) + the forward-difference "
+                     "round-off of another implementation's own Jacobian, (Σ_k|w_ik|E_k)(Σ_j|v_ij|)"
+                     "/|w_iᴴv_i| with E_k = 2·max_j|J_δ − J_δ'|_kj (a twin of step δ·(1 + 2⁻¹⁰)): "
+                     "LAPACK's bound per eig call, the assembly rounding, the round-off of FD",
+                     detail=f"‖J‖₂ = {nJ:.3g}, max_k E_k = {E_row.max():.2g}, κ(critical) = "
+                            f"{kappa[0]:.3g}, tol(critical) = {tol_i[0]:.2g} 1/s"))
     mre = float(lam2.real.max())
     res.append(check("max Re λ(Ji + Jd) + margin (the optimiser's constraint)", mre + MARGIN, CTOL,
                      "constraint Re λ ≤ −margin (1e-6 1/s) met to the constraint tolerance 1e-6",

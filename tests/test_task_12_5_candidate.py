@@ -1,0 +1,52 @@
+"""Task 12.5 as an oracle for another implementation: a candidate forms its own forward-difference
+Jacobian, whose round-off differs from the port's (≈ 1e−9 relative, docs/model.md §12.17), so its
+eigenvalues differ from eigvals of the port's Ji + Jd by far more than LAPACK's bound. The check's
+tolerance carries that round-off (measured by a twin Jacobian of step δ·(1 + 2⁻¹⁰)) and still
+refuses a wrong matrix."""
+import numpy as np
+import pytest
+
+from spine_ref.jacobians import jacobian_pieces
+from verification_tasks.group12 import thesis_optimum
+from verification_tasks.registry import Context, get_task
+
+
+@pytest.fixture(scope="module")
+def setup():
+    ctx = Context()
+    rec = thesis_optimum(ctx)
+    return ctx, rec
+
+
+def _eig_check(ctx, alpha, J):
+    lam = np.linalg.eigvals(J)
+    lam = lam[np.lexsort((-lam.imag, -lam.real))]
+    res = get_task("12.5").checks_fn(ctx, {"alpha": alpha, "eigenvalues": np.c_[lam.real, lam.imag]})
+    return next(c for c in res if c.name.startswith("reported eigenvalues"))
+
+
+def test_candidate_with_its_own_forward_differences_passes(setup):
+    """Another correct forward difference: the same step up to 1e−6 relative (truncation the
+    same to 1e−6 of itself), so only the round-off differs — as in an implementation that
+    evaluates θ̈ in another order."""
+    ctx, rec = setup
+    a, p = rec["result"].alpha, rec["pieces"]
+    own = jacobian_pieces(rec["model"], p.q, p.b, p.Gp, p.Gd, step=p.step * (1 + 1e-6))
+    J = own.Ji(a) + own.Jd(a)
+    assert np.abs(J - (p.Ji(a) + p.Jd(a))).max() > 1e3 * np.finfo(float).eps * np.abs(J).max()
+    c = _eig_check(ctx, a, J)
+    assert c.passed, c.detail
+
+
+@pytest.mark.parametrize("wrong", ["Ji only", "Jd doubled", "q + 1%"])
+def test_candidate_with_a_wrong_matrix_fails(setup, wrong):
+    ctx, rec = setup
+    a, p, m = rec["result"].alpha, rec["pieces"], rec["model"]
+    if wrong == "Ji only":
+        J = p.Ji(a)
+    elif wrong == "Jd doubled":
+        J = p.Ji(a) + 2 * p.Jd(a)
+    else:
+        w = jacobian_pieces(m, p.q * 1.01, p.b, p.Gp, p.Gd)
+        J = w.Ji(a) + w.Jd(a)
+    assert not _eig_check(ctx, a, J).passed
