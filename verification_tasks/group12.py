@@ -290,10 +290,11 @@ def checks_12_2(ctx, out):
             continue
         viol = float(max(0.0, -a.min(), a.max() - 1.0))
         res.append(check(
-            f"{k}: bound violation max(−min α, max α − 1, 0)", viol, 2 * EPS,
-            "scipy's SLSQP projects its iterates onto the bounds (np.clip): the violation is "
-            "exactly 0 (observed); 2 eps = 2 ulp of the upper bound 1 allows the 1–2 ulp "
-            "overshoot of scipy issue gh-11403 — far below the acceptance tolerance 1e-6",
+            f"{k}: bound violation max(−min α, max α − 1, 0)", viol, CTOL,
+            "the acceptance tolerance 1e-6 (fmincon's ConstraintTolerance, applied to the bounds "
+            "by the port's evaluate_point too): what 'in [0, 1]' means for any optimiser — "
+            "IPOPT relaxes bounds by 1e-8, an SQP may overshoot by round-off; the port's SLSQP "
+            "projects onto the bounds (np.clip), so its violation is 0 (in the detail)",
             detail=f"min α = {a.min():.17g}, max α = {a.max():.17g}; "
                    f"{int(np.sum(a == 0))} at exactly 0, {int(np.sum(a == 1))} at exactly 1"))
         # premise: α* really is an equilibrium (α = 0.5 everywhere would pass the bound check);

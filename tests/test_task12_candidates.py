@@ -1,4 +1,4 @@
-"""Task 12.5 as an oracle for another implementation: a candidate forms its own forward-difference
+"""Tasks 12.2 and 12.5 as an oracle for another implementation. 12.5: a candidate forms its own forward-difference
 Jacobian, whose round-off differs from the port's (≈ 1e−9 relative, docs/model.md §12.17), so its
 eigenvalues differ from eigvals of the port's Ji + Jd by far more than LAPACK's bound. The check's
 tolerance carries that round-off (measured by a twin Jacobian of step δ·(1 + 2⁻¹⁰)) and still
@@ -50,3 +50,18 @@ def test_candidate_with_a_wrong_matrix_fails(setup, wrong):
         w = jacobian_pieces(m, p.q * 1.01, p.b, p.Gp, p.Gd)
         J = w.Ji(a) + w.Jd(a)
     assert not _eig_check(ctx, a, J).passed
+
+
+@pytest.mark.parametrize("overshoot, ok", [(0.0, True), (1e-8, True), (1e-5, False)])
+def test_task_12_2_bounds_are_the_acceptance_tolerance(setup, overshoot, ok):
+    """12.2's bound check means 'in [0, 1]' to the acceptance tolerance 1e−6, not the port's
+    exact projection: IPOPT's 1e−8 bound relaxation passes, a 1e−5 overshoot fails."""
+    from verification_tasks.group12 import CASES_12_2, _key, thesis_optimum as opt
+    ctx = setup[0]
+    out = {"alpha_" + _key(c, L): np.array(opt(ctx, c, L)["result"].alpha) for c, L in CASES_12_2}
+    k = "alpha_" + _key(*CASES_12_2[0])
+    j = int(np.argmax(out[k]))
+    out[k][j] = 1.0 + overshoot
+    res = get_task("12.2").checks_fn(ctx, out)
+    c = next(c for c in res if c.name.startswith(_key(*CASES_12_2[0]) + ": bound"))
+    assert c.passed is ok, c.detail
