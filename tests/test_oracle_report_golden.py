@@ -201,18 +201,31 @@ def _check_port_optimum_is_a_member(task_id, cases):
             assert tau_in_spread(tau, list(sp["tau_m_s"]) + [tau_gold]), (case, tau, sp)
 
 
-#: Arrays of 15.1 and 16.1 computed from the trunk's forward-difference Jacobian at its optimum
-#: (the quasi-static mode at max Re λ ≈ −1e−6 1/s): they amplify the round-off of the Jacobian.
-#: A forward difference with step h turns the machine's round-off of θ̈ (≈ eps·|θ̈|) into an
-#: error ≈ eps/h relative in J, and which round-off a machine makes depends on its BLAS kernels:
+#: Arrays of 15.1 computed from the trunk's forward-difference Jacobian at its optimum (the
+#: quasi-static mode at max Re λ ≈ −1e−6 1/s): they amplify the round-off of the Jacobian. A
+#: forward difference with step h turns the machine's round-off of θ̈ (≈ eps·|θ̈|) into an error
+#: ≈ eps/h relative in J, and which round-off a machine makes depends on its BLAS kernels:
 #: measured on an AMD EPYC (the goldens' manifest records only "x86_64"), the golden commit's own
-#: code (632730c) gives task 12.4's Ja 9.3e−10 (relative) away from its golden, which moves the critical eigenvalue
-#: by 3e−8 1/s (−1.0012e−6 → −1.0301e−6) and with it ω_c, the slopes and the simulations (whose
-#: adaptive step count changes: 506 vs 507 points). These arrays are compared only where the
-#: Jacobian's round-off is the golden machine's (12.4's arrays to 1e−13 relative); elsewhere
-#: the test says so and test_task[15.1]/[16.1] check the same outputs against their
-#: independent references (closed forms, the pseudospectral reference, the linear simulation).
-_JACOBIAN_ROUNDOFF_ARRAYS = {"15.1": ("model_",), "16.1": ("model_", "pipeline_")}
+#: code (632730c) gives task 12.4's Ja 9.3e−10 (relative) away from its golden, which moves the
+#: critical eigenvalue by 3e−8 1/s (−1.0012e−6 → −1.0301e−6) and with it ω_c and the slopes of
+#: 15.1 (hyperlordosis: ω_c 4.2e−6 → 8.2e−6 rad/s, τm 0.0545 → 0.0624 s; model_slope_099 of
+#: the hypolordosis case by 0.52; the verdicts model_approaching_099 stay, and are compared
+#: everywhere). These arrays are compared only where the Jacobian's round-off
+#: is the golden machine's (12.4's arrays to 1e−13 relative); elsewhere the test says so and
+#: test_task[15.1] checks the same outputs against their independent references (closed forms,
+#: the pseudospectral reference). 16.1's trunk arrays move by ≤ 5e−5 (within its 1e−2).
+_JACOBIAN_ROUNDOFF_ARRAYS = {"15.1": ("model_tau_m", "model_omega_c", "model_max_re_eig",
+                                     "model_slope_099")}
+
+
+def _dedupe_steps(t, D):
+    """A step that lands within round-off of a breakpoint of the method of steps (a multiple
+    of τ) gives the breakpoint twice, as the left and right end of two segments, or once: which
+    one depends on round-off (16.1's pipeline at 0.5·τm: 507 points here, 506 in the golden).
+    Keep the first of times equal to 1e−12 of the span."""
+    t, D = np.asarray(t, float), np.asarray(D, float)
+    keep = np.concatenate([[True], np.diff(t) > 1e-12 * (t[-1] - t[0])])
+    return t[keep], D[keep]
 
 
 def _jacobian_roundoff_drift() -> float:
@@ -241,7 +254,13 @@ def test_golden_regression(task_id):
             gold = {k: v for k, v in gold.items() if k not in skipped}
     if task_id in OPTIMUM_TASKS:
         new = t.outputs_fn(_context_at_golden_optimum(OPTIMUM_TASKS[task_id]))
-        _compare(t, gold, {k: v for k, v in new.items() if k not in skipped})
+        new = {k: v for k, v in new.items() if k not in skipped}
+        if task_id == "16.1":
+            for k in [k for k in gold if k.startswith("pipeline_") and k.endswith("_t")]:
+                d = k[:-2] + "_D"
+                gold[k], gold[d] = _dedupe_steps(gold[k], gold[d])
+                new[k], new[d] = _dedupe_steps(new[k], new[d])
+        _compare(t, gold, new)
         _check_port_optimum_is_a_member(task_id, OPTIMUM_TASKS[task_id])
     else:
         _compare(t, gold, t.outputs_fn(_CTX))
