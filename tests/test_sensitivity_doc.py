@@ -114,7 +114,7 @@ def test_stable_fraction_per_factor_value():
         at = [r for r in rows if (r[f.name] == t["value"] if f.levels
                                   else float(r[f.name]) == pytest.approx(float(t["value"]),
                                                                          rel=1e-3))]
-        for o in ("stable_equilibrium", "stable"):
+        for o in BINARY:
             y = [_num(r[o]) for r in at if not math.isnan(_num(r[o]))]
             assert int(t[f"n ({o})"]) == len(y), (t, o)
             if y:   # printed with 3 decimals
@@ -162,3 +162,78 @@ def test_index_tables_equal_the_indices_file():
         for t in table:
             for col, key in (("μ*", "mu_star"), ("σ", "sigma"), ("μ", "mu")):
                 assert _close(t[col], _num(ref[t["factor"]][key])), (o, t["factor"], col)
+
+
+def _indices():
+    with open(INDICES, newline="", encoding="utf-8") as fh:
+        out = {}
+        for r in csv.DictReader(fh):
+            out.setdefault(r["output"], {})[r["factor"]] = {k: _num(r[k]) for k in
+                                                           ("mu_star", "mu", "sigma")}
+        return out
+
+
+def _ranked(ix, output):
+    d = ix[output]
+    return sorted((f for f in d if not math.isnan(d[f]["mu_star"])),
+                  key=lambda f: -d[f]["mu_star"])
+
+
+def test_the_findings_read_the_indices():
+    """The plain-words findings of docs/sensitivity.md ("What the wide screening says") against
+    the run's indices: each claim below is one bullet's, so a rerun that changes the picture
+    fails here instead of leaving the text contradicting its tables."""
+    ix = _indices()
+    eq, st, ok = ix["equilibrium_feasible"], ix["stable_equilibrium"], ix["stable"]
+    # the equilibrium contains no stiffness, damping or reflex: those never change it
+    for f in ("q", "b", "Gp", "Gd", "disc_stiffness_scale"):
+        assert eq[f]["mu_star"] == 0.0, f
+    assert eq["readings.load_anterior_m"]["mu"] > 0 and eq["load_N"]["mu"] < 0
+    # a stable equilibrium: q first (never against), then the τ = 0 count (never for); damping
+    # never decides it; the position reflex helps
+    assert _ranked(ix, "stable_equilibrium")[:2] == ["q", "readings.stability_at_zero_delay"]
+    assert st["q"]["mu"] == pytest.approx(st["q"]["mu_star"])
+    z = st["readings.stability_at_zero_delay"]
+    assert z["mu"] == pytest.approx(-z["mu_star"])
+    assert st["b"]["mu_star"] == 0.0 and st["Gd"]["mu_star"] == 0.0 and st["Gp"]["mu"] > 0
+    # the verdict adds the delay margin: b and Gp among its top four, Gp against it
+    assert {"b", "Gp"} <= set(_ranked(ix, "stable")[:4]) and ok["Gp"]["mu"] < 0
+    # the deficit: q and the disc stiffness lead, both reduce it; σ > μ* everywhere it is defined
+    de = ix["stability_deficit_1_s"]
+    assert set(_ranked(ix, "stability_deficit_1_s")[:2]) == {"q", "disc_stiffness_scale"}
+    for f in ("q", "disc_stiffness_scale"):
+        assert de[f]["mu"] == pytest.approx(-de[f]["mu_star"])
+    assert all(v["sigma"] > v["mu_star"] for v in de.values() if v["mu_star"] > 0)
+    # power: the posture and the load first; then the disc stiffness and q, q with μ < 0
+    top = _ranked(ix, "power_W")
+    assert set(top[:4]) == {"case", "load_N", "readings.load_anterior_m",
+                            "readings.load_anterior_from"}
+    assert set(top[4:6]) == {"disc_stiffness_scale", "q"} and ix["power_W"]["q"]["mu"] < 0
+    an = ix["power_W"]["readings.load_anterior_m"]
+    assert an["sigma"] > an["mu_star"]
+    # 1/τm: the τ = 0 count and the disc stiffness lead, σ far above μ*
+    assert set(_ranked(ix, "inv_tau_m_1_s")[:2]) == {"readings.stability_at_zero_delay",
+                                                     "disc_stiffness_scale"}
+    assert all(ix["inv_tau_m_1_s"][f]["sigma"] > 2 * ix["inv_tau_m_1_s"][f]["mu_star"]
+               for f in ("readings.stability_at_zero_delay", "disc_stiffness_scale"))
+
+
+def test_the_findings_read_the_fractions():
+    """The bullets' statements from the fraction table and the verdicts: unloaded points always
+    have an equilibrium; at b = 0.5 the stable verdicts are far fewer than the stable equilibria
+    (the reflex limit), at the other b values close to them; the disc stiffness's step from 0 to
+    2/3 is the largest change of the stable-equilibrium fraction along the disc axis."""
+    rows = _rows()
+
+    def frac(o, f, v):
+        y = [_num(r[o]) for r in rows if float(r[f]) == pytest.approx(v)]
+        y = [x for x in y if not math.isnan(x)]
+        return sum(y) / len(y)
+    assert frac("equilibrium_feasible", "load_N", 0.0) == 1.0
+    assert frac("stable", "b", 0.5) < 0.6 * frac("stable_equilibrium", "b", 0.5)
+    for b in (5 / 3, 17 / 6, 4.0):
+        assert frac("stable", "b", b) > 0.9 * frac("stable_equilibrium", "b", b), b
+    d = [frac("stable_equilibrium", "disc_stiffness_scale", v) for v in (0, 2 / 3, 4 / 3, 2)]
+    steps = np.abs(np.diff(d))
+    assert steps[0] == steps.max() and d[1] > d[0]
+    assert Counter(r["verdict"] for r in rows)["below_reflex_limit"] > 0

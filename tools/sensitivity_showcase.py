@@ -60,7 +60,7 @@ UNITS = {"power_W": "W", "muscle_force_N": "N", "tau_m_s": "s", "inv_tau_m_1_s":
          "max_re_lambda": "1/s", "stable": "0/1", "stable_equilibrium": "0/1",
          "equilibrium_feasible": "0/1", "stability_deficit_1_s": "1/s"}
 #: the 0/1 outputs whose fraction per factor value the stable-fraction table and figure show
-FRACTIONS = ("stable_equilibrium", "stable")
+FRACTIONS = ("equilibrium_feasible", "stable_equilibrium", "stable")
 
 
 def stability_classes(rows) -> dict:
@@ -92,6 +92,7 @@ def fraction_text(run, outputs=FRACTIONS) -> list[str]:
     from tabulate import tabulate
     from spine_ref.sweep import level_fractions
 
+    outputs = [o for o in outputs if o in run.spec.outputs]
     fr = {o: level_fractions(run, o) for o in outputs}
     rows = []
     for f in run.spec.factors:
@@ -102,9 +103,9 @@ def fraction_text(run, outputs=FRACTIONS) -> list[str]:
                 row[f"{o} fraction"] = mo
                 row[f"n ({o})"] = no
             rows.append(row)
-    return ["Fraction of the design points at each factor value with a stable equilibrium "
-            "(`stable_equilibrium`) and with the verdict stable (`stable`); n counts the points "
-            "where the output is defined:", "",
+    return ["Fraction of the design points at each factor value with an equilibrium "
+            "(`equilibrium_feasible`), with a stable equilibrium (`stable_equilibrium`) and with "
+            "the verdict stable (`stable`); n counts the points where the output is defined:", "",
             tabulate(rows, headers="keys", tablefmt="github", floatfmt=".3f"), ""]
 
 
