@@ -237,3 +237,21 @@ def test_the_findings_read_the_fractions():
     steps = np.abs(np.diff(d))
     assert steps[0] == steps.max() and d[1] > d[0]
     assert Counter(r["verdict"] for r in rows)["below_reflex_limit"] > 0
+
+
+def test_timing_line_is_the_run_record():
+    """The run's summary (docs/sensitivity_wide_morris_1000_run.json, written by the same run)
+    against the text: points, wall time, workers, load, worker times per verdict; its verdict
+    counts against the per-point file; and the record shows the issue's goal (1 000 scenarios in
+    under 30 minutes on 2 local workers) as met or not — the text says which."""
+    import json
+    s = json.loads((ROOT / "docs" / f"sensitivity_{NAME}_run.json").read_text(encoding="utf-8"))
+    text = _region()
+    assert s["points"] == len(_rows()) == 1001 and s["computed_now"] + s["from_store"] == 1001
+    assert s["verdicts"] == dict(Counter(r["verdict"] for r in _rows()))
+    assert f"Wall time of the computing run: {s['wall_s']:.0f} s on {s['workers']} local" in text
+    assert s["load"] in text
+    for v, t in s["per_verdict_cpu_s"].items():
+        assert f"{v} {t['median']:.2f} / {t['max']:.1f} (n = {t['n']})" in text, v
+    assert s["workers"] == 2
+    assert s["wall_s"] < 30 * 60, s["wall_s"]

@@ -52,6 +52,10 @@ def stable_figure_path(name):
     return ROOT / "docs" / "figures" / f"sensitivity_{name}_stable.png"
 
 
+def run_json_path(name):
+    return ROOT / "docs" / f"sensitivity_{name}_run.json"
+
+
 def results_path(name):
     return ROOT / "docs" / f"sensitivity_{name}_results.csv"
 
@@ -110,14 +114,15 @@ def fraction_text(run, outputs=FRACTIONS) -> list[str]:
 
 
 def write_results_csv(run, path):
-    """The compact per-point results (factor values, verdict, the spec's outputs, CPU time) of
-    every design point, in design order: what the generated region is checked against."""
+    """The compact per-point results (factor values, verdict, the spec's outputs to 10 significant
+    digits, CPU time, s to the ms) of every design point, in design order: what the generated region is
+    checked against."""
     import csv
 
     from spine_ref.files import atomic_write
 
     outs = [o for o in run.spec.outputs]
-    cols = (["point"] + [f.name for f in run.spec.factors] + ["verdict", "status"] + outs
+    cols = (["point"] + [f.name for f in run.spec.factors] + ["verdict"] + outs
             + ["tau_m_s", "p1_min_abscissa_1_s", "cpu_s"])
     Y = {o: run.Y(o) for o in outs + ["tau_m_s", "p1_min_abscissa_1_s"]}
 
@@ -128,10 +133,10 @@ def write_results_csv(run, path):
             for i, (u, k) in enumerate(zip(run.X, run.keys)):
                 r = run.rows.get(k, {})
                 wr.writerow([i] + [f.value(float(x)) for f, x in zip(run.spec.factors, u)]
-                            + [r.get("verdict"), r.get("status")]
-                            + [repr(float(Y[o][i])) for o in outs + ["tau_m_s",
-                                                                     "p1_min_abscissa_1_s"]]
-                            + [r.get("cpu_s")])
+                            + [r.get("verdict")]
+                            + [f"{float(Y[o][i]):.10g}" for o in outs + ["tau_m_s",
+                                                                         "p1_min_abscissa_1_s"]]
+                            + [None if r.get("cpu_s") is None else f"{r['cpu_s']:.3f}"])
     atomic_write(Path(path), w)
 
 
@@ -265,6 +270,7 @@ def main(argv=None):
     import statistics
 
     from spine_ref.executor import DaskExecutor
+    from spine_ref.files import atomic_write
     from spine_ref.sweep import analyse, run_sweep, write_outputs
 
     t0 = time.perf_counter()
@@ -329,6 +335,10 @@ def main(argv=None):
         plot_fractions(run, [o for o in FRACTIONS if o in run.spec.outputs],
                        stable_figure_path(args.spec))
         write_results_csv(run, results_path(args.spec))
+        # the computing run's summary (wall time, worker times by verdict, load): what the text's
+        # timing line says, for the benchmark table (docs/performance.md) and the doc test
+        atomic_write(run_json_path(args.spec), lambda p: p.write_text(
+            json.dumps(summary, indent=2, default=list), encoding="utf-8"))
     text = generated_text(run, analysis)
     doc = DOC.read_text(encoding="utf-8") if DOC.exists() else "# Sensitivity\n"
     if START not in doc:
