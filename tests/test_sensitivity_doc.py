@@ -189,6 +189,7 @@ def test_the_findings_read_the_indices():
     for f in ("q", "b", "Gp", "Gd", "disc_stiffness_scale"):
         assert eq[f]["mu_star"] == 0.0, f
     assert eq["readings.load_anterior_m"]["mu"] > 0 and eq["load_N"]["mu"] < 0
+    assert eq["readings.load_anterior_from"]["mu"] > 0 and eq["case"]["mu"] < 0
     # a stable equilibrium: q first (never against), then the τ = 0 count (never for); damping
     # never decides it; the position reflex helps
     assert _ranked(ix, "stable_equilibrium")[:2] == ["q", "readings.stability_at_zero_delay"]
@@ -230,6 +231,12 @@ def test_the_findings_read_the_fractions():
         y = [x for x in y if not math.isnan(x)]
         return sum(y) / len(y)
     assert frac("equilibrium_feasible", "load_N", 0.0) == 1.0
+    ref = Counter(), Counter()
+    for r in rows:   # the source-frame reference (0.072 m back) has the fewest equilibria
+        ref[0][r["readings.load_anterior_from"]] += _num(r["equilibrium_feasible"])
+        ref[1][r["readings.load_anterior_from"]] += 1
+    share = {k: ref[0][k] / ref[1][k] for k in ref[1]}
+    assert min(share, key=share.get) == "source_frame"
     assert frac("stable", "b", 0.5) < 0.6 * frac("stable_equilibrium", "b", 0.5)
     for b in (5 / 3, 17 / 6, 4.0):
         assert frac("stable", "b", b) > 0.9 * frac("stable_equilibrium", "b", b), b
