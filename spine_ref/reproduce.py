@@ -32,6 +32,7 @@ import numpy as np
 
 from .errors import SpineRefInputError
 from .files import atomic_write
+from .jacobians import stiffness_pieces
 from .optimize import optimize
 from .plots import _plt, save
 from .readings import Readings, get_readings
@@ -144,22 +145,132 @@ def _readings_key(rd: Readings) -> dict:
     return d
 
 
+# ------------------------------------------------------------------------------ model variants
+_VARIANT_CHOICES = {"disc_stiffness_axes": ("all", "planar", "twist"),
+                    "short_range_length_scope": ("stiffness", "stiffness_and_reflex"),
+                    "short_range_force": ("active", "fmax")}
+
+
+@dataclass(frozen=True)
+class ModelVariant:
+    """Identification-only readings of the model (issue 20; docs/reproduction.md "A wider
+    identification"): what the thesis's model may have been where the text leaves room. Not part
+    of :class:`Readings` or :class:`Scenario` (their serialised form, digests and sweep keys stay
+    as they were); applied by :meth:`build` where the problem of a scenario is built. The default
+    is the model of docs/model.md, bit for bit (tests/test_identification.py).
+
+    disc_stiffness_factor : factor k on the disc stiffness K = 50 N·m/rad (IKp and IKt,
+        docs/model.md §6), ≥ 0 (composes with ``Scenario.disc_stiffness_scale``).
+    disc_stiffness_axes : what the stiffness acts on — "all" (planar and twist, docs/model.md §6:
+        "on all three axes"), "planar" (swing only: IKt = 0), "twist" (twist only: IKp = 0). The
+        damping B is unchanged.
+    short_range_length_factor : f > 0, Bergmark's K = q·F/(f·x0) (docs/model.md §7.1): the length
+        dividing the short-range stiffness is f times the rest length (1: x0). At the reference
+        state x = x0 the tension is unchanged, so this is exactly the stiffness gain q/f.
+    short_range_length_scope : "stiffness" (only the q term) or "stiffness_and_reflex" (also the
+        reflex's x0 of docs/model.md §7.2: Gp/f, Gd/f).
+    short_range_force : what F of K = q·F/x0 is — "active" (F = fmax·α, docs/model.md §7.1) or
+        "fmax" (F = fmax: a stiffness that does not scale with activation; J0 gains q·Σ S[m] and
+        each Ja[m] loses q·S[m], S the analytic stiffness pieces, spine_ref.jacobians).
+
+    The nonlinear simulation does not implement these variants: they are read by the optimum and
+    critical-gain computations of the identification only."""
+
+    disc_stiffness_factor: float = 1.0
+    disc_stiffness_axes: str = "all"
+    short_range_length_factor: float = 1.0
+    short_range_length_scope: str = "stiffness"
+    short_range_force: str = "active"
+
+    def __post_init__(self):
+        for f, allowed in _VARIANT_CHOICES.items():
+            if getattr(self, f) not in allowed:
+                raise SpineRefInputError(f"must be one of {allowed}, got {getattr(self, f)!r}",
+                                         parameter=f"variant.{f}")
+        for f in ("disc_stiffness_factor", "short_range_length_factor"):
+            v = getattr(self, f)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise SpineRefInputError(f"must be a finite number, got {v!r}",
+                                         parameter=f"variant.{f}")
+            object.__setattr__(self, f, float(v))
+        if self.disc_stiffness_factor < 0:
+            raise SpineRefInputError(f"must be >= 0, got {self.disc_stiffness_factor:g}",
+                                     parameter="variant.disc_stiffness_factor")
+        if self.short_range_length_factor <= 0:
+            raise SpineRefInputError(f"must be > 0, got {self.short_range_length_factor:g}",
+                                     parameter="variant.short_range_length_factor")
+
+    @classmethod
+    def of(cls, v) -> "ModelVariant":
+        """A ModelVariant from None (the default), a dict (:meth:`key` form) or a ModelVariant."""
+        if v is None:
+            return cls()
+        if isinstance(v, cls):
+            return v
+        if not isinstance(v, dict):
+            raise SpineRefInputError(f"must be a mapping, got {v!r}", parameter="variant")
+        known = set(cls.__dataclass_fields__)
+        if set(v) - known:
+            raise SpineRefInputError(f"unknown variant fields {sorted(set(v) - known)}; known: "
+                                     f"{sorted(known)}", parameter="variant")
+        return cls(**v)
+
+    @property
+    def is_default(self) -> bool:
+        return self == ModelVariant()
+
+    def key(self) -> dict:
+        """The fields that differ from the default (the cache keys carry only these, so a
+        default variant's keys are the keys computed before variants existed)."""
+        d = ModelVariant()
+        return {k: getattr(self, k) for k in self.__dataclass_fields__
+                if getattr(self, k) != getattr(d, k)}
+
+    def build(self, sc: Scenario):
+        """(problem, pieces) of ``sc`` under this variant (the default: exactly
+        ``build_problem(scenario_model(sc), sc)``)."""
+        if self.is_default:
+            return build_problem(scenario_model(sc), sc)
+        f = self.short_range_length_factor
+        gains = {"q": sc.q / f}
+        if self.short_range_length_scope == "stiffness_and_reflex":
+            gains.update(Gp=sc.Gp / f, Gd=sc.Gd / f)
+        sc_eff = replace(sc, disc_stiffness_scale=sc.disc_stiffness_scale
+                         * self.disc_stiffness_factor, **gains)
+        model = scenario_model(sc_eff)
+        if self.disc_stiffness_axes != "all":
+            zero = "IKt" if self.disc_stiffness_axes == "planar" else "IKp"
+            model = model.with_params(model.params.replace(**{zero: 0.0}))
+        problem, pieces = build_problem(model, sc_eff)
+        if self.short_range_force == "fmax":
+            if not sc.stiffness_law.is_constant:
+                raise SpineRefInputError("short_range_force='fmax' needs the constant stiffness "
+                                         "law", parameter="variant.short_range_force")
+            S = sc_eff.q * stiffness_pieces(pieces)
+            problem = replace(problem, J0=problem.J0 + S.sum(axis=0), Ja=problem.Ja - S)
+        return problem, pieces
+
+
 def optimum(case: str, load_N: float, q: float, readings, *, b=2.0, Gp=10.0, Gd=0.0,
-            n_starts: int = 5, seed: int = 0, delay: bool = True, cache: Cache | None = None
-            ) -> dict:
+            n_starts: int = 5, seed: int = 0, delay: bool = True, cache: Cache | None = None,
+            variant=None) -> dict:
     """The minimum-power optimum of one scenario (docs/model.md §8) as a plain dict: status, power_W,
     muscle_force_N, max_real_eigenvalue, per-start powers, and — over the starts that reach the
     optimum within :data:`SAME_OPTIMUM_REL` — the spread of power, of the delay margin τm (s,
-    Chen's method, docs/model.md §9) and of the rightmost eigenvalue (``optimum_spread``)."""
+    Chen's method, docs/model.md §9) and of the rightmost eigenvalue (``optimum_spread``).
+    ``variant``: a :class:`ModelVariant` (or its :meth:`ModelVariant.key` dict; None: the model of
+    docs/model.md)."""
     rd = get_readings(readings)
+    mv = ModelVariant.of(variant)
     key = _key("optimum", case=case, load_N=float(load_N), q=float(q), b=b, Gp=Gp, Gd=Gd,
-               n_starts=n_starts, seed=seed, delay=delay, readings=_readings_key(rd))
+               n_starts=n_starts, seed=seed, delay=delay, readings=_readings_key(rd),
+               **({"variant": mv.key()} if mv.key() else {}))
     if cache is not None and cache.get(key) is not None:
         return cache.get(key)
     t0 = time.perf_counter()
     sc = Scenario(case=case, load_N=float(load_N), q=float(q), b=b, Gp=Gp, Gd=Gd,
                   n_starts=n_starts, seed=seed, simulate=False, readings=rd)
-    problem, pieces = build_problem(scenario_model(sc), sc)
+    problem, pieces = mv.build(sc)
     opt = optimize(problem, n_starts=n_starts, seed=seed, margin=sc.margin)
     out = {"status": opt.status, "success": bool(opt.success), "power_W": _f(opt.power),
            "muscle_force_N": _f(opt.muscle_force_sum),
@@ -180,7 +291,7 @@ def optimum(case: str, load_N: float, q: float, readings, *, b=2.0, Gp=10.0, Gd=
 
 def critical_gain(case: str, load_N: float, readings, *, counts: str | None = None,
                   n_starts: int = 5, seed: int = 0, cache: Cache | None = None,
-                  q_hi: float = 40.0, progress=lambda m: None) -> dict:
+                  q_hi: float = 40.0, progress=lambda m: None, variant=None) -> dict:
     """Critical stiffness gain (docs/model.md §11, :func:`spine_ref.studies.q_critical`) of one case.
 
     ``counts``: what counts as stable at τ = 0 in the search — None: the readings' own
@@ -189,26 +300,31 @@ def critical_gain(case: str, load_N: float, readings, *, counts: str | None = No
     J_{Ji+Jd}(q, Gp) = J_{Ji}(q + Gp) (to the finite-difference error; tests/test_reproduce.py):
     the "Ji" gain is the "Ji+Jd" gain + Gp whenever that is > 0. A "Ji" search therefore looks
     on 0…Gp first (stable at Gp iff the "Ji+Jd" optimum is stable at q = 0) and only then on
-    Gp…q_hi — the same grid points, fewer optimisations."""
+    Gp…q_hi — the same grid points, fewer optimisations. ``variant`` as in :func:`optimum`
+    (with ``short_range_length_scope = "stiffness"`` and f ≠ 1 the identity becomes
+    J_{Ji+Jd}(q, Gp) = J_{Ji}(q + f·Gp): the search still only assumes monotonicity in q)."""
     rd = get_readings(readings)
+    mv = ModelVariant.of(variant)
     if counts is not None:
         rd = rd.with_(name=rd.name + f"+qcrit_counts={counts}", stability_at_zero_delay=counts)
     key = _key("qcrit", case=case, load_N=float(load_N), n_starts=n_starts, seed=seed,
-               readings=_readings_key(rd), method=_qcrit_method(rd))
+               readings=_readings_key(rd), method=_qcrit_method(rd),
+               **({"variant": mv.key()} if mv.key() else {}))
     if cache is not None and cache.get(key) is not None:
         return cache.get(key)
     t0 = time.perf_counter()
     base = Scenario(case=case, load_N=float(load_N), n_starts=n_starts, seed=seed, simulate=False,
                     readings=rd)
     Gp = base.Gp
+    build = None if mv.is_default else mv.build
     if rd.stability_at_zero_delay == "Ji" and 0 < Gp < q_hi:
-        r = q_critical(base, q_hi=Gp, step=Q_STEP, progress=progress)
+        r = q_critical(base, q_hi=Gp, step=Q_STEP, progress=progress, build=build)
         if r["q_critical"] is None:
-            r2 = q_critical(base, q_lo=Gp, q_hi=q_hi, step=Q_STEP, progress=progress)
+            r2 = q_critical(base, q_lo=Gp, q_hi=q_hi, step=Q_STEP, progress=progress, build=build)
             r = {**r2, "runs": {**r["runs"], **r2["runs"]},
                  "certificates": {**r["certificates"], **r2["certificates"]}}
     else:
-        r = q_critical(base, q_hi=q_hi, step=Q_STEP, progress=progress)
+        r = q_critical(base, q_hi=q_hi, step=Q_STEP, progress=progress, build=build)
     out = {"q_critical": r["q_critical"], "message": r["message"],
            "runs": {f"{k:g}": bool(v) for k, v in r["runs"].items()},
            "method": r["method"],

@@ -63,10 +63,16 @@ def asymmetry(names, alpha) -> float:
                for i, n in enumerate(names) if n.startswith("R"))
 
 
-def stable_optimum_exists(sc: Scenario) -> tuple[bool, object]:
+def _build(sc: Scenario):
+    """(problem, pieces) of ``sc`` as run_scenario builds them (the default ``build``)."""
+    return build_problem(scenario_model(sc), sc)
+
+
+def stable_optimum_exists(sc: Scenario, build=None) -> tuple[bool, object]:
     """Whether the optimisation of ``sc`` finds a stable optimum (no simulation). With the reading
-    ``reflex_limit_in_stable`` the optimum must also have a delay margin τm ≥ 60 ms (docs/model.md §9)."""
-    problem, pieces = build_problem(scenario_model(sc), sc)
+    ``reflex_limit_in_stable`` the optimum must also have a delay margin τm ≥ 60 ms (docs/model.md §9).
+    ``build``: Scenario → (problem, pieces) (None: the scenario's own, :func:`_build`)."""
+    problem, pieces = (build or _build)(sc)
     opt = optimize(problem, n_starts=sc.n_starts, seed=sc.seed, margin=sc.margin)
     ok = bool(opt.success)
     if ok and sc.readings.reflex_limit_in_stable:
@@ -82,18 +88,18 @@ def stable_optimum_exists(sc: Scenario) -> tuple[bool, object]:
 QCRIT_METHODS = ("phase_one", "optimum")
 
 
-def stable_point_exists(sc: Scenario, warm=()) -> tuple[bool, object]:
+def stable_point_exists(sc: Scenario, warm=(), build=None) -> tuple[bool, object]:
     """Phase one (:func:`spine_ref.phase_one.phase_one`) of ``sc``: whether some activation in
     [0, 1]^n holding the equilibrium has max Re λ ≤ −margin (the optimiser's acceptance tests),
     with the same seeded starts as the optimisation plus ``warm`` and the equilibrium LP's point.
-    Returns (stable, PhaseOneResult)."""
-    problem, _ = build_problem(scenario_model(sc), sc)
+    ``build`` as in :func:`stable_optimum_exists`. Returns (stable, PhaseOneResult)."""
+    problem, _ = (build or _build)(sc)
     r = phase_one(problem, sc.margin, n_starts=sc.n_starts, seed=sc.seed, warm=warm)
     return bool(r.stable), r
 
 
 def q_critical(base: Scenario, q_lo: float = 0.0, q_hi: float = 40.0, step: float = 0.1,
-               progress=lambda m: None, method: str | None = None) -> dict:
+               progress=lambda m: None, method: str | None = None, build=None) -> dict:
     """Smallest q on the grid q_lo, q_lo+step, … ≤ q_hi at which a stable equilibrium exists
     (bisection, monotonicity in q assumed, ASSUMPTIONS.md A-11.1).
 
@@ -104,6 +110,8 @@ def q_critical(base: Scenario, q_lo: float = 0.0, q_hi: float = 40.0, step: floa
     first stable point; a failed probe carries the certificate (the smallest abscissa found, at
     which start, its α). Warm starts: each probe also starts from the stable α of the nearest
     stable probe above and the certificate α of the nearest unstable probe below.
+    ``build``: Scenario → (problem, pieces) of each probe (None: the scenario's own; the
+    identification's model variants, :class:`spine_ref.reproduce.ModelVariant`, pass theirs).
     Returns {q_critical, message, runs {q: bool}, method, certificates {q: {...}}}; with no
     stable point up to q_hi, q_critical is None and the message gives q_hi's certificate."""
     if method is None:
@@ -124,12 +132,12 @@ def q_critical(base: Scenario, q_lo: float = 0.0, q_hi: float = 40.0, step: floa
             progress(f"  q_critical search ({base.case}, {base.load_N:g} N, {method}): q = {q:g}")
             sc = replace(base, q=q)
             if method == "optimum":
-                runs[q] = stable_optimum_exists(sc)[0]
+                runs[q] = stable_optimum_exists(sc, build)[0]
             else:
                 above = [points[k] for k in sorted(points) if k > q and runs[k]][:1]
                 below = [points[k] for k in sorted(points, reverse=True) if k < q
                          and not runs[k]][:1]
-                runs[q], r = stable_point_exists(sc, warm=above + below)
+                runs[q], r = stable_point_exists(sc, warm=above + below, build=build)
                 points[q] = r.alpha
                 c = r.certificate()
                 c.pop("alpha")
