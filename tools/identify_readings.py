@@ -66,7 +66,18 @@ def _job(args):
         r = fit(**kw)
     else:
         r = critical_gain(cache=cache, **kw)
+        if kind == "wide_qcrit":
+            r = slim_certificates(r)
     return kind, kw, r, time.perf_counter() - t0
+
+
+def slim_certificates(r: dict) -> dict:
+    """A critical-gain result with each probe's certificate cut to its verdict, the smallest
+    spectral abscissa found and the start that found it (the per-start records are left out of
+    the committed cache: they are ~half its size and no table reads them)."""
+    keep = ("stable", "status", "min_abscissa", "start", "time_s")
+    return {**r, "certificates": {q: {k: c.get(k) for k in keep}
+                                  for q, c in (r.get("certificates") or {}).items()}}
 
 
 def run_jobs(jobs, cache: Cache, n_proc: int):
