@@ -33,6 +33,8 @@ import numpy as np
 from .errors import SpineRefInputError
 from .files import atomic_write
 from .jacobians import stiffness_pieces
+from .model_parameters import lordosis_case
+from .musclemodel import rest_lengths
 from .optimize import optimize
 from .plots import _plt, save
 from .readings import Readings, get_readings
@@ -147,6 +149,7 @@ def _readings_key(rd: Readings) -> dict:
 
 # ------------------------------------------------------------------------------ model variants
 _VARIANT_CHOICES = {"disc_stiffness_axes": ("all", "planar", "twist"),
+                    "short_range_length": ("rest_case", "rest_normal"),
                     "short_range_length_scope": ("stiffness", "stiffness_and_reflex"),
                     "short_range_force": ("active", "fmax")}
 
@@ -167,8 +170,11 @@ class ModelVariant:
     short_range_length_factor : f > 0, Bergmark's K = q·F/(f·x0) (docs/model.md §7.1): the length
         dividing the short-range stiffness is f times the rest length (1: x0). At the reference
         state x = x0 the tension is unchanged, so this is exactly the stiffness gain q/f.
+    short_range_length : which rest length x0 divides — "rest_case" (the case's own, docs/model.md
+        §7.1) or "rest_normal" (the normal lordosis's, as the mass reading ``muscle_mass_length``;
+        per muscle the stiffness is multiplied by x0/x0_normal, exactly, with the analytic S).
     short_range_length_scope : "stiffness" (only the q term) or "stiffness_and_reflex" (also the
-        reflex's x0 of docs/model.md §7.2: Gp/f, Gd/f).
+        reflex's x0 of docs/model.md §7.2: Gp/f, Gd/f, and Jda × x0/x0_normal).
     short_range_force : what F of K = q·F/x0 is — "active" (F = fmax·α, docs/model.md §7.1) or
         "fmax" (F = fmax: a stiffness that does not scale with activation; J0 gains q·Σ S[m] and
         each Ja[m] loses q·S[m], S the analytic stiffness pieces, spine_ref.jacobians).
@@ -179,6 +185,7 @@ class ModelVariant:
     disc_stiffness_factor: float = 1.0
     disc_stiffness_axes: str = "all"
     short_range_length_factor: float = 1.0
+    short_range_length: str = "rest_case"
     short_range_length_scope: str = "stiffness"
     short_range_force: str = "active"
 
@@ -242,13 +249,24 @@ class ModelVariant:
             zero = "IKt" if self.disc_stiffness_axes == "planar" else "IKp"
             model = model.with_params(model.params.replace(**{zero: 0.0}))
         problem, pieces = build_problem(model, sc_eff)
+        if self.short_range_length == "rest_case" and self.short_range_force == "active":
+            return problem, pieces
+        if not sc.stiffness_law.is_constant:
+            raise SpineRefInputError("the short-range variants need the constant stiffness law",
+                                     parameter="variant")
+        S = sc_eff.q * stiffness_pieces(pieces)       # the q term of each Ja[m], divided by x0
+        J0, Ja, Jda = problem.J0, problem.Ja, problem.Jda
+        if self.short_range_length == "rest_normal":
+            x0n = rest_lengths(model.with_params(lordosis_case("normal_58.1").replace(
+                IVD=model.params.IVD)))
+            r = (pieces.x0 / x0n)[:, None, None]
+            Ja = Ja + (r - 1.0) * S
+            S = r * S
+            if self.short_range_length_scope == "stiffness_and_reflex" and Jda is not None:
+                Jda = Jda * r
         if self.short_range_force == "fmax":
-            if not sc.stiffness_law.is_constant:
-                raise SpineRefInputError("short_range_force='fmax' needs the constant stiffness "
-                                         "law", parameter="variant.short_range_force")
-            S = sc_eff.q * stiffness_pieces(pieces)
-            problem = replace(problem, J0=problem.J0 + S.sum(axis=0), Ja=problem.Ja - S)
-        return problem, pieces
+            J0, Ja = J0 + S.sum(axis=0), Ja - S
+        return replace(problem, J0=J0, Ja=Ja, Jda=Jda), pieces
 
 
 def optimum(case: str, load_N: float, q: float, readings, *, b=2.0, Gp=10.0, Gd=0.0,

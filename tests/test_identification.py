@@ -61,6 +61,31 @@ def test_short_range_length_factor_scales_only_the_stiffness_term(sc, base):
     assert np.array_equal(p2.Ja, p.Ja)
 
 
+def test_rest_normal_length_divides_by_the_normal_cases_rest_length():
+    """K = q·F/x0_normal: per muscle the q term of Ja[m] — Ja(q) − Ja(0), two independent
+    forward-difference builds — is multiplied by x0_case/x0_normal (≠ 1 off the normal case);
+    in the normal case nothing changes, bit for bit; with the reflex in scope Jda[m] scales alike."""
+    from spine_ref.musclemodel import rest_lengths
+    from spine_ref.model_parameters import lordosis_case
+    hypo = Scenario(case="hypolordosis_32.1", load_N=200.0, q=4.0, simulate=False, readings=TH)
+    b, _ = build_problem(scenario_model(hypo), hypo)
+    b0, _ = build_problem(scenario_model(replace(hypo, q=0.0)), replace(hypo, q=0.0))
+    p, _ = ModelVariant(short_range_length="rest_normal").build(hypo)
+    m = scenario_model(hypo)
+    r = rest_lengths(m) / rest_lengths(m.with_params(lordosis_case("normal_58.1")))
+    assert np.max(np.abs(r - 1)) > 1e-3
+    want = b0.Ja + r[:, None, None] * (b.Ja - b0.Ja)
+    # both differences carry the forward-difference error of the q term (~1e−6 of it)
+    assert np.max(np.abs(p.Ja - want)) <= 1e-4 * np.max(np.abs(b.Ja - b0.Ja))
+    p2, _ = ModelVariant(short_range_length="rest_normal",
+                         short_range_length_scope="stiffness_and_reflex").build(hypo)
+    assert np.allclose(p2.Jda, b.Jda * r[:, None, None], rtol=1e-13, atol=0)
+    sc_n = Scenario(case="normal_58.1", load_N=200.0, q=4.0, simulate=False, readings=TH)
+    pn, _ = ModelVariant(short_range_length="rest_normal").build(sc_n)
+    bn, _ = build_problem(scenario_model(sc_n), sc_n)
+    assert np.array_equal(pn.Ja, bn.Ja) and np.array_equal(pn.J0, bn.J0)
+
+
 def test_stiffness_on_fmax_is_the_active_one_at_full_activation(sc, base):
     """F = fmax instead of fmax·α: J(α = 1) is unchanged (fmax·1 = fmax), J(α = 0) gains the full
     short-range stiffness q·ΣS."""
@@ -114,6 +139,7 @@ def test_disc_factor_and_axes(sc, base):
     ({"short_range_length_factor": 0}, "variant.short_range_length_factor"),
     ({"disc_stiffness_axes": "lateral"}, "variant.disc_stiffness_axes"),
     ({"short_range_force": "x"}, "variant.short_range_force"),
+    ({"short_range_length": "x0"}, "variant.short_range_length"),
     ({"nope": 1}, "variant"),
 ])
 def test_bad_variants_are_named(bad, parameter):

@@ -501,6 +501,15 @@ CANDIDATES = (
                 "by the same x0", readings={},
          variant={"short_range_length_scope": "stiffness_and_reflex"},
          param="short_range_length_factor", range=(1.0, 10.0)),
+    dict(id="L3", group="short-range length",
+         what="x0 of the normal lordosis divides the q term (every case)",
+         reason="the rest length of one posture, as the muscle mass reading `rest_normal` "
+                "(docs/model.md §7.3)", readings={}, variant={"short_range_length": "rest_normal"}),
+    dict(id="L4", group="short-range length",
+         what="x0 of the normal lordosis divides the q term and the reflex",
+         reason="L3 with one normalising length for muscle and reflex (as L2)", readings={},
+         variant={"short_range_length": "rest_normal",
+                  "short_range_length_scope": "stiffness_and_reflex"}),
     dict(id="Q1", group="what Table 5-2's q multiplies",
          what="Table 5-2 counts Ji + Jd (the optimisation's count)",
          reason="the count the optimisation's stability constraint uses",
@@ -898,8 +907,8 @@ def wide_findings(s) -> list[str]:
         return ["(the fits of D1, L1 and L2 on 10.9 are missing from the cache)"]
     fit = {(f["candidate"], f["chapter"]): f for f in s["fits"]}
     L.append(
-        "* **Table 5-2's 10.9 is reachable by every candidate that makes the loaded model less "
-        f"stiff**: disc stiffness ×{fmt_value(d1['fitted_value'])} (D1, K = "
+        "* **Table 5-2's 10.9 is reached with one value by each continuous candidate** (each makes "
+        f"the loaded model less stiff): disc stiffness ×{fmt_value(d1['fitted_value'])} (D1, K = "
         f"{50 * d1['fitted_value']:.3g} N·m/rad) or the short-range stiffness divided by "
         f"{fmt_value(l1['fitted_value'])}·x0 (L1, L2). What tells them apart is the held-out "
         f"rest of Table 5-2 (9 / 10.9 / 13): D1 gives {_qc(d1)}, L1 and L2 {_qc(l2)} (`thesis` "
@@ -948,12 +957,14 @@ def wide_findings(s) -> list[str]:
             _v(l2, f"ch5_P200_{c}") for c in ("10", "32.1", "84.1", "89"))
         + " (`thesis` " + " / ".join(_v(t0, f"ch5_P200_{c}") for c in ("10", "32.1", "84.1", "89"))
         + ").")
-    disc = [_get(s, k) for k in ("D2", "D3", "D4", "Q1", "Q2", "Q3")]
+    disc = [_get(s, k) for k in ("D2", "D3", "D4", "L3", "L4", "Q1", "Q2", "Q3")]
     L.append(
         "* **Discrete candidates**: " + "; ".join(
             f"{o['id']} ({o['what']}) Table 5-2 {_qc(o)}, ch. 4 {_v(o, 'ch4_qcrit')}, "
             f"held-out {_pct0(o['held_out']['mean_abs_dev'])}"
-            for o in disc if o is not None) + f" (`thesis` {_pct0(t0['held_out']['mean_abs_dev'])}).")
+            for o in disc if o is not None) + f" (`thesis` {_pct0(t0['held_out']['mean_abs_dev'])})"
+        ". Not tried: the discs without disc 0 (the port has one K for all six discs; a "
+        "per-disc K needs the physics kernels changed).")
     imp = [o for o in s["candidates"] if o["improves"]]
     L.append(
         "* **Adoption rule** (a lower mean |deviation| over the held-out numbers and no fewer of "
