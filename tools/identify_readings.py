@@ -33,6 +33,8 @@ import time
 from multiprocessing import Pool
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
@@ -791,6 +793,55 @@ SHORT = {"ch5_qcrit_32.1": "9", "ch5_qcrit_58.1": "10.9", "ch5_qcrit_84.1": "13"
          "ch5_P0_89": "49.57 W"}
 
 
+WIDE_FIGURE = ROOT / "docs" / "figures" / "identification_wide.png"
+
+
+def wide_figure(s: dict, path: Path = WIDE_FIGURE) -> Path:
+    """The candidate table as a picture: one row per candidate, one column per published number
+    (grouped by kind), the colour the signed relative deviation (clipped at ±100 %; grey: no
+    number — infeasible, or no stable q ≤ 40), the fitted number outlined, the deviation printed
+    in each cell. Written from the summary alone (nothing typed)."""
+    from matplotlib.colors import TwoSlopeNorm
+    from matplotlib.patches import Rectangle
+
+    from spine_ref.plots import _plt, save
+    plt = _plt()
+    cands = s["candidates"]
+    D = np.full((len(cands), len(NUMBER_IDS)), np.nan)
+    for i, o in enumerate(cands):
+        for j, nid in enumerate(NUMBER_IDS):
+            d = o["numbers"][nid]["rel_deviation"]
+            D[i, j] = np.nan if d is None else 100.0 * d
+    fig, ax = plt.subplots(figsize=(13, 0.42 * len(cands) + 2.2))
+    cmap = plt.get_cmap("RdBu_r").copy()
+    cmap.set_bad("0.8")
+    ax.imshow(np.clip(D, -100, 100), cmap=cmap, norm=TwoSlopeNorm(0, -100, 100), aspect="auto")
+    for i, o in enumerate(cands):
+        for j, nid in enumerate(NUMBER_IDS):
+            e = o["numbers"][nid]
+            txt = "—" if np.isnan(D[i, j]) else f"{D[i, j]:+.0f}"
+            ax.text(j, i, txt, ha="center", va="center", fontsize=7,
+                    fontweight="bold" if e["within"] else "normal",
+                    color="white" if abs(np.nan_to_num(D[i, j])) > 70 else "black")
+            if nid == o["fit_target"]:
+                ax.add_patch(Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, lw=2, ec="k"))
+    ax.set_xticks(range(len(NUMBER_IDS)), [SHORT[i] for i in NUMBER_IDS], rotation=45,
+                  ha="right", fontsize=8)
+    ax.set_yticks(range(len(cands)), [f"{o['id']}  (held-out {100 * o['held_out']['mean_abs_dev']:.0f} %)"
+                                      for o in cands], fontsize=8)
+    x = -0.5
+    for g, ids in GROUPS.items():
+        n = len(ids)
+        ax.text(x + n / 2, -0.9, g, ha="center", va="bottom", fontsize=8)
+        x += n
+        ax.axvline(x, color="k", lw=0.8)
+    ax.set_title("Deviation from the published numbers (%), every candidate of the wider "
+                 "identification\n(outlined: the number its value was fitted on; bold: within "
+                 "tolerance; grey: no number)", fontsize=9, pad=22)
+    save(fig, path)
+    return path
+
+
 def wide_section(s: dict) -> list[str]:
     """The section of docs/reproduction.md written from the summary (nothing typed)."""
     pr = s["protocol"]
@@ -814,6 +865,8 @@ def wide_section(s: dict) -> list[str]:
          f"{100 * MISSING_DEV:.0f} %), `T0 same` the baseline's over the same numbers; bold = within the "
          "tolerance of `spine-ref reproduce` (published rounding + optimiser tolerance; a "
          "critical gain ±0.1).", "",
+         f"![Deviation of every candidate from each published number]"
+         f"(figures/{WIDE_FIGURE.name})", "",
          "| id | candidate | the text's reason | parameter: fitted value | fit target hit | "
          + " | ".join(SHORT[i] for i in NUMBER_IDS) + " | held-out | T0 same | improves |",
          "| --- | --- | --- | --- | --- | " + " | ".join("---" for _ in NUMBER_IDS)
@@ -1034,6 +1087,8 @@ def main(argv=None):
         tmp.write_text(text, encoding="utf-8")
         tmp.replace(out)
         print(f"wrote {out}")
+        if cache.get(WIDE_SUMMARY_KEY) is not None:
+            print(f"wrote {wide_figure(cache.get(WIDE_SUMMARY_KEY))}")
 
 
 if __name__ == "__main__":
