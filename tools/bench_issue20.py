@@ -62,42 +62,43 @@ def reproduce_cold() -> dict:
             "summary": doc["summary"], "before": before, "after": after}
 
 
-def breakdown(rounds: int = 3) -> dict:
-    """Where one scenario's time goes (today, spread off, the benchmark's scenario), from
-    cProfile: the minimum over ``rounds`` of each part's time. C functions (SLSQP's core
-    ``_slsqplib.slsqp``, LAPACK) carry no profiler overhead of their own; the Python parts do,
-    so the parts are reported as shares of the profiled total."""
-    import cProfile
-    import pstats
+def breakdown(rounds: int = 5) -> dict:
+    """Where one scenario's time goes (today, spread off, the benchmark's scenario): the minimum
+    over ``rounds`` runs of run_scenario's own timings (Jacobian pieces, optimisation with phase
+    one, delay margin, total) and of the time inside SLSQP's core, ``_slsqplib.slsqp`` (the
+    compiled LSQ subproblem of every iteration and line-search step), measured by a timing
+    wrapper around it (177 calls: a few µs of overhead in all)."""
+    import scipy.optimize._slsqp_py as sp
 
     from spine_ref.scenario import Scenario
     from spine_ref.spine_main import run_scenario
     sc = Scenario(simulate=False, spread=False)
+    core = sp.slsqp
+    acc = {"t": 0.0, "n": 0}
+
+    def timed(*a, **k):
+        t0 = time.perf_counter()
+        try:
+            return core(*a, **k)
+        finally:
+            acc["t"] += time.perf_counter() - t0
+            acc["n"] += 1
     run_scenario(sc)
     best: dict = {}
-    for _ in range(rounds):
-        pr = cProfile.Profile()
-        pr.enable()
-        res = run_scenario(sc)
-        pr.disable()
-        stats = pstats.Stats(pr).stats
-        part = {"total": 0.0, "slsqp_core": 0.0, "slsqp_calls": 0, "delay_margin": 0.0,
-                "jacobian_pieces": 0.0, "phase_one": 0.0}
-        for (fname, _line, func), (_cc, nc, tt, ct, _callers) in stats.items():
-            if func == "run_scenario":
-                part["total"] = max(part["total"], ct)
-            elif "_slsqplib.slsqp" in func:        # the builtin: '<built-in method …slsqp>'
-                part["slsqp_calls"] += nc
-                part["slsqp_core"] += tt
-            elif func == "tdinvest":
-                part["delay_margin"] = max(part["delay_margin"], ct)
-            elif func == "build_problem":
-                part["jacobian_pieces"] = max(part["jacobian_pieces"], ct)
-            elif func == "phase_one" and fname.endswith("phase_one.py"):
-                part["phase_one"] = max(part["phase_one"], ct)
-        part["iterations"] = sum(s.iterations for s in res.optimization.starts)
-        for k, v in part.items():
-            best[k] = min(best.get(k, v), v)
+    sp.slsqp = timed
+    try:
+        for _ in range(rounds):
+            acc.update(t=0.0, n=0)
+            res = run_scenario(sc)
+            tm = res.timings
+            part = {"total": tm["total"], "jacobian_pieces": tm["jacobian pieces"],
+                    "optimisation": tm["optimisation"], "delay_margin": tm["delay margin"],
+                    "slsqp_core": acc["t"], "slsqp_calls": acc["n"],
+                    "iterations": sum(s.iterations for s in res.optimization.starts)}
+            for k, v in part.items():
+                best[k] = min(best.get(k, v), v)
+    finally:
+        sp.slsqp = core
     return best
 
 
@@ -135,12 +136,14 @@ def table(st, before, after, data, rep, parts=None) -> str:
                      f"{met} |")
     if parts:
         b5 = mi[base] / 5
-        lines += ["", f"Where today's scenario spends its time (cProfile, minimum of 3 runs, same "
-                  f"process after the benchmarks): total {fmt(parts['total'])}; SLSQP's own core "
-                  f"(`_slsqplib.slsqp`: {parts['slsqp_calls']} calls, {parts['iterations']} iterations over the 5 starts) "
-                  f"{fmt(parts['slsqp_core'])}; delay margin (`tdinvest`) "
-                  f"{fmt(parts['delay_margin'])}; Jacobian pieces {fmt(parts['jacobian_pieces'])}; "
-                  f"phase one {fmt(parts['phase_one'])}. A 5× speed-up needs the whole scenario in "
+        lines += ["", f"Where today's scenario spends its time (run_scenario's own timings and a "
+                  f"timing wrapper around SLSQP's core; minimum of 5 runs, same process after the "
+                  f"benchmarks): total {fmt(parts['total'])}; Jacobian pieces "
+                  f"{fmt(parts['jacobian_pieces'])}; optimisation (phase one + 5 starts) "
+                  f"{fmt(parts['optimisation'])}, of which SLSQP's own core (`_slsqplib.slsqp`: "
+                  f"{parts['slsqp_calls']} calls, {parts['iterations']} iterations over the 5 "
+                  f"starts) {fmt(parts['slsqp_core'])}; delay margin (`tdinvest`) "
+                  f"{fmt(parts['delay_margin'])}. A 5× speed-up needs the whole scenario in "
                   f"{fmt(b5)} (the baseline's min / 5): SLSQP's core alone is "
                   f"{parts['slsqp_core'] / b5:.2f} of that budget and the delay margin "
                   f"{parts['delay_margin'] / b5:.2f}."]
