@@ -27,6 +27,12 @@ A sweep spec (TOML, ``spine-ref sweep SPEC.toml``; or a dict for :func:`load_spe
 Categorical factors enter SALib as the continuous index u ∈ [0, L) (level ⌊u⌋, L − 1 at the top
 end), so Morris and Sobol treat them like any factor.
 
+``evaluate = "q_critical"`` (top level; default ``"scenario"``) makes each point the direct
+critical-stiffness search of its scenario instead of one run (:func:`spine_ref.studies.q_critical`:
+phase one per probe of q, a certificate where no q ≤ q_hi is stable; issue 20), with outputs
+:data:`QCRIT_OUTPUTS` and an optional ``[q_critical]`` table ``q_lo``, ``q_hi``, ``step``
+(default 0, 40, 0.1); q itself is then not a factor.
+
 Each design point becomes one definition (the base with the factor values; for scenarios the
 canonical ``Scenario.to_dict()``), keyed by :func:`spine_ref.sweepstore.point_key` (definition,
 evaluator, code version). Points already in the store are not computed again; the others run on
@@ -60,6 +66,7 @@ from .executor import DaskExecutor
 from .phase_one import phase_one
 from .readings import Readings, get_readings
 from .spine_main import Scenario, run_scenario
+from .studies import q_critical
 # what the results say (SALib indices, the outputs folder): spine_ref.sweep_analysis, re-exported
 from .sweep_analysis import (analyse, indices_table, level_fractions,  # noqa: F401
                              morris_partial, plot_fractions, plot_indices, write_outputs)
@@ -125,6 +132,11 @@ class SweepSpec:
     seed: int = 0
     outputs: tuple[str, ...] = SCENARIO_OUTPUTS
     source: str = "<dict>"
+    #: what each point computes (:data:`EVALUATE`): "scenario" (run_scenario) or "q_critical"
+    #: (the direct critical-stiffness search of :func:`spine_ref.studies.q_critical`, issue 20)
+    evaluate: str = "scenario"
+    #: the q_critical search's grid (q_lo, q_hi, step), part of each point's key
+    q_search: tuple = (0.0, 40.0, 0.1)
     #: design keys the spec did not give (their defaults were used; said by :meth:`describe`)
     defaulted: tuple[str, ...] = ()
 
@@ -198,7 +210,7 @@ def load_spec(spec, *, source: str | None = None) -> SweepSpec:
     def bad(msg, key):
         return SpineRefInputError(msg, file=src, parameter=key)
 
-    known = {"name", "base", "design", "factors", "outputs"}
+    known = {"name", "base", "design", "factors", "outputs", "evaluate", "q_critical"}
     if set(d) - known:
         raise bad(f"unknown keys {sorted(set(d) - known)}; known: {sorted(known)}", "spec")
     design = d.get("design")
@@ -260,10 +272,34 @@ def load_spec(spec, *, source: str | None = None) -> SweepSpec:
             if not isinstance(lv, (list, tuple)) or not lv:
                 raise bad(f"levels must be a non-empty list, got {lv!r}", key)
             factors.append(Factor(name, levels=tuple(lv)))
+    evaluate = d.get("evaluate", "scenario")
+    if evaluate not in EVALUATE:
+        raise bad(f"must be one of {tuple(EVALUATE)}, got {evaluate!r}", "evaluate")
+    q_search = (0.0, 40.0, 0.1)
+    if "q_critical" in d:
+        qs = d["q_critical"]
+        if evaluate != "q_critical" or not isinstance(qs, dict) or set(qs) - {"q_lo", "q_hi",
+                                                                              "step"}:
+            raise bad("a [q_critical] table (q_lo, q_hi, step) goes with evaluate = "
+                      f"\"q_critical\", got {qs!r}", "q_critical")
+        q_search = tuple(qs.get(k, dflt) for k, dflt in zip(("q_lo", "q_hi", "step"), q_search))
+        if not (all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                    for v in q_search) and 0 <= q_search[0] < q_search[1]
+                and 0 < q_search[2] <= q_search[1] - q_search[0]):
+            raise bad(f"needs 0 ≤ q_lo < q_hi and 0 < step ≤ q_hi − q_lo, got {q_search}",
+                      "q_critical")
+        q_search = tuple(float(v) for v in q_search)
+    if evaluate == "q_critical":
+        if any(f.name == "q" for f in factors) or "q" in d.get("base", {}):
+            raise bad("q is what a q_critical sweep searches for: it cannot be a factor or a "
+                      "base value (set the search's range in [q_critical])", "factors.q")
+        if "outputs" not in d:
+            d = {**d, "outputs": list(QCRIT_OUTPUTS)}
     outputs = tuple(d.get("outputs", SCENARIO_OUTPUTS))
     sp = SweepSpec(name=str(d.get("name", "sweep")), base=dict(d.get("base", {})),
                    factors=tuple(factors), method=method, n=n, levels=levels, seed=seed,
-                   outputs=outputs, source=src, defaulted=defaulted)
+                   outputs=outputs, source=src, defaulted=defaulted, evaluate=evaluate,
+                   q_search=q_search)
     sp.check_size()
     return sp
 
@@ -459,6 +495,59 @@ def _readings(d):
 
 SCENARIO = Evaluator("spine_ref.sweep.evaluate_scenario", evaluate_scenario, canonical_scenario)
 
+#: scalars of a q_critical point: ``q_critical`` the smallest q of the search grid with a stable
+#: equilibrium (NaN when there is none up to q_hi), ``q_critical_found`` 1/0, and
+#: ``p1_min_abscissa_at_q_hi_1_s`` phase one's certificate at q_hi when none was found (NaN
+#: otherwise); ``n_probes`` the number of q probed
+QCRIT_OUTPUTS = ("q_critical", "q_critical_found", "p1_min_abscissa_at_q_hi_1_s", "n_probes")
+
+
+def evaluate_q_critical(definition: dict) -> dict:
+    """Worker function of ``evaluate = "q_critical"``: the direct critical-stiffness search
+    (:func:`spine_ref.studies.q_critical`, phase one per probe) of the scenario of
+    ``definition`` ({"scenario": Scenario.to_dict() form, "search": [q_lo, q_hi, step]}), as a
+    store row. Never raises for solver trouble; an unexpected exception is an error row."""
+    t0, c0 = time.perf_counter(), time.thread_time()
+    try:
+        d = definition["scenario"]
+        sc = Scenario.from_dict({**d, "readings": _readings(d["readings"])})
+        q_lo, q_hi, step = definition["search"]
+        r = q_critical(sc, q_lo=q_lo, q_hi=q_hi, step=step)
+    except Exception as exc:  # noqa: BLE001 - a bug in one point must not stop the sweep
+        import traceback
+        return {"status": f"error: {type(exc).__name__}: {exc}", "verdict": "error", "scalars": {},
+                "result": {"traceback": traceback.format_exc()},
+                "elapsed_s": time.perf_counter() - t0, "cpu_s": time.thread_time() - c0}
+    found = r["q_critical"] is not None
+    cert = r["certificates"].get(float(q_hi)) if not found else None
+    scal = {"q_critical": float(r["q_critical"]) if found else math.nan,
+            "q_critical_found": 1.0 if found else 0.0,
+            "p1_min_abscissa_at_q_hi_1_s": float(cert["min_abscissa"]) if cert else math.nan,
+            "n_probes": float(len(r["runs"]))}
+    result = {"q_critical": r["q_critical"], "message": r["message"], "method": r["method"],
+              "runs": {str(k): bool(v) for k, v in sorted(r["runs"].items())}}
+    return {"status": "ok", "verdict": "q_critical found" if found else
+            f"no stable equilibrium up to q = {q_hi:g}", "scalars": scal, "result": result,
+            "elapsed_s": time.perf_counter() - t0, "cpu_s": time.thread_time() - c0,
+            "worker": f"{socket.gethostname()}:{os.getpid()}"}
+
+
+def q_critical_evaluator(search) -> Evaluator:
+    """The evaluator of ``evaluate = "q_critical"`` for a search grid (q_lo, q_hi, step): the
+    grid is part of each point's canonical definition, hence of its key."""
+    grid = [float(v) for v in search]
+    return Evaluator("spine_ref.sweep.evaluate_q_critical", evaluate_q_critical,
+                     lambda d: {"scenario": canonical_scenario(d), "search": grid})
+
+
+#: the spec's ``evaluate`` values
+EVALUATE = ("scenario", "q_critical")
+
+
+def evaluator_of(spec: SweepSpec) -> Evaluator:
+    """The evaluator a spec asks for (``evaluate``)."""
+    return SCENARIO if spec.evaluate == "scenario" else q_critical_evaluator(spec.q_search)
+
 
 # ------------------------------------------------------------------------------------ running
 class Progress:
@@ -534,13 +623,15 @@ def _num(v):
     return math.nan if v is None else float(v)
 
 
-def run_sweep(spec, store, executor=None, *, evaluator: Evaluator = SCENARIO, progress=None,
+def run_sweep(spec, store, executor=None, *, evaluator: Evaluator | None = None, progress=None,
               should_stop=None, version: str | None = None) -> SweepRun:
     """Run the sweep ``spec`` (path, dict or SweepSpec) into ``store`` (path or ResultStore) on
     ``executor`` (default: a local Dask cluster of the machine's cores, closed at the end).
     Points already stored (same definition, evaluator and code version) are not computed again.
-    ``should_stop()`` true stops early (in-flight points are finished and stored)."""
+    ``should_stop()`` true stops early (in-flight points are finished and stored). ``evaluator``
+    (default: the spec's ``evaluate``, :func:`evaluator_of`) is what each point computes."""
     spec = load_spec(spec)
+    evaluator = evaluator_of(spec) if evaluator is None else evaluator
     version = version or code_version()
     X = design_matrix(spec)
     say = progress if progress is not None else (lambda m: print(m, file=sys.stderr, flush=True))
