@@ -480,10 +480,7 @@ def evaluate_scenario(definition: dict) -> dict:
         res = run_scenario(Scenario.from_dict({**definition,
                                                "readings": _readings(definition["readings"])}))
     except Exception as exc:  # noqa: BLE001 - a bug in one point must not stop the sweep
-        import traceback
-        return {"status": f"error: {type(exc).__name__}: {exc}", "verdict": "error", "scalars": {},
-                "result": {"traceback": traceback.format_exc()},
-                "elapsed_s": time.perf_counter() - t0, "cpu_s": time.thread_time() - c0}
+        return _error_row(exc, t0, c0)
     row = scenario_row(res, time.perf_counter() - t0, time.thread_time() - c0)
     row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
     return row
@@ -491,6 +488,14 @@ def evaluate_scenario(definition: dict) -> dict:
 
 def _readings(d):
     return Readings.from_dict(d) if isinstance(d, dict) else d
+
+
+def _error_row(exc, t0, c0) -> dict:
+    """The store row of a point whose evaluation raised: the error and its traceback."""
+    import traceback
+    return {"status": f"error: {type(exc).__name__}: {exc}", "verdict": "error", "scalars": {},
+            "result": {"traceback": traceback.format_exc()},
+            "elapsed_s": time.perf_counter() - t0, "cpu_s": time.thread_time() - c0}
 
 
 SCENARIO = Evaluator("spine_ref.sweep.evaluate_scenario", evaluate_scenario, canonical_scenario)
@@ -514,10 +519,7 @@ def evaluate_q_critical(definition: dict) -> dict:
         q_lo, q_hi, step = definition["search"]
         r = q_critical(sc, q_lo=q_lo, q_hi=q_hi, step=step)
     except Exception as exc:  # noqa: BLE001 - a bug in one point must not stop the sweep
-        import traceback
-        return {"status": f"error: {type(exc).__name__}: {exc}", "verdict": "error", "scalars": {},
-                "result": {"traceback": traceback.format_exc()},
-                "elapsed_s": time.perf_counter() - t0, "cpu_s": time.thread_time() - c0}
+        return _error_row(exc, t0, c0)
     found = r["q_critical"] is not None
     cert = r["certificates"].get(float(q_hi)) if not found else None
     scal = {"q_critical": float(r["q_critical"]) if found else math.nan,
