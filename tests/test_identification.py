@@ -191,3 +191,19 @@ def test_length_factor_scales_table_5_2_gain_by_exactly_f():
     r = critical_gain("normal_58.1", 200.0, TH, counts="Ji",
                       variant={"short_range_length_factor": 2.0})
     assert r["q_critical"] in (pytest.approx(8.1), pytest.approx(8.2), pytest.approx(8.3))
+
+
+def test_one_length_for_stiffness_and_reflex_is_the_gains_divided_by_f():
+    """L2 (f·x0 divides the short-range term and the reflex) is the scenario with (q, Gp, Gd)/f
+    and b unchanged — the docs/model.md §7.1/§7.2 formulas with x0 → f·x0 — so the identification's
+    chapter-4 reading needs no variant to run (docs/reproduction.md §8): same optimum, bit for bit."""
+    from spine_ref.reproduce import optimum
+    f = 2.663
+    a = optimum("normal_58.1", 200.0, 0.9, "thesis", delay=False,
+                variant={"short_range_length_factor": f,
+                         "short_range_length_scope": "stiffness_and_reflex"})
+    b = optimum("normal_58.1", 200.0, 0.9 / f, "thesis", Gp=10.0 / f, Gd=0.0, delay=False)
+    assert a["status"] == b["status"] == "optimal"
+    assert a["power_W"] == b["power_W"] and a["muscle_force_N"] == b["muscle_force_N"]
+    plain = optimum("normal_58.1", 200.0, 0.9, "thesis", delay=False)
+    assert abs(plain["power_W"] - a["power_W"]) > 1.0       # the variant does change the optimum

@@ -975,6 +975,16 @@ def wide_findings(s) -> list[str]:
         "stiffness and, when one length divides both terms, for any f (L2) — 0.9 = 10.9 − Gp "
         "again; dividing only the q term by f (L1) breaks it (J_{Ji}(q/f + Gp): the reflex alone "
         "then stabilises the normal case).")
+    L.append(
+        "* **L2 is the thesis's gains in other units, so chapter 4's reading runs end to end "
+        "today**: with one length f·x0 dividing both the short-range term of docs/model.md §7.1 "
+        "and the reflex of §7.2, the tension fmax·α·[1 + q(x − x0)/(f·x0) + b·ẋ/x0] and the "
+        "reflex gain 1 + (Gp(x_d − x0) + Gd·ẋ_d)/(f·x0) are exactly those of the scenario with "
+        "(q, Gp, Gd)/f and b unchanged — in the optimisation, the delay margin and the nonlinear "
+        "simulation alike (tests/test_identification.py: the same optimum bit for bit). "
+        f"L2-ch5's reading is `spine-ref run --q Q/{fmt_value(l2['fitted_value'])} --Gp "
+        f"10/{fmt_value(l2['fitted_value'])}` for a thesis gain Q; in those terms the thesis's "
+        f"q, Gp and Gd are {fmt_value(l2['fitted_value'])} times the port's.")
     f4 = {k: fit.get((k, 4)) for k in ("D1", "L1", "L2")}
 
     def f4txt(k):
