@@ -248,7 +248,10 @@ def test_golden_regression(task_id):
     skipped = []
     if task_id in _JACOBIAN_ROUNDOFF_ARRAYS:
         drift = _jacobian_roundoff_drift()
-        if drift > 1e-13:     # 1e-13: a few hundred eps, what BLAS reordering alone gives
+        # a forward difference turns ANY change in how θ̈ is rounded (machine, BLAS kernel, order
+        # of operations) into ≈ eps/h ≈ 1e−9 relative in J; 1e−13 (a few hundred eps) separates
+        # "the same round-off as the golden's" from that by four orders of magnitude
+        if drift > 1e-13:
             pre = _JACOBIAN_ROUNDOFF_ARRAYS[task_id]
             skipped = sorted(k for k in gold if k.startswith(pre))
             gold = {k: v for k, v in gold.items() if k not in skipped}
