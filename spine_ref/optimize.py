@@ -55,6 +55,10 @@ STATUS_NO_STABLE = "no stable solution from any start"
 STATUS_SOLVER_FAILED = "solver failed"
 
 METHODS = ("SLSQP", "trust-constr")
+#: factors on the margin of the rescue starts (:func:`optimize`, ``phase_one``): SLSQP stalls a
+#: few 1e−5 1/s outside a nonsmooth stability boundary (measured on the wide screening's points),
+#: so a margin of 1e−5 … 1e−3 lands inside it; each is tried only if the previous one did not
+RESCUE_TIGHTENING = (10.0, 100.0, 1000.0)
 
 
 # ---------------------------------------------------------------------------- results
@@ -530,7 +534,10 @@ def optimize(problem: StabilityProblem, n_starts: int = 5, seed: int | None = 0,
         margin, or None. When it found no stable point (``stable is False``) no start is run:
         the status is "no stable solution from any start" and the reason its certificate (the
         smallest spectral abscissa it reached, issue 20) — the feasibility question answered
-        directly instead of by five power optimisations running to their limits.
+        directly instead of by five power optimisations running to their limits. When it found
+        one and no seeded start ends feasible, rescue starts (indices ``n_starts``, …) run from
+        phase one's stable point with the constraint tightened by :data:`RESCUE_TIGHTENING`
+        until one ends feasible (for the original margin); the reason says so.
 
     Returns an :class:`OptimizationResult`; never raises for solver trouble.
     """
@@ -590,12 +597,34 @@ def optimize(problem: StabilityProblem, n_starts: int = 5, seed: int | None = 0,
     with _BlasThreads(blas_threads):
         starts = tuple(_run_start(problem, i, X0[i], method, opts, ev, As, bs, float(margin),
                                   ctol) for i in range(X0.shape[0]))
+        # phase one found a stable point but no seeded start ended feasible: SLSQP stalled
+        # ("positive directional derivative") a few 1e-5 1/s outside the stability boundary from
+        # every random start (6 of the 1 001 points of the wide screening, docs/sensitivity.md).
+        # The constraint set is not empty (phase one's point is in it), so: rescue starts from
+        # phase one's stable point (a warm start, issue 20) with the constraint tightened to
+        # Re λ ≤ −10^k·margin, k = 1, 2, 3, until one ends feasible for the ORIGINAL margin.
+        # Tightening by Δ costs at most ≈ |multiplier|·Δ of power; the reason reports it.
+        rescue = None
+        if (phase_one is not None and phase_one.stable is True and phase_one.alpha is not None
+                and not any(s.feasible for s in starts)):
+            for k in RESCUE_TIGHTENING:
+                m_k = max(float(margin), DEFAULT_MARGIN) * k
+                ev_k = _Evaluator(problem, m_k, formulation, float(smoothing))
+                st = _run_start(problem, len(starts), np.asarray(phase_one.alpha, float),
+                                method, opts, ev_k, As, bs, float(margin), ctol)
+                starts += (st,)
+                if st.feasible:
+                    rescue = m_k
+                    break
 
     feas = [s for s in starts if s.feasible]
     if feas:
         best = min(feas, key=lambda s: s.power)
         status = STATUS_OPTIMAL if best.success else STATUS_NOT_CONVERGED
-        reason = (f"best of {len(feas)}/{len(starts)} feasible starts is start {best.index}: "
+        reason = ((f"no seeded start ended feasible; a rescue start from phase one's stable "
+                   f"point with the constraint tightened to Re λ ≤ {-rescue:g} 1/s did. "
+                   if rescue else "")
+                  + f"best of {len(feas)}/{len(starts)} feasible starts is start {best.index}: "
                   f"P = {best.power:.10g} W, max Re λ = {best.max_real_eigenvalue:.3g} 1/s, "
                   f"equilibrium residual {best.equilibrium_residual:.2g}; solver: {best.message}")
         return OptimizationResult(status=status, reason=reason, success=True,
