@@ -134,6 +134,16 @@ def table(st, before, after, data, rep, parts=None) -> str:
     for label, k, ratio, goal, met in rows:
         lines.append(f"| {label} | {fmt(mi[k])} | {fmt(me[k])} | {ro[k]} | {ratio} | {goal} | "
                      f"{met} |")
+    wide = ROOT / "docs" / "sensitivity_wide_morris_1000_run.json"
+    if wide.exists():
+        w = json.loads(wide.read_text())
+        ok = w["complete"] and w["wall_s"] <= 1800
+        lines += ["", f"The 1 000-scenario Morris screening over wide ranges (docs/sensitivity.md, "
+                  f"\"The wide screening\"; its own timing record `{wide.relative_to(ROOT)}`, "
+                  f"written by `python tools/sensitivity_showcase.py --spec {w['name']}`): "
+                  f"{w['points']} design points, {w['computed_now']} computed, **{w['wall_s']:.0f} s "
+                  f"wall** on {w.get('workers') or 2} local Dask workers (goal < 30 min: "
+                  f"{'met' if ok else '**not met**'}); load {w['load']}."]
     if parts:
         b5 = mi[base] / 5
         lines += ["", f"Where today's scenario spends its time (run_scenario's own timings and a "
