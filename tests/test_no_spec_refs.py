@@ -74,13 +74,17 @@ def test_no_file_refers_to_the_outside_specification():
 def test_help_texts_refer_to_docs_model_md():
     import spine_ref
 
+    import argparse
+
+    from spine_ref.cli import build_parser
     texts = [pydoc.render_doc(spine_ref, renderer=pydoc.plaintext)]
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    for args in ([], ["verify"], ["run"], ["study"], ["reproduce"], ["sweep"], ["golden"],
-                 ["oracle"], ["export-osim"]):
-        r = subprocess.run([sys.executable, "-m", "spine_ref.cli", *args, "--help"], cwd=ROOT,
-                           capture_output=True, text=True, env=env)
-        texts.append(r.stdout + r.stderr)
+    # every help text the command line prints, from its own parser (in process: the same text
+    # `spine-ref CMD --help` prints, without nine interpreter start-ups)
+    parser = build_parser()
+    texts.append(parser.format_help())
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            texts += [sub.format_help() for sub in action.choices.values()]
     assert "docs/model.md" in texts[0], "help(spine_ref) should name the model's definition"
     hits = [ln for t in texts for ln in offending_lines(t)]
     assert not hits, "\n".join(hits)
