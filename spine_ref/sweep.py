@@ -95,6 +95,9 @@ SCENARIO_OUTPUTS = ("power_W", "muscle_force_N", "tau_m_s", "max_re_lambda", "st
 #: ``elapsed_s``, is the scenario's CPU time on its worker thread, s: a timing, not a result.)
 STABILITY_OUTPUTS = ("equilibrium_feasible", "stable_equilibrium", "p1_min_abscissa_1_s",
                      "stability_deficit_1_s")
+#: the default grid (q_lo, q_hi, step) of an ``evaluate = "q_critical"`` sweep: that of
+#: :func:`spine_ref.studies.q_critical`
+Q_SEARCH_DEFAULT = (0.0, 40.0, 0.1)
 
 
 # ------------------------------------------------------------------------------------ spec
@@ -136,7 +139,7 @@ class SweepSpec:
     #: (the direct critical-stiffness search of :func:`spine_ref.studies.q_critical`, issue 20)
     evaluate: str = "scenario"
     #: the q_critical search's grid (q_lo, q_hi, step), part of each point's key
-    q_search: tuple = (0.0, 40.0, 0.1)
+    q_search: tuple = Q_SEARCH_DEFAULT
     #: design keys the spec did not give (their defaults were used; said by :meth:`describe`)
     defaulted: tuple[str, ...] = ()
 
@@ -275,7 +278,7 @@ def load_spec(spec, *, source: str | None = None) -> SweepSpec:
     evaluate = d.get("evaluate", "scenario")
     if evaluate not in EVALUATE:
         raise bad(f"must be one of {tuple(EVALUATE)}, got {evaluate!r}", "evaluate")
-    q_search = (0.0, 40.0, 0.1)
+    q_search = Q_SEARCH_DEFAULT
     if "q_critical" in d:
         qs = d["q_critical"]
         if evaluate != "q_critical" or not isinstance(qs, dict) or set(qs) - {"q_lo", "q_hi",
@@ -521,7 +524,10 @@ def evaluate_q_critical(definition: dict) -> dict:
     except Exception as exc:  # noqa: BLE001 - a bug in one point must not stop the sweep
         return _error_row(exc, t0, c0)
     found = r["q_critical"] is not None
-    cert = r["certificates"].get(float(q_hi)) if not found else None
+    # the grid's top probe (q_hi itself only when q_hi − q_lo is a multiple of the step); with
+    # no stable q it is the only probe run
+    top = max(r["runs"])
+    cert = r["certificates"].get(top) if not found else None
     scal = {"q_critical": float(r["q_critical"]) if found else math.nan,
             "q_critical_found": 1.0 if found else 0.0,
             "p1_min_abscissa_at_q_hi_1_s": float(cert["min_abscissa"]) if cert else math.nan,
@@ -529,7 +535,7 @@ def evaluate_q_critical(definition: dict) -> dict:
     result = {"q_critical": r["q_critical"], "message": r["message"], "method": r["method"],
               "runs": {str(k): bool(v) for k, v in sorted(r["runs"].items())}}
     return {"status": "ok", "verdict": "q_critical found" if found else
-            f"no stable equilibrium up to q = {q_hi:g}", "scalars": scal, "result": result,
+            f"no stable equilibrium up to q = {top:g}", "scalars": scal, "result": result,
             "elapsed_s": time.perf_counter() - t0, "cpu_s": time.thread_time() - c0,
             "worker": f"{socket.gethostname()}:{os.getpid()}"}
 

@@ -252,8 +252,7 @@ def test_golden_regression(task_id):
         # of operations) into ≈ eps/h ≈ 1e−9 relative in J; 1e−13 (a few hundred eps) separates
         # "the same round-off as the golden's" from that by four orders of magnitude
         if drift > 1e-13:
-            pre = _JACOBIAN_ROUNDOFF_ARRAYS[task_id]
-            skipped = sorted(k for k in gold if k.startswith(pre))
+            skipped = sorted(k for k in gold if k in _JACOBIAN_ROUNDOFF_ARRAYS[task_id])
             gold = {k: v for k, v in gold.items() if k not in skipped}
     if task_id in OPTIMUM_TASKS:
         new = t.outputs_fn(_context_at_golden_optimum(OPTIMUM_TASKS[task_id]))

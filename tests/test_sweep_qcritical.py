@@ -61,3 +61,12 @@ def test_the_search_grid_is_part_of_the_key():
         ev = evaluator_of(sp)
         keys.add(point_key(ev.canon(point_definition(sp, design_matrix(sp)[0])), ev.name, "v"))
     assert len(keys) == 2
+
+
+def test_certificate_when_q_hi_is_not_on_the_grid():
+    """q_hi − q_lo not a multiple of the step: the search's top probe is the last grid point
+    below q_hi, and its certificate is still reported (not NaN)."""
+    spec = _spec(q_critical={"q_hi": 12.05}, factors={"disc_stiffness_scale": {"levels": [0.0]}})
+    run = run_sweep(spec, SQLiteStore(":memory:"), SerialExecutor(), progress=lambda m: None)
+    assert run.Y("q_critical_found")[0] == 0.0 and run.Y("p1_min_abscissa_at_q_hi_1_s")[0] > 0
+    assert "up to q = 12" in run.rows[run.keys[0]]["verdict"]

@@ -353,11 +353,10 @@ def checks_12_5(ctx, out):
     # difference / √2, add up to ≤ √2 of it, rounded up). First-order componentwise perturbation:
     # |Δλ_i| ≤ (Σ_k |w_ik| E_k)(Σ_j |v_ij|) / |w_iᴴ v_i|.
     twin = ctx.memo(("group12", "forward_roundoff_twin"),
-                    lambda: jacobian_pieces(m, Q_GAIN, B_GAIN, 10.0, 0.0, method="forward",
-                                            step=pieces.step * (1 + 2.0 ** -10)))
+                    lambda: jacobian_pieces(m, pieces.q, pieces.b, pieces.Gp, pieces.Gd,
+                                            method="forward", step=pieces.step * (1 + 2.0 ** -10)))
     E_row = 2.0 * np.max(np.abs(twin.Ji(a) + twin.Jd(a) - J), axis=1)        # (36,)
-    fd_i = ((np.abs(vl).T @ E_row) * np.abs(vr).sum(axis=0)
-            / np.abs(np.einsum("ai,ai->i", vl.conj(), vr)))
+    fd_i = kappa * (np.abs(vl).T @ E_row) * np.abs(vr).sum(axis=0)           # κ_i = 1/|w_iᴴv_i|
     tol_i = kappa * EPS * (2 * nJ + 90 * float(np.linalg.norm(absJ, 2))) + fd_i
     cz = cand[:, 0] + 1j * cand[:, 1] if cand.shape == (36, 2) else np.full(36, np.nan)
     ratio = float(np.max(np.abs(cz - lam2) / tol_i)) if np.all(np.isfinite(cz)) else np.inf
