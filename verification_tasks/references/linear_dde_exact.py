@@ -37,7 +37,10 @@ from functools import lru_cache
 
 import numpy as np
 import scipy.linalg
-import sympy as sp
+
+# sympy (≈ 1–2 s to import) is imported inside the two exact-arithmetic functions that use it: every
+# `spine-ref verify`/`oracle` process imports this module (through the report's oracle inputs),
+# and most of them never call those two.
 
 __all__ = ["unit_delay_decay", "scalar_pieces", "scalar_exact", "linear_exact",
            "trunk_like_delay_system"]
@@ -64,6 +67,8 @@ def scalar_pieces(a: str, b: str, tau: str, c: str, n_intervals: int) -> tuple:
     "-1/2") so the algebra is exact. Returns (u, E, pieces) with pieces a tuple of (P_k, q_k):
     P_k a sympy ``Poly`` in (u, E) over ℚ, q_k a sympy Rational; x(kτ + u) = e^{au}·P_k(u, E)
     + q_k with E = e^{aτ} (for a = 0: E = 1 and q_k = 0)."""
+    import sympy as sp
+
     a, b, tau, c = (sp.Rational(v) for v in (a, b, tau, c))
     u, E = sp.symbols("u E")
     if a == 0:
@@ -87,6 +92,7 @@ def scalar_exact(a, b, tau, c, t, digits: int = 30) -> np.ndarray:
     their decimal repr, e.g. 0.1 → 1/10). Each t is converted to an mpmath number exactly
     (binary float), u = t − kτ and the piece are evaluated with ``digits`` significant digits."""
     import mpmath
+    import sympy as sp
 
     t = np.atleast_1d(np.asarray(t, dtype=float))
     a_q, b_q, tau_q, c_q = (sp.Rational(str(v)) for v in (a, b, tau, c))
