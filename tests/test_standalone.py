@@ -70,10 +70,6 @@ def _verify(pythonpath: Path, cwd: Path, out: Path, only=VERIFY_TASKS) -> str:
     return (out / "VERIFICATION.md").read_text(encoding="utf-8")
 
 
-@pytest.fixture(scope="module")
-def checkout_report(tmp_path_factory) -> str:
-    d = tmp_path_factory.mktemp("checkout")
-    return _verify(ROOT, ROOT, d / "out")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -92,6 +88,15 @@ def probe(tmp_path_factory) -> dict:
     assert info["status"] == [0, 0, 0], info["status"]    # the run itself passed
     info["work"] = str(work)
     return info
+
+
+@pytest.fixture(scope="module")
+def checkout_report(probe) -> str:
+    """The markdown report of this checkout for the probe's tasks: the one the representative run
+    (``probe``, spine_ref imported from this checkout) wrote with ``verify --only VERIFY_TASKS``,
+    rather than a second run of the same command."""
+    assert probe["spine_ref"].startswith(str(ROOT))
+    return (Path(probe["work"]) / "report" / "VERIFICATION.md").read_text(encoding="utf-8")
 
 
 #: what a run may open besides the repository: the Python installation and its site-packages
