@@ -31,6 +31,7 @@ import os
 import platform
 import re
 import shutil
+import stat
 import subprocess
 import sys
 import tempfile
@@ -133,10 +134,14 @@ def install_size(extras=("test",)) -> tuple[float, int]:
             continue
         seen.add(key)
         if key != "spine-ref":
+            base = os.fspath(dist.locate_file(""))
             for f in dist.files or ():
-                path = Path(dist.locate_file(f))
-                if path.is_file():
-                    total += path.stat().st_size
+                try:   # one stat per file (is_file() then stat() was two: 4 s for 86 packages)
+                    st = os.stat(os.path.join(base, f))
+                except OSError:
+                    continue
+                if stat.S_ISREG(st.st_mode):
+                    total += st.st_size
         for r in dist.requires or ():
             req = Requirement(r)
             envs = [{"extra": e} for e in ex] or [{"extra": ""}]
