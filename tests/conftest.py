@@ -2,11 +2,21 @@
 (``task_<g>_<n>``), registered from the thesis's task table so ``pytest -m task_9`` runs group 9
 and ``--strict-markers`` catches a typo."""
 import csv
+import os
+import sys
 from pathlib import Path
 
-import os
+# Bytecode is cached for the test run even where the environment says PYTHONDONTWRITEBYTECODE=1
+# (this machine and its CI do): otherwise each xdist worker re-compiles and assertion-rewrites
+# every test module (≈ 8 s of CPU per worker) and each of the ≈ 40 child interpreters the tests
+# start compiles spine_ref and verification_tasks from source (≈ 0.7 s each) — about 45 s of the
+# README command's CPU. The .pyc files go to __pycache__ next to the sources (git-ignored; numba's
+# cache is there already); validated by the source's mtime and size, so never stale. Only the
+# test session and its children are affected, not a user's own runs.
+sys.dont_write_bytecode = False
+os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
 
-from hypothesis import settings
+from hypothesis import settings  # noqa: E402
 
 # CI runs the property tests derandomised (the same examples every run), so a green CI is
 # reproducible; locally hypothesis explores new examples each run.
