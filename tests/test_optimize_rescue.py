@@ -28,12 +28,14 @@ def problem():
 
 def test_rescue_start_finds_a_feasible_optimum_the_seeded_starts_miss(problem):
     # two seeded starts (the thesis's five behave alike here: every one stalls infeasibly; two
-    # keep the test at a quarter of the cost)
-    plain = optimize(problem, n_starts=2, seed=0)
-    assert not plain.success and not any(s.feasible for s in plain.starts)
+    # keep the test at a quarter of the cost). With phase one's point the optimiser runs the same
+    # seeded starts first (same draws, same solver: deterministic), then the rescue: starts 0, 1
+    # of that run are what an optimisation without phase one gets, so they are not run twice.
     gate = phase_one(problem, n_starts=2, seed=0)
     assert gate.stable
     res = optimize(problem, n_starts=2, seed=0, phase_one=gate)
+    seeded = res.starts[:2]
+    assert [s.index for s in seeded] == [0, 1] and not any(s.feasible for s in seeded)
     assert res.success and res.best_start >= 2 and "rescue start" in res.reason
     # feasible for the ORIGINAL margin, checked here without the port's acceptance code
     a = res.alpha
@@ -45,4 +47,4 @@ def test_rescue_start_finds_a_feasible_optimum_the_seeded_starts_miss(problem):
     # more than the seeded starts' stalled (infeasible) powers plus the tightening's small cost
     from spine_ref.physics.costfun import costfun
     assert res.power <= costfun(gate.alpha, problem.masses)[0]
-    assert res.power <= min(s.power for s in plain.starts) * (1 + 1e-2)
+    assert res.power <= min(s.power for s in seeded) * (1 + 1e-2)
