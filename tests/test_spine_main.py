@@ -227,7 +227,9 @@ def test_write_results_short_simulation(thesis_sim, tmp_path):
 # ------------------------------------------------------------------------------ CLI
 def test_cli_run(tmp_path, capsys):
     from spine_ref.cli import main
-    code = main(["run", "--no-simulation", "--out", str(tmp_path)])
+    # --no-plots: the figures of a run are tested by test_write_results_files and
+    # test_face_issue19.py::test_run_writes_the_trunk_figure (drawing them is 3–4 s of CPU)
+    code = main(["run", "--no-simulation", "--no-plots", "--out", str(tmp_path)])
     out = capsys.readouterr().out
     assert code == 0
     sc = Scenario(simulate=False)
@@ -236,6 +238,7 @@ def test_cli_run(tmp_path, capsys):
     assert "delay margin: margin found" in out
     assert f"results in {tmp_path / sc.folder_name}" in out
     assert (tmp_path / sc.folder_name / "results.json").exists()
+    assert not list((tmp_path / sc.folder_name).glob("*.png"))
 
 
 def test_cli_run_bad_case(tmp_path, capsys):
