@@ -36,77 +36,8 @@ from spine_ref.base.opensim_log import import_opensim
 from ..registry import compare
 from .text_anatomy import paths as text_paths
 
-EPS = np.finfo(float).eps
-BODY_NAMES = {0: "body0", 1: "L1", 2: "L2", 3: "L3", 4: "L4", 5: "L5", 6: "pelvis"}
-_CS_H = 1e-30
-
-
-# ---- rotations (complex-capable, for the complex-step rates) --------------------------------
-def _R1(a):
-    c, s = np.cos(a), np.sin(a)
-    o, z = np.ones_like(a), np.zeros_like(a)
-    return np.array([[o, z, z], [z, c, -s], [z, s, c]])
-
-
-def _R2(a):
-    c, s = np.cos(a), np.sin(a)
-    o, z = np.ones_like(a), np.zeros_like(a)
-    return np.array([[c, z, s], [z, o, z], [-s, z, c]])
-
-
-def _R3(a):
-    c, s = np.cos(a), np.sin(a)
-    o, z = np.ones_like(a), np.zeros_like(a)
-    return np.array([[c, -s, z], [s, c, z], [z, z, o]])
-
-
-def absolute_rotations(params, theta):
-    """[R_0 … R_5, R_6] from the definition R_b = R1(λ_b + q1)·R2(q2)·R3(q3), R_6 = R1(λ_6)."""
-    lam = np.asarray(params.lordosis_rad, dtype=float)
-    th = np.asarray(theta).reshape(6, 3)
-    Rs = [_R1(lam[b] + th[b, 0]) @ _R2(th[b, 1]) @ _R3(th[b, 2]) for b in range(6)]
-    Rs.append(_R1(lam[6] + 0 * th[0, 0]))
-    return Rs
-
-
-def xyz_angles(R):
-    """(a, b, c) with R = R1(a)·R2(b)·R3(c), |b| < π/2."""
-    a = np.arctan2(-R[1, 2], R[2, 2])
-    b = np.arctan2(R[0, 2], np.hypot(R[1, 2], R[2, 2]))
-    c = np.arctan2(-R[0, 1], R[0, 0])
-    if abs(R[0, 2]) > 1 - 1e-6:  # |b| within ~1.4e-3 rad of π/2: a, c not separable
-        raise ValueError(f"joint rotation near gimbal lock of the X-Y-Z joint (b = {b:.6f} rad)")
-    return np.array([a, b, c])
-
-
-def joint_coordinates(params, theta, thetad=None, *, turned: bool = False):
-    """Joint X-Y-Z angles (6, 3) for bodies 0..5 relative to the body below, and their rates
-    (6, 3) if ``thetad`` is given (exact: complex-step Ṙ, see the module docstring).
-
-    ``turned``: the joint's parent frame is the body below turned about its axis 1 by
-    λ_b − λ_{b+1} (the disc's dummy plane, as in the exported .osim of spine_ref.studies.export_osim), so
-    the relative rotation is R1(λ_b − λ_{b+1})ᵀ·R_{b+1}ᵀ·R_b (all angles 0 at θ = 0)."""
-    theta = np.asarray(theta, dtype=float)
-    lam = np.asarray(params.lordosis_rad, dtype=float)
-    turn = [_R1(lam[b] - lam[b + 1]) if turned else np.eye(3) for b in range(6)]
-    Rs = absolute_rotations(params, theta)
-    q = np.zeros((6, 3))
-    for b in range(6):
-        q[b] = xyz_angles(turn[b].T @ Rs[b + 1].T @ Rs[b])
-    if thetad is None:
-        return q, None
-    Rc = absolute_rotations(params, theta + 1j * _CS_H * np.asarray(thetad, dtype=float))
-    qd = np.zeros((6, 3))
-    for b in range(6):
-        Rrel_c = turn[b].T @ Rc[b + 1].T @ Rc[b]    # plain transpose: analytic in the step
-        Rrel, Rrel_dot = Rrel_c.real, Rrel_c.imag / _CS_H
-        W = Rrel.T @ Rrel_dot
-        w = 0.5 * np.array([W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]])
-        _, bb, cc = q[b]
-        Rz, Ry = _R3(cc), _R2(bb)
-        E = np.column_stack([Rz.T @ Ry.T @ [1.0, 0, 0], Rz.T @ [0, 1.0, 0], [0, 0, 1.0]])
-        qd[b] = np.linalg.solve(E, w)
-    return q, qd
+from .opensim_runner import (BODY_NAMES, EPS, absolute_rotations,  # noqa: F401  (re-exported)
+                              joint_coordinates, xyz_angles)
 
 
 # ---- the OpenSim model -----------------------------------------------------------------------
