@@ -518,6 +518,88 @@ def reported_eigenvalue_check(ctx, a, cand) -> tuple:
                "fd_i": fd_i}
 
 
+def stability_constraint_checks(mre: float, kappa_crit: float, nJ: float) -> list:
+    """12.5's two stability checks on the largest real part ``mre`` of λ(Ji + Jd) (1/s), the
+    critical eigenvalue's condition number ``kappa_crit`` and ‖J‖₂ ``nJ``:
+
+    * the optimiser's constraint Re λ ≤ −margin met to the constraint tolerance:
+      mre + MARGIN ≤ CTOL (both 1e−6, fmincon's ConstraintTolerance; Scenario().margin);
+    * negative real parts beyond round-off: mre + κ·eps·‖J‖₂ ≤ 0 (LAPACK's error bound of the
+      critical eigenvalue, LAPACK Users' Guide §4.8: an upper bound on the true Re λ ≤ 0)."""
+    eig_err = float(kappa_crit * EPS * nJ)
+    return [check("max Re λ(Ji + Jd) + margin (the optimiser's constraint)", mre + MARGIN, CTOL,
+                  "constraint Re λ ≤ −margin (1e-6 1/s) met to the constraint tolerance 1e-6",
+                  detail=f"max Re λ = {mre:.6g} 1/s"),
+            check("max Re λ(Ji + Jd) < 0 beyond round-off: max Re λ + κ·eps·‖J‖₂",
+                  mre + eig_err, 0.0, "negative real parts (docs/model.md §8), with LAPACK's error "
+                  "bound κ·eps·‖J‖₂ of the critical eigenvalue added (upper bound ≤ 0)",
+                  detail=f"max Re λ = {mre:.6g}, bound {eig_err:.2g}")]
+
+
+def central4_stability_check(mre_c4: float, mre_c4_h: float, kappa_crit: float, nJ: float,
+                             fd_shift: float = float("nan")):
+    """12.5's stability check on the accurate Jacobian (central4, h = 5e−4): its largest real
+    part ``mre_c4`` plus its own error — the change |Δ(h, h/2)| from the h = 1e−3 value
+    ``mre_c4_h`` (O(h⁴): the h/2 value's error is ≈ 1/15 of that change) and LAPACK's
+    κ·eps·‖J‖₂ — must be ≤ 0 (an upper bound on the true Re λ). ``fd_shift``: the first-order
+    move of the critical eigenvalue from the forward-difference matrix to this one (detail)."""
+    unc = abs(mre_c4 - mre_c4_h) + float(kappa_crit * EPS * nJ)
+    return check("max Re λ(central4 J) < 0 beyond its own error: max Re λ + |Δ(h, h/2)| + "
+                 "κ·eps·‖J‖₂", mre_c4 + unc, 0.0,
+                 "negative real parts of the accurate Jacobian (O(h⁴) Richardson, h = 5e-4); "
+                 "its error estimated by the change from h = 1e-3 (upper bound ≤ 0)",
+                 detail=f"max Re λ(central4) = {mre_c4:.6g} 1/s (h = 1e-3: {mre_c4_h:.6g}); "
+                        f"forward-difference error moves the critical eigenvalue by "
+                        f"{fd_shift:.3g} 1/s (first order wᴴΔJv/wᴴv) — below the margin "
+                        f"{MARGIN:g}, so stability is not a finite-difference artefact")
+
+
+def equilibrium_checks_12_5(ctx, a) -> list:
+    """12.5's equilibrium checks at α (90,): θ̈(x̄, α) of the nonlinear model (state_derivative)
+    and from the Pinocchio/complex-step reference (12.1's Aeq, beq), each as max_i |θ̈_i| / s_i
+    with s_i = max_j |Aeq_ij| (rad/s² per unit activation), against the optimiser's row-scaled
+    tolerance CTOL plus the round-off of the side's matrices (reasons in the checks). Returns
+    [the port's check, the reference's check]; the reference's verdict gates the OpenSim runs."""
+    m = _thesis(ctx)
+    c = constraints(m, Q_GAIN, B_GAIN)
+    s = np.max(np.abs(c.Aeq), axis=1)                     # rad/s² per unit activation, per DOF
+    qdd = state_derivative(m, np.zeros(36), a, Q_GAIN, B_GAIN)[18:]
+    rnd = 1e3 * EPS * (90 * float(np.max(np.abs(c.Aeq))) + float(np.max(np.abs(c.beq))))
+    port = check("θ̈(x̄, α*) of the nonlinear model (state_derivative), max_i |θ̈_i| / s_i",
+            float(np.max(np.abs(qdd) / s)), CTOL + rnd / float(s.min()),
+            "the optimiser's tolerance 1e-6 on the row-scaled residual means "
+            "|θ̈_i| ≤ 1e-6·s_i rad/s², s_i = max_j |Aeq_ij|; plus the 12.3 round-off "
+            "1e3·eps·(90·max|Aeq| + max|beq|) / min s_i",
+            detail=f"s_i = {s.min():.3g}…{s.max():.3g} rad/s² per unit activation, so "
+                   f"|θ̈_i| ≤ {CTOL * s.min():.2g}…{CTOL * s.max():.2g} rad/s²; "
+                   f"max |θ̈| = {float(np.max(np.abs(qdd))):.3g} rad/s²")
+    Aeq_ref, beq_ref, cond, _ = _reference_12(ctx)
+    qdd_ref = Aeq_ref @ a - beq_ref
+    rnd_ref = 16 * cond * EPS * (float(np.max(np.abs(Aeq_ref))) * float(np.sum(a))
+                                 + float(np.max(np.abs(beq_ref))))
+    s_ref = np.max(np.abs(Aeq_ref), axis=1)
+    ref = check("θ̈(x̄, α*) from Pinocchio Mm, Gm and complex-step moment arms, "
+             "max_i |θ̈_i| / s_i", float(np.max(np.abs(qdd_ref) / s_ref)),
+             CTOL + rnd_ref / float(s_ref.min()),
+             "1e-6 row-scaled equilibrium tolerance plus the 12.1 reference error "
+             "16·cond(Mm)·eps·(max|Aeq|·Σα + max|beq|) / min s_i",
+             detail=f"max |θ̈| = {float(np.max(np.abs(qdd_ref))):.3g} rad/s², "
+                    f"cond(Mm) = {cond:.3g}")
+    return [port, ref]
+
+
+def opensim_gate(a, eq_ok: bool, mre: float, fd_crit: float) -> tuple[bool, float]:
+    """(run, bound violation): whether 12.5 runs OpenSim at α (90,) — a feasible, stable point:
+    the bound violation max(−min α, max α − 1, 0) ≤ CTOL (12.2's acceptance tolerance), the
+    reference equilibrium met (``eq_ok``), and the constraint mre + MARGIN ≤ CTOL + fd_crit, the
+    last term the forward-difference round-off bound of the critical eigenvalue (another
+    implementation's own Jacobian may sit there). OpenSim integrating a model built from a
+    garbage α is a native call that may not return (issue 25)."""
+    a = np.asarray(a, dtype=float)
+    viol = float(max(0.0, -a.min(), a.max() - 1.0))
+    return bool(viol <= CTOL and eq_ok and mre + MARGIN <= CTOL + fd_crit), viol
+
+
 @outputs_12_5.checks
 def checks_12_5(ctx, out):
     m = _thesis(ctx)
@@ -533,14 +615,7 @@ def checks_12_5(ctx, out):
     J, lam2, kappa, vl, vr, nJ, fd_i = (e[k] for k in ("J", "lam2", "kappa", "vl", "vr",
                                                      "nJ", "fd_i"))
     mre = float(lam2.real.max())
-    res.append(check("max Re λ(Ji + Jd) + margin (the optimiser's constraint)", mre + MARGIN, CTOL,
-                     "constraint Re λ ≤ −margin (1e-6 1/s) met to the constraint tolerance 1e-6",
-                     detail=f"max Re λ = {mre:.6g} 1/s"))
-    eig_err = float(kappa[0] * EPS * nJ)
-    res.append(check("max Re λ(Ji + Jd) < 0 beyond round-off: max Re λ + κ·eps·‖J‖₂",
-                     mre + eig_err, 0.0, "negative real parts (docs/model.md §8), with LAPACK's error "
-                     "bound κ·eps·‖J‖₂ of the critical eigenvalue added (upper bound ≤ 0)",
-                     detail=f"max Re λ = {mre:.6g}, bound {eig_err:.2g}"))
+    res += stability_constraint_checks(mre, float(kappa[0]), nJ)
     # (2) accurate Jacobian (Richardson central differences): not the matrix the optimiser saw
     c4 = ctx.memo(("group12", "central4_reflex"),
                   lambda: (jacobian_pieces(m, Q_GAIN, B_GAIN, 10.0, 0.0, method="central4"),
@@ -550,49 +625,20 @@ def checks_12_5(ctx, out):
     lam_c4, kap_c4 = _eig_condition(Jc4h)[:2]
     mre_c4 = float(lam_c4.real[0])
     mre_c4_h = float(_sorted_eigs(Jc4).real.max())
-    unc = abs(mre_c4 - mre_c4_h) + float(kap_c4[0] * EPS * np.linalg.norm(Jc4h, 2))
     w, v = vl[:, 0], vr[:, 0]
     shift = complex((w.conj() @ (Jc4h - J) @ v) / (w.conj() @ v))
-    res.append(check("max Re λ(central4 J) < 0 beyond its own error: max Re λ + |Δ(h, h/2)| + "
-                     "κ·eps·‖J‖₂", mre_c4 + unc, 0.0,
-                     "negative real parts of the accurate Jacobian (O(h⁴) Richardson, h = 5e-4); "
-                     "its error estimated by the change from h = 1e-3 (upper bound ≤ 0)",
-                     detail=f"max Re λ(central4) = {mre_c4:.6g} 1/s (h = 1e-3: {mre_c4_h:.6g}); "
-                            f"forward-difference error moves the critical eigenvalue by "
-                            f"{shift.real:.3g} 1/s (first order wᴴΔJv/wᴴv) — below the margin "
-                            f"{MARGIN:g}, so stability is not a finite-difference artefact"))
+    res.append(central4_stability_check(mre_c4, mre_c4_h, float(kap_c4[0]),
+                                        float(np.linalg.norm(Jc4h, 2)), shift.real))
     # (3) equilibrium: the nonlinear model's acceleration at x̄ is ~0
-    c = constraints(m, Q_GAIN, B_GAIN)
-    s = np.max(np.abs(c.Aeq), axis=1)                     # rad/s² per unit activation, per DOF
-    qdd = state_derivative(m, np.zeros(36), a, Q_GAIN, B_GAIN)[18:]
-    rnd = 1e3 * EPS * (90 * float(np.max(np.abs(c.Aeq))) + float(np.max(np.abs(c.beq))))
-    res.append(check("θ̈(x̄, α*) of the nonlinear model (state_derivative), max_i |θ̈_i| / s_i",
-                     float(np.max(np.abs(qdd) / s)), CTOL + rnd / float(s.min()),
-                     "the optimiser's tolerance 1e-6 on the row-scaled residual means "
-                     "|θ̈_i| ≤ 1e-6·s_i rad/s², s_i = max_j |Aeq_ij|; plus the 12.3 round-off "
-                     "1e3·eps·(90·max|Aeq| + max|beq|) / min s_i",
-                     detail=f"s_i = {s.min():.3g}…{s.max():.3g} rad/s² per unit activation, so "
-                            f"|θ̈_i| ≤ {CTOL * s.min():.2g}…{CTOL * s.max():.2g} rad/s²; "
-                            f"max |θ̈| = {float(np.max(np.abs(qdd))):.3g} rad/s²"))
-    Aeq_ref, beq_ref, cond, _ = _reference_12(ctx)
-    qdd_ref = Aeq_ref @ a - beq_ref
-    rnd_ref = 16 * cond * EPS * (float(np.max(np.abs(Aeq_ref))) * float(np.sum(a))
-                                 + float(np.max(np.abs(beq_ref))))
-    s_ref = np.max(np.abs(Aeq_ref), axis=1)
-    res.append(check("θ̈(x̄, α*) from Pinocchio Mm, Gm and complex-step moment arms, "
-                     "max_i |θ̈_i| / s_i", float(np.max(np.abs(qdd_ref) / s_ref)),
-                     CTOL + rnd_ref / float(s_ref.min()),
-                     "1e-6 row-scaled equilibrium tolerance plus the 12.1 reference error "
-                     "16·cond(Mm)·eps·(max|Aeq|·Σα + max|beq|) / min s_i",
-                     detail=f"max |θ̈| = {float(np.max(np.abs(qdd_ref))):.3g} rad/s², "
-                            f"cond(Mm) = {cond:.3g}"))
+    eq = equilibrium_checks_12_5(ctx, a)
+    res += eq
     # (4) third-party engine (issue 21): OpenSim's own linearisation of the exported model with
     # the muscles' stiffness and damping, and its forward simulation from a small perturbation —
     # only at a feasible, stable α (OpenSim integrating a model built from a garbage α is a
     # native call that may not return: issue 25)
-    viol = float(max(0.0, -a.min(), a.max() - 1.0))
-    eq_ok = float(np.max(np.abs(qdd_ref) / s_ref)) <= CTOL + rnd_ref / float(s_ref.min())
-    if not (viol <= CTOL and eq_ok and mre + MARGIN <= CTOL + float(fd_i[0])):
+    eq_ok = eq[1].passed
+    run, viol = opensim_gate(a, eq_ok, mre, float(fd_i[0]))
+    if not run:
         res.append(check_bool("OpenSim linearisation and forward simulation of the exported model "
                               "at α", False,
                               detail=f"not run: α is not a feasible stable point (bound violation "

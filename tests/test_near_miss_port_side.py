@@ -1,0 +1,147 @@
+"""Near misses of the port-side checks issue 30's first rounds left without one: task 12.5's
+stability, equilibrium and OpenSim-gate checks, 10.1's small-angle ratio, the closed-form and
+36×36 checks of 15.1, its delayed-equilibrium and sanity limits, and the solver and trunk
+comparisons of 16.1. Each check function is called directly on a constructed input: the correct
+answer sits inside the tolerance (0.5×) and a wrong one just outside (2×) fails, the tolerance
+written out here from the derivation stated next to it in the task module — never taken from the
+code, so a tolerance loosened tenfold lets the 2× answer through and the test goes red.
+
+No task is run: the checks are pure functions of their inputs (split out of the task checks with
+the behaviour unchanged); the model and the 12.1 reference are built once for the module.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from verification_tasks import group12 as g12
+from verification_tasks.registry import Context
+
+EPS = np.finfo(float).eps
+CTOL = 1e-6        # fmincon's ConstraintTolerance default (docs/model.md §8)
+MARGIN = 1e-6      # the stability margin, 1/s (Scenario().margin)
+
+
+@pytest.fixture(scope="module")
+def ctx():
+    return Context()
+
+
+# ============================================================================== 12.5
+@pytest.mark.parametrize("times, ok", [(0.5, True), (2.0, False)])
+def test_12_5_stability_constraint_at_its_edge(times, ok):
+    """The optimiser's constraint Re λ ≤ −margin met to the constraint tolerance: max Re λ +
+    1e−6 within 1e−6 — max Re λ = −1e−6 + times·1e−6."""
+    c = g12.stability_constraint_checks(-MARGIN + times * CTOL, 1.0, 1.0)[0]
+    assert c.name.startswith("max Re λ(Ji + Jd) + margin")
+    assert c.passed is ok, (c.error, c.tol)
+
+
+@pytest.mark.parametrize("times, ok", [(2.0, True), (0.5, False)])
+def test_12_5_negative_beyond_round_off_at_its_edge(times, ok):
+    """max Re λ < 0 beyond LAPACK's bound κ·eps·‖J‖₂ (κ = 30, ‖J‖₂ = 1e4: 6.7e−11 1/s): a real
+    part of −2 bounds passes, one of −0.5 bound — negative, but not beyond round-off — fails (a
+    check without the bound, or with it 10× smaller, passes it)."""
+    bound = 30 * EPS * 1e4
+    c = g12.stability_constraint_checks(-times * bound, 30.0, 1e4)[1]
+    assert c.name.startswith("max Re λ(Ji + Jd) < 0 beyond round-off")
+    assert c.passed is ok, (c.error, c.tol)
+
+
+@pytest.mark.parametrize("part", ["step change", "LAPACK"])
+@pytest.mark.parametrize("times, ok", [(2.0, True), (0.5, False)])
+def test_12_5_central4_error_terms_at_their_edge(part, times, ok):
+    """The accurate Jacobian's max Re λ plus its error — the change between h = 1e−3 and 5e−4
+    and κ·eps·‖J‖₂ — must be ≤ 0: with one term alone worth 1e−7 1/s (the other 0), max Re λ
+    = −2e−7 passes and −0.5e−7 fails (a term dropped or shrunk tenfold passes it)."""
+    err = 1e-7
+    if part == "step change":
+        c = g12.central4_stability_check(-times * err, -times * err + err, 0.0, 1.0)
+    else:
+        c = g12.central4_stability_check(-times * err, -times * err, err / (EPS * 1e4), 1e4)
+    assert c.name.startswith("max Re λ(central4 J) < 0")
+    assert c.passed is ok, (c.error, c.tol)
+
+
+@pytest.fixture(scope="module")
+def alpha_12(ctx):
+    """The thesis optimum α* of golden/task_12_2.npz (another machine's SLSQP; in equilibrium to
+    7e−12 of the row-scaled tolerance's 1e−6, measured), the port's Aeq, beq and the 12.1
+    reference's."""
+    from spine_ref.harness import oracle
+    from spine_ref.physics.spineacc import constraints
+    a = np.asarray(oracle.golden_values("12.2")["alpha_normal_58.1_200N"], float)
+    c = constraints(g12._thesis(ctx), 20.0, 2.0)
+    Aeq_ref, beq_ref, cond, _ = g12._reference_12(ctx)
+    return a, (c.Aeq, c.beq), (Aeq_ref, beq_ref, cond)
+
+
+def _moved(A, a, row, target):
+    """α + the least-norm step that moves row ``row`` of A·α by ``target`` (the others not)."""
+    r = np.zeros(A.shape[0])
+    r[row] = target
+    return a + np.linalg.lstsq(A, r, rcond=None)[0]
+
+
+@pytest.mark.parametrize("side", ["port", "reference"])
+@pytest.mark.parametrize("times, ok", [(0.5, True), (2.0, False)])
+def test_12_5_equilibrium_at_its_edge(ctx, alpha_12, side, times, ok):
+    """max_i |θ̈_i|/s_i (s_i = max_j |Aeq_ij|) within 1e−6 plus round-off: the port's 12.3 bound
+    1e3·eps·(90·max|Aeq| + max|beq|)/min s_i, the reference's 12.1 bound
+    16·cond(Mm)·eps·(max|Aeq|·Σα + max|beq|)/min s_i. α* moved (least norm, along the side's own
+    Aeq) so that the row of the smallest s_i is off by times × that tolerance × s_i."""
+    a, (Ap, bp), (Ar, br, cond) = alpha_12
+    if side == "port":
+        s = np.max(np.abs(Ap), axis=1)
+        tol = CTOL + 1e3 * EPS * (90 * np.abs(Ap).max() + np.abs(bp).max()) / s.min()
+        A, k = Ap, 0
+    else:
+        s = np.max(np.abs(Ar), axis=1)
+        tol = CTOL + 16 * cond * EPS * (np.abs(Ar).max() * a.sum() + np.abs(br).max()) / s.min()
+        A, k = Ar, 1
+    row = int(np.argmin(s))
+    b = _moved(A, a, row, times * tol * s[row])
+    c = g12.equilibrium_checks_12_5(ctx, b)[k]
+    assert c.tol == pytest.approx(tol, rel=1e-6), (c.tol, tol)
+    assert c.error == pytest.approx(times * tol, rel=1e-3), (c.error, times * tol)
+    assert c.passed is ok
+
+
+def test_12_5_equilibrium_checks_are_the_tasks():
+    """checks_12_5 reports these helpers' checks (the task's own run: test_task[12.5])."""
+    names = g12.checks_12_5.__code__.co_names
+    for fn in ("stability_constraint_checks", "central4_stability_check",
+               "equilibrium_checks_12_5", "opensim_gate"):
+        assert names.count(fn) == 1, fn
+
+
+@pytest.mark.parametrize("case, run", [
+    ("feasible", True),
+    ("upper 0.5 ctol", True), ("upper 2 ctol", False),
+    ("lower 0.5 ctol", True), ("lower 2 ctol", False),
+    ("equilibrium not met", False),
+    ("constraint 0.5", True), ("constraint 2", False),
+    ("constraint inside the round-off", True),
+])
+def test_12_5_opensim_gate_at_its_edges(case, run):
+    """OpenSim runs only at a feasible, stable α: bounds to ctol = 1e−6 on either side, the
+    reference equilibrium met, max Re λ + margin ≤ ctol + the forward-difference bound fd of the
+    critical eigenvalue — with fd = 0: max Re λ + margin = 0.5·ctol runs, 2·ctol does not; with
+    fd = 1e−5 a point 0.5·fd past ctol runs (a gate without fd would refuse it)."""
+    a = np.full(90, 0.5)
+    eq_ok, mre, fd = True, -MARGIN, 0.0
+    if case.startswith("upper"):
+        a[3] = 1.0 + float(case.split()[1]) * CTOL
+    elif case.startswith("lower"):
+        a[7] = -float(case.split()[1]) * CTOL
+    elif case == "equilibrium not met":
+        eq_ok = False
+    elif case.startswith("constraint inside"):
+        fd = 1e-5
+        mre = -MARGIN + CTOL + 0.5 * fd
+    elif case.startswith("constraint"):
+        mre = -MARGIN + float(case.split()[1]) * CTOL
+    go, viol = g12.opensim_gate(a, eq_ok, mre, fd)
+    assert go is run, (case, viol)
