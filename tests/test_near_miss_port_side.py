@@ -145,3 +145,33 @@ def test_12_5_opensim_gate_at_its_edges(case, run):
         mre = -MARGIN + float(case.split()[1]) * CTOL
     go, viol = g12.opensim_gate(a, eq_ok, mre, fd)
     assert go is run, (case, viol)
+
+
+# ============================================================================== 10.1
+@pytest.mark.parametrize("eps_i", [0, 2])
+@pytest.mark.parametrize("times, ok", [(0.5, True), (2.0, False)])
+def test_10_1_small_angle_ratio_at_its_edge(ctx, eps_i, times, ok):
+    """The small-angle limit: |φn + ψz − r| ≤ ½|r|² + 16 eps per disc (the BCH term ½ψφ z×n ≤
+    ¼|r|², doubled for the O(|r|³) rest). A candidate r + times·(½|r|² + 16 eps) along a unit
+    vector on every disc (ψ = 0), r the reference rotation vector at the task's posture ε·u
+    (ε = 1e−3 and 1e−5)."""
+    from verification_tasks import group10 as g10
+    from verification_tasks.references import swing_twist as st
+    p = ctx.params
+    th = g10.small_states()[eps_i, :18]
+    r = st.relative_rotvec(th, p.lordosis_rad)
+    bound = 0.5 * np.sum(r * r, axis=1) + 16 * EPS
+    u = np.array([1.0, -2.0, 2.0]) / 3.0
+    c = g10.small_angle_check(p, th, r + times * bound[:, None] * u, np.zeros(6),
+                              g10.SMALL_EPS[eps_i])
+    assert c.error == pytest.approx(times, rel=1e-6) and c.passed is ok, (c.error, c.tol)
+
+
+@pytest.mark.parametrize("times, ok", [(0.5, True), (2.0, False)])
+def test_10_1_small_angle_round_off_floor_at_its_edge(ctx, times, ok):
+    """At θ = 0 (r = 0) the bound is its floor 16 eps: an angle vector of times·16 eps."""
+    from verification_tasks import group10 as g10
+    planar = np.zeros((6, 3))
+    planar[:, 2] = times * 16 * EPS
+    c = g10.small_angle_check(ctx.params, np.zeros(18), planar, np.zeros(6), 0.0)
+    assert c.passed is ok, (c.error, c.tol)

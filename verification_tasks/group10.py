@@ -84,6 +84,25 @@ def outputs_10_1(ctx):
     return out
 
 
+def small_angle_check(p, theta, planar_vector, twist, e):
+    """10.1's small-angle limit at the posture θ = ε·u (18,): the candidate's φn (6, 3) + ψ z_B
+    (ψ (6,)) against r, the rotation vector of R_d·P0⁻¹ (references.swing_twist), as the largest
+    |φn + ψz − r| / (½|r|² + 16 eps) over the discs, which must be ≤ 1. BCH: exp(ψz)·exp(φn) =
+    exp(ψz + φn + ½ψφ z×n + O(|r|³)), so |φn + ψz − r| ≤ ½|φ||ψ| + O(|r|³) ≤ ¼|r|² + O(|r|³):
+    the bound ½|r|² is that term doubled for the O(|r|³) rest; 16 eps the round-off floor of
+    angles ≲ 1e−3 rad (a few roundings of O(1) rotation entries)."""
+    r = st.relative_rotvec(theta, p.lordosis_rad)
+    _, _, _, zB, _, _ = st.disc_angles(theta, p.lordosis_rad)
+    cand = np.asarray(planar_vector) + np.asarray(twist)[:, None] * zB
+    r2 = np.sum(r * r, axis=1)
+    err = np.linalg.norm(cand - r, axis=1)
+    bound = 0.5 * r2 + 16 * EPS
+    return check(f"small-angle limit ε = {e:g}: |φn + ψz − r| / (½|r|² + 16 eps)",
+                 float(np.max(err / bound)), 1.0,
+                 "second-order BCH term ½ψφ(z × n) ≤ ¼|r|², doubled for the O(|r|³) rest",
+                 detail=f"max |r| = {np.sqrt(r2.max()):.2e} rad, max err = {err.max():.2e}")
+
+
 @outputs_10_1.checks
 def checks_10_1(ctx, out):
     p = ctx.params
@@ -111,16 +130,8 @@ def checks_10_1(ctx, out):
     # exp(ψz + φn + ½ψφ z×n + O(|r|³)), so |φn + ψz − r| ≤ ½|φ||ψ| + O(|r|³) ≤ ¼|r|² + O(|r|³)
     X = small_states()
     for i, e in enumerate(SMALL_EPS):
-        r = st.relative_rotvec(X[i, :18], p.lordosis_rad)
-        _, _, _, zB, _, _ = st.disc_angles(X[i, :18], p.lordosis_rad)
-        cand = np.asarray(out["small_planar_vector"])[i] + np.asarray(out["small_twist"])[i][:, None] * zB
-        r2 = np.sum(r * r, axis=1)
-        err = np.linalg.norm(cand - r, axis=1)
-        bound = 0.5 * r2 + 16 * EPS
-        res.append(check(f"small-angle limit ε = {e:g}: |φn + ψz − r| / (½|r|² + 16 eps)",
-                         float(np.max(err / bound)), 1.0,
-                         "second-order BCH term ½ψφ(z × n) ≤ ¼|r|², doubled for the O(|r|³) rest",
-                         detail=f"max |r| = {np.sqrt(r2.max()):.2e} rad, max err = {err.max():.2e}"))
+        res.append(small_angle_check(p, X[i, :18], np.asarray(out["small_planar_vector"])[i],
+                                     np.asarray(out["small_twist"])[i], e))
     # zero moment at the reference posture of every lordosis case (lordosis never loads a disc)
     Mref = np.asarray(out["reference_posture_moments"])
     kmax = max(max(lordosis_case(c).IKp, lordosis_case(c).IKt) for c in lordosis_cases())
