@@ -175,3 +175,137 @@ def test_10_1_small_angle_round_off_floor_at_its_edge(ctx, times, ok):
     planar[:, 2] = times * 16 * EPS
     c = g10.small_angle_check(ctx.params, np.zeros(18), planar, np.zeros(6), 0.0)
     assert c.passed is ok, (c.error, c.tol)
+
+
+# ============================================================================== 15.1
+REL_TOL_15 = 1e-12      # brentq's crossing: ≈ 1e2·eps relative in ω, ×50 for θ and τ = θ/ω
+
+
+def _closed_forms_15():
+    """The candidate side of 15.1's closed-form checks written from the closed forms themselves
+    (verification_tasks/references/closed_form_delay.py): the correct answer."""
+    from verification_tasks import group15 as g15
+    from verification_tasks.references.closed_form_delay import (scalar_margin,
+                                                                 second_order_crossings)
+    t, w = (np.array(v) for v in zip(*(g15.scalar_margin(a, b) for a, b in g15.SCALAR)))
+    t2 = np.array([min(tt for _, tt in second_order_crossings(*p)) for p in g15.SECOND])
+    return {"scalar_tau_m": t, "scalar_omega_c": w, "scalar_delay_independent": np.ones(2),
+            "second_tau_m": t2,
+            "block_tau_m": np.array([min(scalar_margin(-1.0, -2.0)[0], t2[0])])}
+
+
+@pytest.mark.parametrize("key, prefix", [("scalar_tau_m", "scalar τm"), ("scalar_omega_c", "scalar ω"),
+                                         ("second_tau_m", "second-order τm"),
+                                         ("block_tau_m", "block-diagonal τm")])
+@pytest.mark.parametrize("times, ok", [(0.5, True), (2.0, False)])
+def test_15_1_closed_form_tolerance_at_its_edge(key, prefix, times, ok):
+    """REL_TOL 1e−12: the largest entry of the closed-form answer moved by times·1e−12 relative
+    (compare's relative error is to the largest |reference|)."""
+    from verification_tasks import group15 as g15
+    out = _closed_forms_15()
+    assert all(c.passed for c in g15.closed_form_checks(out))
+    out[key] = out[key].copy()
+    out[key][int(np.argmax(np.abs(out[key])))] *= 1 + times * REL_TOL_15
+    c = next(c for c in g15.closed_form_checks(out) if c.name.startswith(prefix))
+    assert c.passed is ok, (c.error, c.tol)
+
+
+@pytest.mark.parametrize("which", ["Re s", "ω_c"])
+@pytest.mark.parametrize("times, ok", [(0.5, True), (2.0, False)])
+def test_15_1_sys36_root_checks_at_their_edge(which, times, ok):
+    """The 36×36 system's root at τm: |Re s| ≤ 1e−9 1/s and ω_c = Im s to 1e−9 relative
+    (Newton-polished root, brentq's crossing; ω_c = 2.307 rad/s of the system, a conjugate
+    pair and a root far left as the other returned roots)."""
+    from verification_tasks import group15 as g15
+    w = 2.3073159505468777
+    re, wc = 0.0, w
+    if which == "Re s":
+        re = times * 1e-9
+    else:
+        wc = w * (1 + times * 1e-9)
+    roots = np.array([re + 1j * w, re - 1j * w, -0.3 + 0.1j, -0.3 - 0.1j])
+    c = g15.sys36_root_checks(roots, wc)[0 if which == "Re s" else 1]
+    assert c.passed is ok, (c.name, c.error, c.tol)
+
+
+@pytest.mark.parametrize("tm, ok", [(0.0005, False), (0.002, True), (5.0, True), (20.0, False),
+                                    (math.inf, False), (math.nan, False)])
+def test_15_1_sys36_tau_gate_at_its_edges(tm, ok):
+    """The 36×36 τm usable in [1 ms, 10 s]: 0.5× and 2× either end."""
+    from verification_tasks import group15 as g15
+    assert g15.sys36_usable(tm) is ok
+
+
+XBAR_TOL = 1e-9         # rad/s²: drift ≤ r·t²/2 = 1.3e−8 rad in 5 s, < 1e−4 of the 0.01° push
+
+
+@pytest.mark.parametrize("channel", ["θ̈", "θ̇"])
+@pytest.mark.parametrize("times, ok", [(0.5, True), (2.0, False)])
+def test_15_1_delayed_equilibrium_tolerance_at_its_edge(ctx, monkeypatch, channel, times, ok):
+    """xbar_check: max(max|θ̈(x̄)|, 1e3·max|θ̇̄|) within 1e−9 rad/s² plus the reference's
+    round-off (3e−9 here: the size trunk_rhs reports at the thesis x̄). The reference's
+    acceleration is replaced by a constructed one (the check's arithmetic is under test; the
+    reference itself is task 15.1's and 16.1's): θ̈ = times·tol on one DOF, or θ̇̄ = times·tol/1e3
+    with θ̈ = 0 (the 1e3 1/s weight: a θ̇̄ of 1e−12 rad/s counts as 1e−9 rad/s²)."""
+    from verification_tasks import group15 as g15
+    scale = 3e-9
+    tol = XBAR_TOL + scale
+    qdd = np.zeros(18)
+    xbar = np.zeros(36)
+    if channel == "θ̈":
+        qdd[4] = -times * tol
+    else:
+        xbar[18 + 4] = times * tol / 1e3
+    monkeypatch.setattr(g15, "resting_acceleration",
+                        lambda *a, **k: (qdd, scale, {"sum_T_N": 0.0}))
+    c = g15.xbar_check(ctx, g15.THESIS_CASE, g15.THESIS_LOAD, xbar, alpha=np.full(90, 0.1))
+    assert c.tol == pytest.approx(tol, rel=1e-12)
+    assert c.passed is ok, (c.error, c.tol)
+
+
+def _two_state(omega):
+    """diag(ẋ = −ω x(t − τ), ẏ = −y): the first block crosses at ω with τm = π/(2ω) (jω + ω·e^(−jπ/2)
+    = 0); the second keeps σmax(Δ) = |jω + 1| and σmin/σmax a 2×2 ratio (a 1×1 matrix has
+    σmin/σmax = 1 always)."""
+    return np.diag([0.0, -1.0]), np.diag([-omega, 0.0]), math.pi / (2 * omega)
+
+
+@pytest.mark.parametrize("times, ok", [(0.5, False), (2.0, True)])
+def test_15_1_sanity_minimum_delay_at_its_edge(times, ok):
+    """τm ≥ 10 ms (a sixth of the 60 ms reflex floor; bounds the simulation's steps): a system
+    whose exact margin is times·10 ms."""
+    from verification_tasks import group15 as g15
+    w = math.pi / (2 * times * 0.01)
+    Ji, Jd, tm = _two_state(w)
+    sane, why = g15.delay_inputs_sanity(Ji, Jd, tm, w)
+    assert sane is ok, why
+
+
+@pytest.mark.parametrize("times, ok", [(0.5, True), (2.0, False)])
+def test_15_1_sanity_singular_ratio_at_its_edge(times, ok):
+    """(τm, ω_c) a root: σmin/σmax(Δ(jω_c)) ≤ 1e−8 (1e4 × the full check's 1e−12). The delay
+    moved to τm·(1 + δ): |Δ₁₁| = ω·|1 − e^(−jπδ/2)| ≈ ωπδ/2, σmax = √(ω² + 1), so δ =
+    2·r·√(ω² + 1)/(ωπ) gives the ratio r = times·1e−8."""
+    from verification_tasks import group15 as g15
+    w = 3.0
+    Ji, Jd, tm = _two_state(w)
+    d = 2 * times * 1e-8 * math.sqrt(w * w + 1) / (w * math.pi)
+    assert g15.singular_ratio(Ji, Jd, tm * (1 + d), w) == pytest.approx(times * 1e-8, rel=1e-6)
+    sane, why = g15.delay_inputs_sanity(Ji, Jd, tm * (1 + d), w)
+    assert sane is ok, why
+
+
+@pytest.mark.parametrize("which, ok", [("first crossing", True), ("second crossing", False),
+                                       ("negative frequency", False)])
+def test_15_1_sanity_phase_on_both_sides(which, ok):
+    """The phase ω_c·τm of the first crossing lies in [0, 2π]: the same root one period later
+    (τm + 2π/ω, phase π/2 + 2π) and its mirror (ω → −ω, phase −π/2) are roots of Δ too, and are
+    refused; only the first crossing passes."""
+    from verification_tasks import group15 as g15
+    w = 3.0
+    Ji, Jd, tm = _two_state(w)
+    tau, om = {"first crossing": (tm, w), "second crossing": (tm + 2 * math.pi / w, w),
+               "negative frequency": (tm, -w)}[which]
+    assert g15.singular_ratio(Ji, Jd, tau, om) < 1e-14
+    sane, why = g15.delay_inputs_sanity(Ji, Jd, tau, om)
+    assert sane is ok, why

@@ -417,6 +417,57 @@ def model_checks_15_1(ctx, out: dict) -> list:
     return res
 
 
+def closed_form_checks(out) -> list:
+    """15.1's closed-form checks: the scalar margins (τm, ω), delay independence, the
+    second-order and block-diagonal τm of ``out`` against the closed forms, relative to REL_TOL
+    (reason REL_TOL_REASON)."""
+    res = []
+    # scalar closed form
+    ref_t, ref_w = (np.array(v) for v in zip(*(scalar_margin(a, b) for a, b in SCALAR)))
+    res.append(compare("scalar τm vs arccos(−a/b)/√(b²−a²)", out["scalar_tau_m"], ref_t,
+                       REL_TOL, REL_TOL_REASON, rel=True))
+    res.append(compare("scalar ω vs √(b²−a²)", out["scalar_omega_c"], ref_w, REL_TOL,
+                       REL_TOL_REASON, rel=True))
+    res.append(check_bool("scalar |b| ≤ −a is delay-independent (τm = ∞)",
+                          bool(np.all(out["scalar_delay_independent"] == 1.0))))
+    # second-order closed form
+    ref2 = [min(t for _, t in second_order_crossings(*p)) for p in SECOND]
+    res.append(compare("second-order τm vs quartic modulus + phase", out["second_tau_m"],
+                       np.array(ref2), REL_TOL, REL_TOL_REASON, rel=True))
+    # block diagonal: min of the blocks' closed forms (scalar 1.2092 s, second order 0.2580 s)
+    ref_block = min(scalar_margin(-1.0, -2.0)[0], ref2[0])
+    res.append(compare("block-diagonal τm = min of blocks", out["block_tau_m"],
+                       np.array([ref_block]), REL_TOL, REL_TOL_REASON, rel=True))
+    return res
+
+
+#: the 36×36 system's τm must lie in [1 ms, 10 s] before the pseudospectral checks run on it: a
+#: gate, not a measurement — about two decades either side of the system's τm = 0.0793 s, so that
+#: garbage (0, ∞, a sign slip's huge value) is refused before three N = 24 discretisations (≈ 3 s)
+SYS36_TAU_RANGE_S = (1e-3, 10.0)
+
+
+def sys36_usable(tm: float) -> bool:
+    """The 36×36 system's τm usable for the pseudospectral checks: finite, in SYS36_TAU_RANGE_S."""
+    lo, hi = SYS36_TAU_RANGE_S
+    return bool(math.isfinite(tm) and lo <= tm <= hi)
+
+
+def sys36_root_checks(roots, omega_c: float) -> list:
+    """The 36×36 system's checks at τm on the Newton-polished pseudospectral ``roots``: the root
+    nearest jω_c lies on the imaginary axis (|Re s| ≤ 1e−9: Re s ≈ (dRe s/dτ ≈ 5 1/s²)·δτ with
+    brentq's δτ ≲ 1e−12·τm, far below; 1e−9 leaves room for Newton's eps·‖Ji‖/|Δ′| floor) and
+    ω_c = its Im s to 1e−9 relative (Newton to 1e−13, brentq's ω to 1e−12)."""
+    s = np.asarray(roots)
+    top = s[np.argmin(np.abs(s - 1j * omega_c))]
+    return [check("36×36: |Re s| of the pseudospectral root at τm", abs(top.real), 1e-9,
+                  "Newton-polished root; Re s ≈ (dRe s/dτ ≈ 5 1/s²)·δτ with δτ ≲ 1e-12·τm"),
+            compare("36×36: ω_c vs Im s of the pseudospectral root at τm",
+                    np.array([omega_c]), np.array([top.imag]), 1e-9,
+                    "Newton-polished root (1e-13) vs brentq-refined ω (1e-12 relative)",
+                    rel=True)]
+
+
 # ---- the task ---------------------------------------------------------------------------------
 @task("15.1", kind="independent implementation",
       reference="closed-form margins (scalar, second-order, block-diagonal) and the spectral "
@@ -443,27 +494,11 @@ def outputs_15_1(ctx) -> dict[str, np.ndarray]:
 
 @outputs_15_1.checks
 def checks_15_1(ctx, out) -> list:
-    res = []
-    # scalar closed form
-    ref_t, ref_w = (np.array(v) for v in zip(*(scalar_margin(a, b) for a, b in SCALAR)))
-    res.append(compare("scalar τm vs arccos(−a/b)/√(b²−a²)", out["scalar_tau_m"], ref_t,
-                       REL_TOL, REL_TOL_REASON, rel=True))
-    res.append(compare("scalar ω vs √(b²−a²)", out["scalar_omega_c"], ref_w, REL_TOL,
-                       REL_TOL_REASON, rel=True))
-    res.append(check_bool("scalar |b| ≤ −a is delay-independent (τm = ∞)",
-                          bool(np.all(out["scalar_delay_independent"] == 1.0))))
-    # second-order closed form
-    ref2 = [min(t for _, t in second_order_crossings(*p)) for p in SECOND]
-    res.append(compare("second-order τm vs quartic modulus + phase", out["second_tau_m"],
-                       np.array(ref2), REL_TOL, REL_TOL_REASON, rel=True))
-    # block diagonal: min of the blocks' closed forms (scalar 1.2092 s, second order 0.2580 s)
-    ref_block = min(scalar_margin(-1.0, -2.0)[0], ref2[0])
-    res.append(compare("block-diagonal τm = min of blocks", out["block_tau_m"],
-                       np.array([ref_block]), REL_TOL, REL_TOL_REASON, rel=True))
+    res = closed_form_checks(out)
     # pseudospectral, 36×36
     Ji, Jd = trunk_like_delay_system()
     tm = float(out["sys36_tau_m"][0])
-    if not (math.isfinite(tm) and 1e-3 <= tm <= 10.0):
+    if not sys36_usable(tm):
         res.append(check_bool("36×36: τm usable for the pseudospectral checks (finite, 1 ms…10 s)",
                               False, detail=f"τm = {tm!r} s: the pseudospectral checks not run"))
         res.extend(model_checks_15_1(ctx, {k[6:]: v for k, v in out.items()
@@ -475,13 +510,7 @@ def checks_15_1(ctx, out) -> list:
                           a_lo < 0 < a_hi,
                           detail=f"α(0.99τm) = {a_lo:.3e}, α(1.01τm) = {a_hi:.3e} 1/s (N = 24)"))
     s = rightmost_roots(Ji, Jd, tm, N=24, k=4, refine=True)
-    top = s[np.argmin(np.abs(s - 1j * float(out["sys36_omega_c"][0])))]
-    res.append(check("36×36: |Re s| of the pseudospectral root at τm", abs(top.real), 1e-9,
-                     "Newton-polished root; Re s ≈ (dRe s/dτ ≈ 5 1/s²)·δτ with δτ ≲ 1e-12·τm"))
-    res.append(compare("36×36: ω_c vs Im s of the pseudospectral root at τm",
-                       out["sys36_omega_c"], np.array([top.imag]), 1e-9,
-                       "Newton-polished root (1e-13) vs brentq-refined ω (1e-12 relative)",
-                       rel=True))
+    res += sys36_root_checks(s, float(out["sys36_omega_c"][0]))
     # the trunk model part
     res.extend(model_checks_15_1(ctx, {k[6:]: v for k, v in out.items() if k.startswith("model_")}))
     return res
