@@ -309,3 +309,96 @@ def test_15_1_sanity_phase_on_both_sides(which, ok):
     assert g15.singular_ratio(Ji, Jd, tau, om) < 1e-14
     sane, why = g15.delay_inputs_sanity(Ji, Jd, tau, om)
     assert sane is ok, why
+
+
+# ============================================================================== 16.1
+SAFETY = 10.0           # the stated safety factor over the solver's local error (measured ≤ 4×)
+
+
+@pytest.fixture(scope="module")
+def exact_16():
+    """The exact method-of-steps solutions of 16.1's unit and scalar problems (piecewise
+    polynomial; sympy over ℚ, 0.3 s) and, for the 36-state system, a stand-in of the same size
+    and grid (the block-expm solution costs 6 s; the check's tolerance is a function of its
+    max|x| only)."""
+    from verification_tasks import group16 as g16
+    from verification_tasks.references.linear_dde_exact import scalar_exact, unit_delay_decay
+    X = np.outer(np.linspace(-1.0, 2.17, 36), np.cos(g16.T_36))
+    return (unit_delay_decay(g16.T_UNIT),
+            scalar_exact("-1/2", "-3/2", "7/10", "1", g16.T_SCAL), X)
+
+
+@pytest.mark.parametrize("key, k", [("unit_x", 0), ("scalar_x", 1), ("sys36_x", 2)])
+@pytest.mark.parametrize("times, ok", [(0.5, True), (2.0, False)])
+def test_16_1_solver_tolerances_at_their_edge(exact_16, key, k, times, ok):
+    """10 × (AbsTol 1e−6 + RelTol 1e−3·max|x|) of dde23's defaults (max|x| = 1 for the unit and
+    scalar problems, max|X| = 2.17 for the 36-state one): the exact solution with one sample
+    moved by times × that."""
+    from verification_tasks import group16 as g16
+    ref = exact_16[k]
+    tol = SAFETY * (1e-6 + 1e-3 * (1.0 if k < 2 else float(np.abs(ref).max())))
+    out = {"unit_x": exact_16[0], "scalar_x": exact_16[1], "sys36_x": exact_16[2]}
+    out[key] = np.array(ref, float, copy=True)
+    out[key].flat[7] += times * tol
+    c = g16.solver_checks(out, exact_16)[k]
+    assert c.tol == pytest.approx(tol, rel=1e-12)
+    assert c.passed is ok, (c.name, c.error, c.tol)
+
+
+def _linear_16(n=36, k=201):
+    """A linear response about x̄ (36,): a decaying oscillation per state, max 1.7e−4 rad (the
+    0.01° disturbance), and the nonlinear runs that are exactly linear (odd in δ), x(0) = x̄."""
+    t = np.linspace(0.0, 1.0, k)
+    rng = np.random.default_rng(16)
+    xbar = rng.normal(size=n) * 1e-3
+    lin = xbar[:, None] + np.outer(rng.uniform(-1, 1, n) * 1.7e-4, np.exp(-t) * np.cos(5 * t))
+    return xbar, lin, 2 * xbar[:, None] - lin
+
+
+@pytest.mark.parametrize("part", ["even", "odd", "forward difference"])
+@pytest.mark.parametrize("times, ok", [(0.5, True), (2.0, False)])
+def test_16_1_linear_response_tolerances_at_their_edge(part, times, ok):
+    """The small-perturbation checks, relative to the linear response's max|x − x̄|: the
+    response vs the linear DDE 1e−3 (quadratic remainder δ·|f''|/|f'| with a ratio ≤ 6), the odd
+    part 1e−4 (cubic remainder and three runs' 10·RelTol), the even part 1e−3 (quadratic
+    remainder ~2e−4, ×5), the forward-difference linear prediction 1e−3 (its stated bound).
+    'even': a quadratic term of times·1e−3 added to both ±δ runs (moves the response and the even
+    part, not the odd part); 'odd': an odd term of times·1e−4 (moves the odd part; the response
+    by the same 1e−4, inside its 1e−3); 'forward difference': the FD prediction off by
+    times·1e−3."""
+    from verification_tasks import group16 as g16
+    xbar, lin, linm = _linear_16()
+    scale = float(np.abs(lin - xbar[:, None]).max())
+    nl_0 = np.repeat(xbar[:, None], lin.shape[1], axis=1)
+    nl_p, nl_m, linf = lin.copy(), linm.copy(), lin.copy()
+    bump = np.zeros_like(lin)
+    bump[5, 60] = scale
+    if part == "even":
+        nl_p += times * 1e-3 * bump
+        nl_m += times * 1e-3 * bump
+    elif part == "odd":
+        nl_p += times * 1e-4 * bump
+        nl_m -= times * 1e-4 * bump
+    else:
+        linf += times * 1e-3 * bump
+    res = g16.linear_response_checks(nl_p, nl_m, nl_0, lin, linm, linf, xbar)
+    assert [c.name[:40] for c in res] == [
+        "trunk at 0.99·τm, 1 s, 0.01° (no clippin", "trunk at 0.99·τm: odd part ½(x(+δ) − x(−",
+        "trunk at 0.99·τm: nonlinear response is ", "trunk at 0.99·τm: forward-difference (Ji"]
+    resp, odd, even, fd = (c.passed for c in res)
+    if part == "even":
+        assert (resp, odd, even, fd) == (ok, True, ok, True), [(c.error, c.tol) for c in res]
+    elif part == "odd":
+        assert (resp, odd, even, fd) == (True, ok, True, True), [(c.error, c.tol) for c in res]
+    else:
+        assert (resp, odd, even, fd) == (True, True, True, ok), [(c.error, c.tol) for c in res]
+
+
+@pytest.mark.parametrize("times, ok", [(0.5, True), (2.0, False)])
+def test_16_1_growth_rate_tolerance_at_its_edge(times, ok):
+    """The late growth rate vs the rightmost root's real part, 3 % relative (contamination by
+    the non-growing modes ≲ 1.3 % of s, ×2): a rate off by times·3 %."""
+    from verification_tasks import group16 as g16
+    s = 0.4
+    c = g16.growth_check(s * (1 + times * 0.03), s, 0.1, {"asymmetry": 0.1, "n_pairs": 45})
+    assert c.passed is ok, (c.error, c.tol)

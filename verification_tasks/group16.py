@@ -366,19 +366,7 @@ def model_checks_16_1(ctx, out: dict) -> list:
     lin30 = _linear_dde(Ji, Jd, xbar, 1.25 * tm, 0.01, T_LONG, np.linspace(0, T_LONG, 601),
                         rtol=1e-3, atol=1e-6)
     gl = _mode_growth(lin30.t, lin30.y, xbar, T_LONG - 5.0)
-    res.append(compare("trunk at 1.25·τm, 30 s without clipping: growth rate of ‖x − x̄‖ on [25, 30] s "
-                       "vs pseudospectral rightmost root — relies on the left/right asymmetry of "
-                       "the pinned α* (the growing mode is lateral, the disturbance sagittal)", np.array([g0]), np.array([s125.real]),
-                       0.03, "contamination by the non-growing modes at t = 25 s ≲ 4 % of the "
-                       "amplitude (‖x‖ floor 1.6e−5 vs 4.6e−4), decaying as e^(−s t): mean slope "
-                       "error ≲ s·1.3 % ≈ 0.006 1/s, ×2 safety → 3 % relative", rel=True,
-                       detail=f"nonlinear {g0:.5g} 1/s, root {s125.real:.5g} 1/s; the linear DDE from the "
-                              f"disturbance alone, same fit: {gl:.4g} 1/s (its unstable mode has "
-                              f"not yet taken over at 30 s; presumably the nonlinear run's is also "
-                              f"fed by the undisturbed drift below — not investigated further); the "
-                              f"mode is excited through the asymmetry max|α_R − α_L| = "
-                              f"{pin['asymmetry']:.3g} of the pinned α* ({pin['n_pairs']} pairs): "
-                              f"a symmetric optimum gives a negative rate (issue 25)"))
+    res.append(growth_check(g0, s125.real, gl, pin))
     g1 = float(out["growth_125_clip1"][0])
     res.append(check_bool(
         "trunk at 1.25·τm, 30 s with activation clipping (clip_activation=True): ‖x − x̄‖ grows late "
@@ -389,40 +377,11 @@ def model_checks_16_1(ctx, out: dict) -> list:
     # small-perturbation agreement (no clipping, see above)
     Ji4, Jd4 = _accurate_parts(ctx, xbar)
     te = np.linspace(0.0, LIN_T, 201)
-    n0 = out["nl_0.0"]
     lin = _linear_dde(Ji4, Jd4, xbar, 0.99 * tm, 0.01, LIN_T, te).y
     linm = _linear_dde(Ji4, Jd4, xbar, 0.99 * tm, -0.01, LIN_T, te).y
-    resp, respm = out["nl_0.01"] - n0, out["nl_-0.01"] - n0
-    scale = float(np.abs(lin - xbar[:, None]).max())
-    drift = float(np.abs(n0 - xbar[:, None]).max())
-    res.append(compare("trunk at 0.99·τm, 1 s, 0.01° (no clipping): nonlinear response x(δ) − x(0) vs "
-                       "linear DDE with central4 (Ji, Jd)", resp, lin - xbar[:, None],
-                       1e-3, "quadratic remainder ≈ δ·|f''|·|x|/|f'| relative with δ = 0.01° = "
-                       "1.7e−4 rad and a ratio ≤ 6 (measured ≈ 1.5 from the even part below); "
-                       "integration 10·RelTol = 1e−5 and the central4 Jacobian error (step-halving "
-                       "difference 5e−3 on entries 1.7e6, 3e−9 relative) are far smaller",
-                       rel=True,
-                       detail=f"max |x(0) − x̄| of the UNdisturbed nonlinear run = {drift:.3g} "
-                              f"rad after 1 s ({drift / scale:.2g} of the response): the equilibrium "
-                              f"residual (Newton tol 1e−10 rad/s²) amplified by the near-singular "
-                              f"Ji + Jd (eigenvalue −1e−6) — subtracted here"))
-    even = 0.5 * (resp + respm)                      # quadratic part (odd terms cancel)
-    odd_err = float(np.abs(0.5 * (resp - respm) - (lin - xbar[:, None])).max()) / scale
-    res.append(check("trunk at 0.99·τm: odd part ½(x(+δ) − x(−δ)) of the nonlinear response vs the "
-                     "linear DDE (quadratic remainder removed)", odd_err, 1e-4,
-                     "cubic remainder ~δ² = 3e−8, integration 10·RelTol 1e−6 = 1e−5 for each of "
-                     "three runs, central4 Jacobian 3e−9: 1e−4 covers 3·1e−5 with margin"))
-    res.append(check("trunk at 0.99·τm: nonlinear response is odd in δ to O(δ²) (±0.01°)",
-                     float(np.abs(even).max()) / scale, 1e-3,
-                     "even part = quadratic remainder ≈ |f''|/|f'|·δ relative; δ = 1.7e−4 rad and "
-                     "an O(1) ratio give ~2e−4, ×5 safety",
-                     detail=f"linear −δ run symmetric to {float(np.abs((lin - xbar[:, None]) + (linm - xbar[:, None])).max()) / scale:.2g}"))
     linf = _linear_dde(Ji, Jd, xbar, 0.99 * tm, 0.01, LIN_T, te).y
-    res.append(check("trunk at 0.99·τm: forward-difference (Ji, Jd) of the optimiser vs central4 — "
-                     "size of the FD error in the linear prediction",
-                     float(np.abs(linf - lin).max()) / scale, 1e-3,
-                     "forward FD error of Ji ≈ 0.19 absolute (h·|f''|/2 on entries ~1.7e6), "
-                     "1e−7 relative, amplified along the near-singular direction; 1e−3 stated bound"))
+    res += linear_response_checks(out["nl_0.01"], out["nl_-0.01"], out["nl_0.0"], lin, linm, linf,
+                                  xbar)
     return res
 
 
@@ -480,6 +439,89 @@ def pipeline_checks(ctx, f, sign, t, D, slope_arr) -> list:
     return res
 
 
+def solver_checks(out, references=None) -> list:
+    """16.1's solver checks: the DDE solutions of ``out`` (``unit_x``, ``scalar_x``, ``sys36_x``)
+    against the exact method-of-steps solutions, within SAFETY × (AbsTol + RelTol·max|x|) of
+    dde23's defaults (max|x| = 1 for the two scalar problems with unit history).
+    ``references``: (unit, scalar, 36-state) exact solutions on T_UNIT, T_SCAL, T_36 (default:
+    computed — the block-expm one ≈ 6 s)."""
+    if references is None:
+        A, B, h = _sys36()
+        references = (unit_delay_decay(T_UNIT), scalar_exact("-1/2", "-3/2", "7/10", "1", T_SCAL),
+                      linear_exact(A, B, 0.5, T_36, h))
+    unit, scalar, X = references
+    tol = SAFETY * (1e-6 + 1e-3 * 1.0)
+    why = "10 × (AbsTol 1e−6 + RelTol 1e−3 · max|x| = 1): dde23 defaults, stated safety factor"
+    return [compare("ẋ = −x(t−1), h = 1 vs piecewise polynomial", out["unit_x"], unit, tol, why),
+            compare("ẋ = −x/2 − 3/2·x(t−0.7), h = 1 vs sympy method of steps",
+                    out["scalar_x"], scalar, tol, why),
+            compare("36-state linear DDE vs block-expm method of steps", out["sys36_x"], X,
+                    SAFETY * (1e-6 + 1e-3 * np.abs(X).max()),
+                    "10 × (AbsTol + RelTol·max|x|), dde23 defaults")]
+
+
+def linear_response_checks(nl_p, nl_m, nl_0, lin, linm, linf, xbar) -> list:
+    """16.1's small-perturbation checks at 0.99·τm (1 s, no clipping): the nonlinear runs at
+    +0.01°, −0.01° and 0° (``nl_p``, ``nl_m``, ``nl_0``, (36, k)) against the linear DDE with the
+    accurate central4 (Ji, Jd) from ±0.01° (``lin``, ``linm``) and with the optimiser's forward
+    differences from +0.01° (``linf``), all about x̄ (36,): the response x(δ) − x(0) vs the
+    linear one (1e−3 relative), its odd part (1e−4) and even part (1e−3), and the
+    forward-difference error of the linear prediction (1e−3); reasons in the checks."""
+    res = []
+    n0 = np.asarray(nl_0, float)
+    resp, respm = np.asarray(nl_p, float) - n0, np.asarray(nl_m, float) - n0
+    scale = float(np.abs(lin - xbar[:, None]).max())
+    drift = float(np.abs(n0 - xbar[:, None]).max())
+    res.append(compare("trunk at 0.99·τm, 1 s, 0.01° (no clipping): nonlinear response x(δ) − x(0) vs "
+                       "linear DDE with central4 (Ji, Jd)", resp, lin - xbar[:, None],
+                       1e-3, "quadratic remainder ≈ δ·|f''|·|x|/|f'| relative with δ = 0.01° = "
+                       "1.7e−4 rad and a ratio ≤ 6 (measured ≈ 1.5 from the even part below); "
+                       "integration 10·RelTol = 1e−5 and the central4 Jacobian error (step-halving "
+                       "difference 5e−3 on entries 1.7e6, 3e−9 relative) are far smaller",
+                       rel=True,
+                       detail=f"max |x(0) − x̄| of the UNdisturbed nonlinear run = {drift:.3g} "
+                              f"rad after 1 s ({drift / scale:.2g} of the response): the equilibrium "
+                              f"residual (Newton tol 1e−10 rad/s²) amplified by the near-singular "
+                              f"Ji + Jd (eigenvalue −1e−6) — subtracted here"))
+    even = 0.5 * (resp + respm)                      # quadratic part (odd terms cancel)
+    odd_err = float(np.abs(0.5 * (resp - respm) - (lin - xbar[:, None])).max()) / scale
+    res.append(check("trunk at 0.99·τm: odd part ½(x(+δ) − x(−δ)) of the nonlinear response vs the "
+                     "linear DDE (quadratic remainder removed)", odd_err, 1e-4,
+                     "cubic remainder ~δ² = 3e−8, integration 10·RelTol 1e−6 = 1e−5 for each of "
+                     "three runs, central4 Jacobian 3e−9: 1e−4 covers 3·1e−5 with margin"))
+    res.append(check("trunk at 0.99·τm: nonlinear response is odd in δ to O(δ²) (±0.01°)",
+                     float(np.abs(even).max()) / scale, 1e-3,
+                     "even part = quadratic remainder ≈ |f''|/|f'|·δ relative; δ = 1.7e−4 rad and "
+                     "an O(1) ratio give ~2e−4, ×5 safety",
+                     detail=f"linear −δ run symmetric to {float(np.abs((lin - xbar[:, None]) + (linm - xbar[:, None])).max()) / scale:.2g}"))
+    res.append(check("trunk at 0.99·τm: forward-difference (Ji, Jd) of the optimiser vs central4 — "
+                     "size of the FD error in the linear prediction",
+                     float(np.abs(linf - lin).max()) / scale, 1e-3,
+                     "forward FD error of Ji ≈ 0.19 absolute (h·|f''|/2 on entries ~1.7e6), "
+                     "1e−7 relative, amplified along the near-singular direction; 1e−3 stated bound"))
+    return res
+
+
+def growth_check(g0: float, root: float, gl: float, pin: dict):
+    """16.1's growth check at 1.25·τm: the nonlinear run's late growth rate ``g0`` of ‖x − x̄‖
+    (30 s, no clipping, fitted on [25, 30] s) against the real part ``root`` of the
+    pseudospectral rightmost root, 3 % relative (reason in the check); ``gl``: the linear DDE's
+    rate by the same fit, ``pin``: pinned_16_1's record (detail)."""
+    return compare("trunk at 1.25·τm, 30 s without clipping: growth rate of ‖x − x̄‖ on [25, 30] s "
+                   "vs pseudospectral rightmost root — relies on the left/right asymmetry of "
+                   "the pinned α* (the growing mode is lateral, the disturbance sagittal)",
+                   np.array([g0]), np.array([root]), 0.03, "contamination by the non-growing modes at t = 25 s ≲ 4 % of the "
+                   "amplitude (‖x‖ floor 1.6e−5 vs 4.6e−4), decaying as e^(−s t): mean slope "
+                   "error ≲ s·1.3 % ≈ 0.006 1/s, ×2 safety → 3 % relative", rel=True,
+                   detail=f"nonlinear {g0:.5g} 1/s, root {root:.5g} 1/s; the linear DDE from the "
+                          f"disturbance alone, same fit: {gl:.4g} 1/s (its unstable mode has "
+                          f"not yet taken over at 30 s; presumably the nonlinear run's is also "
+                          f"fed by the undisturbed drift below — not investigated further); the "
+                          f"mode is excited through the asymmetry max|α_R − α_L| = "
+                          f"{pin['asymmetry']:.3g} of the pinned α* ({pin['n_pairs']} pairs): "
+                          f"a symmetric optimum gives a negative rate (issue 25)")
+
+
 @task("16.1", kind="closed form",
       reference="exact method-of-steps solutions of linear DDEs (piecewise polynomial, sympy "
                 "exact rational, block-expm for 36 states); D(t) formula written out; D trend of a "
@@ -509,19 +551,7 @@ def outputs_16_1(ctx) -> dict[str, np.ndarray]:
 
 @outputs_16_1.checks
 def checks_16_1(ctx, out) -> list:
-    res = []
-    tol = SAFETY * (1e-6 + 1e-3 * 1.0)
-    why = "10 × (AbsTol 1e−6 + RelTol 1e−3 · max|x| = 1): dde23 defaults, stated safety factor"
-    res.append(compare("ẋ = −x(t−1), h = 1 vs piecewise polynomial", out["unit_x"],
-                       unit_delay_decay(T_UNIT), tol, why))
-    res.append(compare("ẋ = −x/2 − 3/2·x(t−0.7), h = 1 vs sympy method of steps",
-                       out["scalar_x"], scalar_exact("-1/2", "-3/2", "7/10", "1", T_SCAL),
-                       tol, why))
-    A, B, h = _sys36()
-    X = linear_exact(A, B, 0.5, T_36, h)
-    res.append(compare("36-state linear DDE vs block-expm method of steps", out["sys36_x"], X,
-                       SAFETY * (1e-6 + 1e-3 * np.abs(X).max()),
-                       "10 × (AbsTol + RelTol·max|x|), dde23 defaults"))
+    res = solver_checks(out)
     for f, sign in ((0.5, -1), (1.25, +1)):
         res += pipeline_checks(ctx, f, sign, out[f"pipeline_{f}_t"], out[f"pipeline_{f}_D"],
                                out[f"pipeline_{f}_slope"])
