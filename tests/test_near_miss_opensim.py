@@ -1,0 +1,240 @@
+"""Near misses of the OpenSim reference tolerances (verification_tasks/references/opensim_paths.py
+and opensim_model.py — the checks of tasks 7.1, 9.2 and 11.1 that docs/opensim.md's agreement
+figures (verification_tasks/opensim_agreement.py) list): for each comparison, an engine answer
+off by 2× the tolerance — written out here from the derivation stated next to it — fails that
+check and one off by 0.5× passes, every other check passing, so a tolerance loosened tenfold goes
+red.
+
+OpenSim itself is not run: the engine (``evaluate``, ``_cached``) is replaced by a stand-in that
+returns the port's own values (or given arrays) with the named entry moved; the checks' arithmetic
+— which value is compared with which, and the tolerance — is what is under test. The agreement of
+the real engine with the port is tests/test_export_osim.py's and the tasks'.
+"""
+from __future__ import annotations
+
+import types
+
+import numpy as np
+import pytest
+
+from spine_ref.frames.kinematics import kinematics
+from spine_ref.physics.dynam import dynam
+from spine_ref.physics.generalized_force import disc_Q, generalized_force, load_Q
+from spine_ref.physics.ivd_calcs import ivd_calcs
+from spine_ref.physics.joint_loads import intervertebral_loads
+from spine_ref.physics.spineacc import state_derivative
+from spine_ref.pipeline.spine_main import Scenario
+from spine_ref.studies.export_osim import N_TO_GROUND
+from verification_tasks.references import opensim_model as om
+from verification_tasks.references import opensim_paths as op
+from verification_tasks.registry import Context
+
+EPS = np.finfo(float).eps
+K = 64                   # ≤ 36 rounded products in the map by T plus OpenSim's few roundings
+TOL_ML = 500 * EPS       # ≤ 7 segments × 2 end points × ≲ 30 ulp of 1 m
+TOL_MV = 3000 * EPS      # the length budget × |ω| ≲ 3 rad/s × cond(Euler-rate matrix) ≲ 2
+H = 1e-5                 # the disc-stiffness central-difference step, rad
+C_PER_K = 1e3            # third-derivative bound per unit stiffness: 343 terms × |T| ≤ 3
+JR_K = 2 * (160 + 8) * EPS   # both engines sum ≤ 160 forces, each from ≤ 8 roundings
+TIMES = [(0.5, True), (2.0, False)]
+
+
+def _names(n=90):
+    return tuple(f"m{i}" for i in range(n))
+
+
+# ---------------------------------------------------------------------------------- 7.1
+@pytest.mark.parametrize("route", ["paths", "exported"])
+@pytest.mark.parametrize("key", ["ML", "MV"])
+@pytest.mark.parametrize("times, ok", TIMES)
+def test_7_1_opensim_length_and_speed_tolerances_at_their_edge(monkeypatch, route, key, times,
+                                                               ok):
+    """ML 500 eps, MV 3000 eps — OpenSim's GeometryPath (7.1's own model, opensim_paths) and the
+    exported .osim (opensim_model): the engine's answer = the candidate's with one muscle moved
+    by times × the tolerance."""
+    rng = np.random.default_rng(7)
+    names = _names()
+    ML, MV = rng.uniform(0.05, 0.3, 90), rng.uniform(-0.1, 0.1, 90)
+    tol = {"ML": TOL_ML, "MV": TOL_MV}[key]
+    eng = {"ML": ML.copy(), "MV": MV.copy()}
+    eng[key][17] += times * tol
+    ctx = types.SimpleNamespace(params=None, model=types.SimpleNamespace(names=names),
+                                stateo=np.zeros(36))
+    if route == "paths":
+        fake = types.SimpleNamespace(names=names, lengths=lambda th, thd: (eng["ML"], eng["MV"]))
+        monkeypatch.setattr(op, "_cached", lambda params: fake)
+        res = op.opensim_checks_7_1(ctx, {"ML": ML, "MV": MV})
+    else:
+        monkeypatch.setattr(om, "exported_osim", lambda ctx: "model.osim")
+        monkeypatch.setattr(om, "evaluate", lambda src, params, req, **k: {
+            "results": [(eng["ML"], eng["MV"])], "names": list(names)})
+        res = om.opensim_checks_7_1_exported(ctx, {"ML": ML, "MV": MV})
+    c = {c.name[:2]: c for c in res}
+    assert c[key].tol == pytest.approx(tol, rel=1e-12)
+    assert c[key].passed is ok and c["MV" if key == "ML" else "ML"].passed
+
+
+# ---------------------------------------------------------------------------------- 9.2
+@pytest.mark.parametrize("key", ["Mm", "Gm"])
+@pytest.mark.parametrize("times, ok", TIMES)
+def test_9_2_opensim_mass_matrix_and_gravity_tolerances_at_their_edge(monkeypatch, key, times,
+                                                                      ok):
+    """Tᵀ·M_osim·T and Tᵀ·G_osim within 64·eps·(the summed magnitudes |T|ᵀ|X|(|T|), here 300)
+    plus the group's 128·eps·max(1, max|ref|) (group09._tol, as the task passes it)."""
+    from verification_tasks.group09 import _tol
+    rng = np.random.default_rng(9)
+    M, G = rng.uniform(-0.5, 0.5, (18, 18)), rng.uniform(-40, 40, 18)
+    sM, sG = np.full((18, 18), 300.0), np.full(18, 300.0)
+    port = {"Mm": M[None], "Gm": G[None]}
+    eng = {"Mm": M.copy(), "Gm": G.copy()}
+    ref = eng[key]
+    tol = K * EPS * 300.0 + 128 * EPS * max(1.0, float(np.abs(ref).max()))
+    ref.flat[5] += times * tol
+    monkeypatch.setattr(om, "exported_osim", lambda ctx: "model.osim")
+    monkeypatch.setattr(om, "evaluate", lambda src, params, req, **k: {
+        "results": [(eng["Mm"], sM), (eng["Gm"], sG)]})
+    res = om.opensim_checks_9_2_exported(types.SimpleNamespace(params=None), port,
+                                         np.zeros((1, 36)), _tol)
+    c = {c.name[:2]: c for c in res}
+    assert c[key].tol == pytest.approx(tol, rel=1e-9)
+    assert c[key].passed is ok and c["Gm" if key == "Mm" else "Mm"].passed
+
+
+# ---------------------------------------------------------------------------------- 11.1
+@pytest.fixture(scope="module")
+def truth_11():
+    """What the stand-in engine answers for 11.1 when it agrees with the port: the port's own
+    disc damping, disc stiffness, follower load, and at a seeded optimum stand-in (the golden α*)
+    its Q − Gm, θ̈ and intervertebral loads; arbitrary moment arms and tensions for the muscles
+    (the candidate's Q_muscle = MA·T) and an arbitrary dead load."""
+    from spine_ref.harness import oracle
+    ctx = Context()
+    m = ctx.model
+    x = np.asarray(ctx.stateo, float)
+    rng = np.random.default_rng(11)
+    T = rng.uniform(1.0, 100.0, m.n_muscles)
+    MA = rng.uniform(-0.05, 0.05, (18, m.n_muscles))
+    kin0 = kinematics(ctx.params, np.r_[np.zeros(18), x[18:]])
+    Kp = om._disc_stiffness_port(m)
+    fm = om._follower(m)
+    th = ctx.thesis_model("normal_58.1", 200.0)
+    a = np.asarray(oracle.golden_values("12.2")["alpha_normal_58.1_200N"], float)
+    sc = Scenario(n_starts=1)
+    opt = types.SimpleNamespace(success=True, alpha=a, equilibrium_residual=0.0, reason="")
+    ctx.memo(("opensim_model", "optimum"), lambda: (sc, th, opt))
+    kr = kinematics(th.params, np.zeros(36))
+    d = dynam(th.params, kr)
+    r_port = generalized_force(th, kr, muscle_tension=th.fmax_N * a,
+                               disc_moments=ivd_calcs(th.params, kr).moments) - d.Gm
+    jl = intervertebral_loads(th, np.zeros(36), a, sc.q, sc.b)
+    A = N_TO_GROUND
+    sF, sM = om.joint_reaction_scales(th, a)
+    t = {"Q_muscle": MA @ T, "MA": MA, "Q_load": rng.uniform(-50, 50, 18),
+         "Q_disc0": disc_Q(m, kin0, ivd_calcs(ctx.params, kin0).moments), "K": Kp,
+         "follower": load_Q(fm, kinematics(ctx.params, x)), "residual": r_port,
+         "acc": state_derivative(th, np.zeros(36), a, sc.q, sc.b)[18:],
+         "F": (A @ jl.force[..., None])[..., 0], "M": (A @ jl.joint_moment[..., None])[..., 0],
+         "p": (A @ jl.origin[..., None])[..., 0]}
+    scales = {k: 10.0 for k in ("Q_muscle", "MA", "Q_load", "Q_disc0", "K", "follower",
+                                "residual")}
+    tols = {"Q_muscle": K * EPS * 10.0, "MA": K * EPS * 10.0 * T.sum(),
+            "Q_load": K * EPS * 10.0, "Q_disc0": K * EPS * 10.0,
+            "K": 2 * (H ** 2 / 6 * C_PER_K * max(ctx.params.IKp, ctx.params.IKt))
+            + 2 * K * EPS * 10.0 / H,
+            "follower": K * EPS * 10.0, "residual": K * EPS * 10.0,
+            "F": JR_K * float(sF.max()), "M": JR_K * float(sM.max()), "p": 64 * EPS * 1.0}
+    tols["acc"] = float(np.linalg.norm(np.linalg.inv(d.Mm), 2)) * tols["residual"] * np.sqrt(18)
+    return ctx, T, t, scales, tols
+
+
+#: the check each engine answer feeds (name prefix)
+CHECKS_11 = {"Q_muscle": "Q muscles vs OpenSim inverse dynamics",
+             "MA": "Q muscles vs OpenSim moment arms", "Q_load": "Q dead load",
+             "Q_disc0": "Q discs at θ = 0", "K": "disc stiffness", "follower": "Q follower load",
+             "residual": "scenario optimum: Q − Gm", "acc": "scenario optimum: θ̈ at rest",
+             "F": "intervertebral force", "M": "moment a spherical joint", "p": "point of the reaction"}
+
+
+def _engine_11(t, scales, moved, names):
+    """A stand-in for om.evaluate answering 11.1's requests from ``t`` with ``moved`` = (key,
+    flat index, amount) applied."""
+    eng = {k: np.array(v, float, copy=True) for k, v in t.items()}
+    if moved is not None:
+        k, i, amount = moved
+        if k == "K":                  # Q(+h e_i) moved by amount·2h: the difference by amount
+            eng["K"] = eng["K"].copy()
+            eng["K_plus_bump"] = (i, amount * 2 * H)
+        else:
+            eng[k].flat[i] += amount
+
+    def Qdisc(th):
+        j = int(np.argmax(np.abs(th)))
+        s = np.sign(th[j])
+        q = th[j] * eng["K"][:, j]
+        if "K_plus_bump" in eng and s > 0 and j == eng["K_plus_bump"][0] % 18:
+            q = q.copy()
+            q[eng["K_plus_bump"][0] // 18] += eng["K_plus_bump"][1]
+        return q
+
+    def evaluate(source, params, requests, **kw):
+        out = []
+        follower = isinstance(source, tuple) and source[1] is None
+        for kind, args in requests:
+            if kind == "Q" and args[0] == "muscles":
+                out.append((eng["Q_muscle"], np.full(18, scales["Q_muscle"])))
+            elif kind == "moment_arms":
+                out.append((eng["MA"], np.full((18, 90), scales["MA"])))
+            elif kind == "Q" and args[0] == "load":
+                k = "follower" if follower else "Q_load"
+                out.append((eng[k], np.full(18, scales[k])))
+            elif kind == "Q" and args[0] == "discs" and len(args) == 3:
+                out.append((eng["Q_disc0"], np.full(18, scales["Q_disc0"])))
+            elif kind == "Q" and args[0] == "discs":
+                out.append((Qdisc(np.asarray(args[1])), np.full(18, scales["K"])))
+            elif kind == "equilibrium_residual":
+                out.append((eng["residual"], np.full(18, scales["residual"])))
+            elif kind == "accelerations":
+                out.append(eng["acc"])
+            elif kind == "joint_reactions":
+                out.append((eng["F"], eng["M"], eng["p"]))
+            else:
+                raise AssertionError(kind)
+        return {"results": out, "names": list(names)}
+    return evaluate
+
+
+def _run_11(monkeypatch, truth_11, moved):
+    ctx, T, t, scales, _ = truth_11
+    monkeypatch.setattr(om, "exported_osim", lambda ctx: "model.osim")
+    monkeypatch.setattr(om, "evaluate", _engine_11(t, scales, moved, ctx.model.names))
+    res = om.opensim_checks_11_1_exported(ctx, {"Q_muscle": t["Q_muscle"], "Q_load": t["Q_load"]},
+                                          T)
+    return {k: next(c for c in res if c.name.startswith(p)) for k, p in CHECKS_11.items()}, res
+
+
+def test_11_1_stand_in_engine_agrees_with_the_port(monkeypatch, truth_11):
+    """Unmoved, every check passes (the stand-in answers what each check compares with): the
+    names check and the eleven comparisons."""
+    named, res = _run_11(monkeypatch, truth_11, None)
+    assert len(res) == len(CHECKS_11) + 1
+    assert all(c.passed for c in res), [(c.name, c.error, c.tol) for c in res if not c.passed]
+
+
+@pytest.mark.parametrize("key", list(CHECKS_11))
+@pytest.mark.parametrize("times, ok", TIMES)
+def test_11_1_opensim_tolerances_at_their_edge(monkeypatch, truth_11, key, times, ok):
+    """Each of 11.1's OpenSim comparisons: the engine's answer moved on one entry by times × the
+    tolerance written out from its derivation — K_ROUND = 64 on the summed magnitudes (10 here),
+    Σ tensions for the moment arms, 2·(h²/6·1e3·K + 64·eps·scale/h) for the stiffness,
+    ‖Mm⁻¹‖₂·√18 × the residual's for θ̈, 2·168·eps·Σ|terms| for the reactions, 64·eps·1 m for the
+    reaction's point."""
+    tol = truth_11[4][key]
+    # MA's entry (0, 2) moves the compared MA·T by the amount × T_2
+    amount = times * tol / (truth_11[1][2] if key == "MA" else 1.0)
+    named, _ = _run_11(monkeypatch, truth_11, (key, 3 * 18 + 2 if key == "K" else 2, amount))
+    c = named[key]
+    scale = float(np.max(np.abs(truth_11[2][key]))) if c.relative else 1.0
+    assert c.tol * scale == pytest.approx(tol, rel=1e-9), (key, c.tol, tol)
+    assert c.passed is ok, (key, c.error, c.tol)
+    others = [k for k, o in named.items() if k != key and not o.passed]
+    assert not others, others
