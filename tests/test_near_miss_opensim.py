@@ -156,13 +156,11 @@ CHECKS_11 = {"Q_muscle": "Q muscles vs OpenSim inverse dynamics",
 
 
 def _engine_11(t, scales, moved, names):
-    """A stand-in for om.evaluate answering 11.1's requests from ``t`` with ``moved`` = (key,
-    flat index, amount) applied."""
+    """A stand-in for om.evaluate answering 11.1's requests from ``t`` with ``moved`` = [(key,
+    flat index, amount), …] applied."""
     eng = {k: np.array(v, float, copy=True) for k, v in t.items()}
-    if moved is not None:
-        k, i, amount = moved
+    for k, i, amount in moved or ():
         if k == "K":                  # Q(+h e_i) moved by amount·2h: the difference by amount
-            eng["K"] = eng["K"].copy()
             eng["K_plus_bump"] = (i, amount * 2 * H)
         else:
             eng[k].flat[i] += amount
@@ -220,21 +218,20 @@ def test_11_1_stand_in_engine_agrees_with_the_port(monkeypatch, truth_11):
     assert all(c.passed for c in res), [(c.name, c.error, c.tol) for c in res if not c.passed]
 
 
-@pytest.mark.parametrize("key", list(CHECKS_11))
 @pytest.mark.parametrize("times, ok", TIMES)
-def test_11_1_opensim_tolerances_at_their_edge(monkeypatch, truth_11, key, times, ok):
+def test_11_1_opensim_tolerances_at_their_edge(monkeypatch, truth_11, times, ok):
     """Each of 11.1's OpenSim comparisons: the engine's answer moved on one entry by times × the
     tolerance written out from its derivation — K_ROUND = 64 on the summed magnitudes (10 here),
     Σ tensions for the moment arms, 2·(h²/6·1e3·K + 64·eps·scale/h) for the stiffness,
     ‖Mm⁻¹‖₂·√18 × the residual's for θ̈, 2·168·eps·Σ|terms| for the reactions, 64·eps·1 m for the
-    reaction's point."""
-    tol = truth_11[4][key]
-    # MA's entry (0, 2) moves the compared MA·T by the amount × T_2
-    amount = times * tol / (truth_11[1][2] if key == "MA" else 1.0)
-    named, _ = _run_11(monkeypatch, truth_11, (key, 3 * 18 + 2 if key == "K" else 2, amount))
-    c = named[key]
-    scale = float(np.max(np.abs(truth_11[2][key]))) if c.relative else 1.0
-    assert c.tol * scale == pytest.approx(tol, rel=1e-9), (key, c.tol, tol)
-    assert c.passed is ok, (key, c.error, c.tol)
-    others = [k for k, o in named.items() if k != key and not o.passed]
-    assert not others, others
+    reaction's point. Every answer moved at once, each feeding its own check (one call a move):
+    at 2× every one of those checks fails, at 0.5× every one passes."""
+    _, T, t, _, tols = truth_11
+    # MA's entry (0, 2) moves the compared MA·T by the amount × T_2; K's (3, 2) via Q(+h e_2)
+    moved = [(k, 3 * 18 + 2 if k == "K" else 2, times * tol / (T[2] if k == "MA" else 1.0))
+             for k, tol in tols.items()]
+    named, res = _run_11(monkeypatch, truth_11, moved)
+    for key, c in named.items():
+        assert c.tol == pytest.approx(tols[key], rel=1e-9), (key, c.tol, tols[key])
+        assert c.passed is ok, (key, c.error, c.tol)
+    assert res[0].passed                         # the names check

@@ -109,11 +109,24 @@ def test_12_5_equilibrium_at_its_edge(ctx, alpha_12, side, times, ok):
     assert c.passed is ok
 
 
-def test_12_5_equilibrium_checks_are_the_tasks():
-    """checks_12_5 reports these helpers' checks (the task's own run: test_task[12.5])."""
-    names = g12.checks_12_5.__code__.co_names
-    for fn in ("stability_constraint_checks", "central4_stability_check",
-               "equilibrium_checks_12_5", "opensim_gate"):
+@pytest.mark.parametrize("module, caller, helpers", [
+    ("group12", "checks_12_5", ("stability_constraint_checks", "central4_stability_check",
+                                "equilibrium_checks_12_5", "opensim_gate")),
+    ("group12", "checks_12_2", ("equilibrium_check_12_2",)),
+    ("group12", "checks_12_6", ("hand_and_mass_checks_12_6",)),
+    ("group10", "checks_10_1", ("small_angle_check",)),
+    ("group15", "checks_15_1", ("closed_form_checks", "sys36_usable", "sys36_root_checks")),
+    ("group15", "trunk_margin_checks", ("stability_margin_check",)),
+    ("group16", "checks_16_1", ("solver_checks",)),
+    ("group16", "model_checks_16_1", ("growth_check", "linear_response_checks")),
+])
+def test_the_helpers_are_the_tasks_checks(module, caller, helpers):
+    """The tests here call the check helpers, not the tasks: each task's check function calls
+    each helper once, so what they show holds for the task (the tasks' own runs:
+    tests/test_verification_tasks.py::test_task)."""
+    import importlib
+    names = getattr(importlib.import_module(f"verification_tasks.{module}"), caller).__code__.co_names
+    for fn in helpers:
         assert names.count(fn) == 1, fn
 
 
@@ -317,15 +330,13 @@ SAFETY = 10.0           # the stated safety factor over the solver's local error
 
 @pytest.fixture(scope="module")
 def exact_16():
-    """The exact method-of-steps solutions of 16.1's unit and scalar problems (piecewise
-    polynomial; sympy over ℚ, 0.3 s) and, for the 36-state system, a stand-in of the same size
-    and grid (the block-expm solution costs 6 s; the check's tolerance is a function of its
-    max|x| only)."""
+    """The exact solution of 16.1's unit problem (piecewise polynomial) and, for the scalar and
+    36-state problems, stand-ins of the same size and grid (the sympy and block-expm solutions
+    cost 0.3 s and 6 s; the checks' tolerances are fixed, or a function of max|x| only)."""
     from verification_tasks import group16 as g16
-    from verification_tasks.references.linear_dde_exact import scalar_exact, unit_delay_decay
+    from verification_tasks.references.linear_dde_exact import unit_delay_decay
     X = np.outer(np.linspace(-1.0, 2.17, 36), np.cos(g16.T_36))
-    return (unit_delay_decay(g16.T_UNIT),
-            scalar_exact("-1/2", "-3/2", "7/10", "1", g16.T_SCAL), X)
+    return unit_delay_decay(g16.T_UNIT), np.exp(-g16.T_SCAL) * np.cos(2 * g16.T_SCAL), X
 
 
 @pytest.mark.parametrize("key, k", [("unit_x", 0), ("scalar_x", 1), ("sys36_x", 2)])
@@ -401,4 +412,68 @@ def test_16_1_growth_rate_tolerance_at_its_edge(times, ok):
     from verification_tasks import group16 as g16
     s = 0.4
     c = g16.growth_check(s * (1 + times * 0.03), s, 0.1, {"asymmetry": 0.1, "n_pairs": 45})
+    assert c.passed is ok, (c.error, c.tol)
+
+
+# ============================================================================== 12.1, 12.2, 12.6
+@pytest.mark.parametrize("times, ok", [(0.5, True), (2.0, False)])
+def test_12_2_equilibrium_premise_at_its_edge(ctx, alpha_12, times, ok):
+    """12.2's premise (α* is an equilibrium): the reference side's row-scaled residual within
+    1e−6 + 16·cond(Mm)·eps·(max|Aeq|·Σα + max|beq|)/min s_i (12.1's bound), α* moved along the
+    reference Aeq so that the row of the smallest s_i is off by times × that tolerance × s_i."""
+    a, _, (Ar, br, cond) = alpha_12
+    s = np.max(np.abs(Ar), axis=1)
+    tol = CTOL + 16 * cond * EPS * (np.abs(Ar).max() * a.sum() + np.abs(br).max()) / s.min()
+    row = int(np.argmin(s))
+    c = g12.equilibrium_check_12_2(ctx, "normal_58.1", 200.0, _moved(Ar, a, row, times * tol * s[row]))
+    assert c.tol == pytest.approx(tol, rel=1e-6)
+    assert c.error == pytest.approx(times * tol, rel=1e-3) and c.passed is ok
+
+
+@pytest.mark.parametrize("times, ok", [(0.5, True), (2.0, False)])
+def test_12_1_equilibrium_alpha_check_at_its_edge(ctx, alpha_12, times, ok):
+    """12.1's direct check: the α solving the candidate's Aeq·α = beq (bounded least squares)
+    gives θ̈ = 0 of the nonlinear model to its least-squares residual plus 1e3·eps·(max|Aeq|·Σα +
+    max|beq|) (≈ 90 cancelling muscle terms). A candidate beq off by times × that on one row
+    (the reference's Aeq, beq otherwise): its α leaves that row's θ̈ at the offset."""
+    _, _, (Ar, br, _) = alpha_12
+    alpha0, _ = g12._equilibrium_alpha(Ar, br)
+    bound = 1e3 * EPS * (np.abs(Ar).max() * alpha0.sum() + np.abs(br).max())
+    b = br.copy()
+    b[3] += times * bound
+    out = {"Aeq": Ar, "beq": b, "A": -np.eye(90), "B": np.zeros(90)}
+    c = next(c for c in g12.checks_12_1(ctx, out) if c.name.startswith("θ̈ = 0 at x̄"))
+    # the check adds its own least-squares residual (≈ 2e−3 of the bound here)
+    assert c.tol == pytest.approx(bound, rel=1e-2), (c.tol, bound)
+    assert c.error == pytest.approx(times * bound, rel=0.05), (c.error, c.tol)
+    assert c.passed is ok
+
+
+@pytest.fixture(scope="module")
+def masses_12(ctx):
+    return g12._ref_masses(g12._thesis(ctx))
+
+
+@pytest.mark.parametrize("which", ["hand power", "masses"])
+@pytest.mark.parametrize("times, ok", [(0.5, True), (2.0, False)])
+def test_12_6_hand_power_and_masses_at_their_edge(masses_12, which, times, ok):
+    """12.6: the 3-muscle hand case's P to 8 ulp of P (three terms of ≤ 4 roundings), the
+    muscle masses to 40 eps relative of the reference ρ·PCSA·x0 (x0 ≲ 32 eps + 3 products)."""
+    from verification_tasks.references.hand_costfun import HAND_POWER
+    m_ref = masses_12
+    P, masses = HAND_POWER, m_ref.copy()
+    if which == "hand power":
+        P = HAND_POWER * (1 + times * 8 * EPS)
+    else:
+        masses[int(np.argmax(masses))] *= 1 + times * 40 * EPS
+    c = g12.hand_and_mass_checks_12_6(P, masses, m_ref)[0 if which == "hand power" else 1]
+    assert c.passed is ok, (c.name, c.error, c.tol)
+
+
+@pytest.mark.parametrize("times, ok", [(0.5, True), (2.0, False)])
+def test_15_1_stability_margin_premise_at_its_edge(times, ok):
+    """15.1's premise on the candidate's optimum: max Re λ + 1e−6 within 1e−6 (the optimiser's
+    margin and ConstraintTolerance) — max Re λ = −1e−6 + times·1e−6."""
+    from verification_tasks import group15 as g15
+    c = g15.stability_margin_check("normal_58.1", -MARGIN + times * CTOL)
     assert c.passed is ok, (c.error, c.tol)

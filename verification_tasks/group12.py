@@ -303,6 +303,25 @@ def bound_check(k: str, a) -> tuple:
                f"{int(np.sum(a == 0))} at exactly 0, {int(np.sum(a == 1))} at exactly 1")
 
 
+def equilibrium_check_12_2(ctx, case, load, a):
+    """12.2's premise at scenario (case, load): α (90,) is an equilibrium — the row-scaled
+    residual max_i |Aeq_i·α − beq_i| / s_i (s_i = max_j |Aeq_ij|) with the reference side's Aeq,
+    beq (Pinocchio, complex-step arms, fmax = 46·PCSA) within the optimiser's constraint
+    tolerance CTOL plus the reference's own error 16·cond(Mm)·eps·(max|Aeq|·Σα + max|beq|) /
+    min s_i (12.1's bound)."""
+    Aeq_r, beq_r, cond, _ = _reference_12(ctx, case, load)
+    s = np.max(np.abs(Aeq_r), axis=1)
+    r_s = float(np.max(np.abs(Aeq_r @ a - beq_r) / s))
+    rnd = 16 * cond * EPS * (float(np.max(np.abs(Aeq_r))) * float(np.sum(a))
+                             + float(np.max(np.abs(beq_r)))) / float(s.min())
+    return check(f"{_key(case, load)}: α* satisfies the equilibrium (row-scaled residual, "
+                 f"reference Aeq, beq)", r_s, CTOL + rnd,
+                 "optimiser's constraint tolerance 1e-6 on max_i |Aeq_i·α − beq_i| / "
+                 "max_j |Aeq_ij| (fmincon ConstraintTolerance), plus the reference's "
+                 "16·cond(Mm)·eps·(max|Aeq|·Σα + max|beq|) / min s_i",
+                 detail=f"Σα = {a.sum():.6g}")
+
+
 @outputs_12_2.checks
 def checks_12_2(ctx, out):
     res = []
@@ -316,20 +335,10 @@ def checks_12_2(ctx, out):
             continue
         viol, c = bound_check(k, a)
         res.append(c)
-        # premise: α* really is an equilibrium (α = 0.5 everywhere would pass the bound check);
-        # Aeq, beq of the reference side (Pinocchio, complex-step arms, fmax = 46·PCSA)
-        Aeq_r, beq_r, cond, _ = _reference_12(ctx, case, load)
-        s = np.max(np.abs(Aeq_r), axis=1)
-        r_s = float(np.max(np.abs(Aeq_r @ a - beq_r) / s))
-        rnd = 16 * cond * EPS * (float(np.max(np.abs(Aeq_r))) * float(np.sum(a))
-                                 + float(np.max(np.abs(beq_r)))) / float(s.min())
-        res.append(check(f"{k}: α* satisfies the equilibrium (row-scaled residual, reference "
-                         f"Aeq, beq)", r_s, CTOL + rnd,
-                         "optimiser's constraint tolerance 1e-6 on max_i |Aeq_i·α − beq_i| / "
-                         "max_j |Aeq_ij| (fmincon ConstraintTolerance), plus the reference's "
-                         "16·cond(Mm)·eps·(max|Aeq|·Σα + max|beq|) / min s_i",
-                         detail=f"Σα = {a.sum():.6g}"))
-        if viol > CTOL or r_s > CTOL + rnd:
+        # premise: α* really is an equilibrium (α = 0.5 everywhere would pass the bound check)
+        c = equilibrium_check_12_2(ctx, case, load, a)
+        res.append(c)
+        if viol > CTOL or not c.passed:
             continue                               # the checks below assume a feasible point
         res += optimum_checks(ctx, case, load, a, k)
     return res
@@ -782,21 +791,28 @@ def second_formulation_check(problem, a, P_opt, b, P_b):
                         f"≈ 1 W above this optimum on the trunk problem (docs/optimisation.md)")
 
 
+def hand_and_mass_checks_12_6(P_hand, masses, m_ref) -> list:
+    """12.6's hand-case power and muscle masses: P of the 3-muscle hand case (hand_costfun.py)
+    to 8 ulp of HAND_POWER, and the masses (90,) against the reference ρ·PCSA·x0 ``m_ref`` to
+    40 eps relative (reasons in the checks)."""
+    # x0: ≤ 7 segments, each a rotation (3 products, 2 sums per coordinate), an origin chain
+    # of ≤ 6 sums, a norm: ≲ 32 eps relative; ρ·PCSA·1e-4·x0: 3 more roundings
+    return [compare("P of the 3-muscle hand case (hand_costfun.py)", P_hand,
+                    HAND_POWER, 8 * EPS * HAND_POWER,
+                    "8 ulp of P: three terms of ≤ 4 roundings each (1/3 not exact: "
+                    "≈ 5e-15 W, see hand_costfun.py)"),
+            compare("muscle masses vs ρ·PCSA·x0 (text PCSA, legacy kinematics)",
+                    masses, m_ref, 40 * EPS, "relative: ≲ 32 eps for x0 from two "
+                    "kinematics codes plus 3 product roundings", rel=True,
+                    detail=f"Σ masses = {float(np.sum(m_ref)):.6g} kg")]
+
+
 @outputs_12_6.checks
 def checks_12_6(ctx, out):
     opt = thesis_optimum(ctx)
     model, problem = opt["model"], opt["problem"]
-    res = [compare("P of the 3-muscle hand case (hand_costfun.py)", out["P_hand_case"],
-                   HAND_POWER, 8 * EPS * HAND_POWER,
-                   "8 ulp of P: three terms of ≤ 4 roundings each (1/3 not exact: "
-                   "≈ 5e-15 W, see hand_costfun.py)")]
     m_ref = _ref_masses(model)
-    # x0: ≤ 7 segments, each a rotation (3 products, 2 sums per coordinate), an origin chain
-    # of ≤ 6 sums, a norm: ≲ 32 eps relative; ρ·PCSA·1e-4·x0: 3 more roundings
-    res.append(compare("muscle masses vs ρ·PCSA·x0 (text PCSA, legacy kinematics)",
-                       out["masses"], m_ref, 40 * EPS, "relative: ≲ 32 eps for x0 from two "
-                       "kinematics codes plus 3 product roundings", rel=True,
-                       detail=f"Σ masses = {float(np.sum(m_ref)):.6g} kg"))
+    res = hand_and_mass_checks_12_6(out["P_hand_case"], out["masses"], m_ref)
     a = np.asarray(out["alpha_opt"], dtype=float)
     res.append(power_sum_check(out["P_opt"], a, m_ref))
     res.append(compare("reported power of the optimum = costfun(α*)", out["P_reported"],

@@ -270,6 +270,17 @@ def crossing_sensitivity(Ji, Jd, tau, omega, Ei, Ed) -> dict:
             "ds_J": dsJ, "sigma_max": float(sv[0])}
 
 
+def stability_margin_check(case, mre):
+    """15.1's premise on the candidate's max Re λ ``mre`` of its optimum: the optimiser's
+    eigenvalue constraint Re λ ≤ −margin (1e−6 1/s) met within fmincon's default
+    ConstraintTolerance 1e−6, as max(mre + 1e−6, 0) ≤ 1e−6."""
+    return check(f"{case}: optimum meets the stability margin (max Re eig ≤ −1e−6 1/s)",
+                 max(mre + 1e-6, 0.0), 1e-6,
+                 "optimiser's eigenvalue constraint Re λ ≤ −margin (1e−6 1/s) within its "
+                 "constraint tolerance, fmincon's default ConstraintTolerance 1e−6",
+                 detail=f"max Re eig {mre:.6g} 1/s")
+
+
 def trunk_margin_checks(ctx, case, tm, wc, mre, a, where) -> tuple[list, bool]:
     """The delay-margin checks of one case at the α the candidate's numbers belong to (its 12.2
     optimum): τm, ω_c, max Re λ against the reference's recomputation at α with the bands of a
@@ -294,11 +305,7 @@ def trunk_margin_checks(ctx, case, tm, wc, mre, a, where) -> tuple[list, bool]:
         return res, False
     Ei, Ed = fd_roundoff_rows(ctx, case, THESIS_LOAD, a)
     _, band_mre, first_mre = critical_eig_spread(ctx, case, THESIS_LOAD, a)
-    res.append(check(f"{case}: optimum meets the stability margin (max Re eig ≤ −1e−6 1/s)",
-                     max(mre + 1e-6, 0.0), 1e-6,
-                     "optimiser's eigenvalue constraint Re λ ≤ −margin (1e−6 1/s) within its "
-                     "constraint tolerance, fmincon's default ConstraintTolerance 1e−6",
-                     detail=f"max Re eig {mre:.6g} 1/s"))
+    res.append(stability_margin_check(case, mre))
     res.append(check(f"{case}: max Re eig vs max Re λ of the reference's J(α) at the "
                      f"candidate's α ({where})", abs(mre - mre_ref), band_mre,
                      "4 × the spread of max Re λ over three twin Jacobians of step δ·(1 ± "
