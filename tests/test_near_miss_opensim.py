@@ -235,3 +235,95 @@ def test_11_1_opensim_tolerances_at_their_edge(monkeypatch, truth_11, times, ok)
         assert c.tol == pytest.approx(tols[key], rel=1e-9), (key, c.tol, tols[key])
         assert c.passed is ok, (key, c.error, c.tol)
     assert res[0].passed                         # the names check
+
+
+# ---------------------------------------------------------------------------------- 12.5
+from verification_tasks.references import opensim_stability as st  # noqa: E402
+
+
+@pytest.mark.parametrize("case", ["LAPACK only", "both error bounds"])
+@pytest.mark.parametrize("times, ok", TIMES)
+def test_12_5_opensim_eigenvalue_tolerance_at_its_edge(case, times, ok):
+    """eigen_match's tol_i = |w_i|ᵀ(E_port + E_osim)|v_i|/|w_iᴴv_i| + κ_i·72·eps·‖J‖_F on a
+    normal (diagonal) J, where w_i = v_i = e_i, κ_i = 1 and the first-order term is E_ii: the
+    engine's eigenvalue i moved by times·tol_i gives the ratio times — with no entry-wise error
+    (LAPACK's term alone, 72 eps for two eig calls), and with E_port = e, E_osim = 3e on the
+    diagonal (both engines' errors count: one alone would be a quarter)."""
+    lam = -np.arange(1.0, 37.0)
+    J = np.diag(lam)
+    nJ = float(np.linalg.norm(J, "fro"))
+    e = np.zeros((36, 36)) if case == "LAPACK only" else np.diag(np.full(36, 1e-6))
+    tol = np.diag(e) + np.diag(3 * e) + 72 * EPS * nJ
+    Jo = J.copy()
+    Jo[5, 5] += times * tol[5]
+    em = st.eigen_match(J, e, Jo, 3 * e)
+    assert em["ratio"] == pytest.approx(times, rel=1e-3)       # λ₆ = −6 rounds Δλ to ~1e−4
+    assert (em["ratio"] <= 1.0) is ok
+
+
+def _runs(q_reflex, q_intrinsic):
+    """runs of opensim_checks_12_5: OpenSim's J(h), J(2h) = the port's (eigenvalues agree), and
+    three simulations per export (A, A/2, accuracy 1e−4) whose q rows are given."""
+    J = -np.diag(np.arange(1.0, 37.0))
+    u = np.zeros((len(st.SIM_TIMES), 18))
+    out = {}
+    for mode, q in (("reflex", q_reflex), ("intrinsic", q_intrinsic)):
+        sims = tuple((q * f, u) for f in (1.0, 0.5, 1.0))
+        out[mode] = (J, J, np.zeros(18), sims)
+    return out, {"reflex": J, "intrinsic": J}, {"reflex": 0 * J, "intrinsic": 0 * J}
+
+
+def _checks_12_5(monkeypatch, runs, J, E, rates):
+    """opensim_checks_12_5 with the rates of the three simulations per export given (the mode
+    amplitude along OpenSim's trajectory is opensim_stability's, tested with the slow OpenSim
+    runs); OpenSim's Jacobian error 0."""
+    sims = {id(s): r for mode in runs for s, r in zip(runs[mode][3], rates[mode])}
+    monkeypatch.setattr(st, "osim_jacobian_error", lambda *a, **k: np.zeros((36, 36)))
+    monkeypatch.setattr(st, "mode_rate", lambda params, Jp, sim, A, k=None: (sims[id(sim)], 1.0 + 0j))
+    return st.opensim_checks_12_5(None, runs, J, E)
+
+
+@pytest.mark.parametrize("term", ["amplitude", "accuracy"])
+@pytest.mark.parametrize("times, ok", TIMES)
+def test_12_5_opensim_growth_rate_tolerance_at_its_edge(monkeypatch, term, times, ok):
+    """The critical mode's growth rate r vs the port's max Re λ = 1: within 2·|r(A) − r(A/2)| +
+    |r(accuracy 1e−4) − r(1e−5)| (O(A²) nonlinear error ≈ 4/3 of the amplitude difference, 2×
+    also covering O(A); plus the integrator's). One term alone 0.01 1/s, r = 1 + times·(that
+    tolerance)."""
+    A = st.PERTURBATION_RAD
+    q = np.full((len(st.SIM_TIMES), 18), 0.5 * A)
+    runs, J, E = _runs(q, np.full((len(st.SIM_TIMES), 18), 20 * A))
+    tol = 2 * 0.01 if term == "amplitude" else 0.01
+    r = 1.0 + times * tol
+    rates = {m: ((r, r - 0.01, r) if term == "amplitude" else (r, r, r + 0.01))
+             for m in ("reflex", "intrinsic")}
+    res = _checks_12_5(monkeypatch, runs, J, E, rates)
+    rate = [c for c in res if "growth rate" in c.name]
+    assert len(res) == 6 and len(rate) == 2
+    for c in rate:
+        assert c.tol == pytest.approx(tol, rel=1e-9) and c.passed is ok, (c.error, c.tol)
+
+
+@pytest.mark.parametrize("times, ok", TIMES)
+def test_12_5_opensim_stands_within_twice_the_perturbation(monkeypatch, times, ok):
+    """The default export stands in OpenSim: max |q| over 2 s ≤ 2 × the 0.5° perturbation — a
+    motion reaching times·2A."""
+    A = st.PERTURBATION_RAD
+    runs, J, E = _runs(np.full((len(st.SIM_TIMES), 18), times * 2 * A),
+                       np.full((len(st.SIM_TIMES), 18), 20 * A))
+    res = _checks_12_5(monkeypatch, runs, J, E, {m: (1.0, 1.0, 1.0) for m in runs})
+    c = next(c for c in res if c.name.startswith("the default export") and "stands" in c.name)
+    assert c.passed is ok, c.detail
+
+
+@pytest.mark.parametrize("times, ok", [(2.0, True), (0.5, False)])
+def test_12_5_opensim_falls_beyond_ten_times_the_perturbation(monkeypatch, times, ok):
+    """The intrinsic-only export falls in OpenSim: max |q(2 s)| ≥ 10 × the perturbation — a
+    motion reaching times·10A at 2 s."""
+    A = st.PERTURBATION_RAD
+    q = np.full((len(st.SIM_TIMES), 18), A)
+    q[-1] = times * 10 * A
+    runs, J, E = _runs(np.full((len(st.SIM_TIMES), 18), A), q)
+    res = _checks_12_5(monkeypatch, runs, J, E, {m: (1.0, 1.0, 1.0) for m in runs})
+    c = next(c for c in res if "falls in OpenSim" in c.name)
+    assert c.passed is ok, c.detail
