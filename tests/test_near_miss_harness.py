@@ -98,3 +98,16 @@ def test_reference_xlsx_reader_limit_is_on_the_total_at_its_edge(tmp_path, times
     with pytest.raises((ValueError, KeyError)) as e:
         xlsx_reader.read_sheets(p)
     assert ("over the limit of 67,108,864" in str(e.value)) is refused, str(e.value)
+
+
+@pytest.mark.parametrize("n, ok", [(63, True), (64, False)])
+def test_matlab_name_length_limit_at_its_edge(n, ok):
+    """An array name maps to a MATLAB identifier of at most 63 characters (MATLAB's
+    namelengthmax): 63 passes, 64 is refused naming the array."""
+    from spine_ref.harness import oracle
+    name = "a" * n
+    if ok:
+        assert oracle.matlab_name(name) == name
+    else:
+        with pytest.raises(ValueError, match="longer than MATLAB's 63"):
+            oracle.matlab_name(name)

@@ -209,6 +209,9 @@ FACTORS = (0.5, 0.75, 0.99, 1.0, 1.25)
 T_LONG = 30.0     # s: at 1.25·τm the unstable root's mode starts at ~1e−5 of the disturbance and
                   # dominates only after ~25 s (measured), so the growth is fitted on [25, 30] s
 LIN_T = 1.0       # s of the linear-vs-nonlinear comparison
+#: solver tolerances of the 1 s linear-vs-nonlinear runs: their error ≲ 10·RelTol = 1e−5 of the
+#: response per run (SAFETY), three runs 3e−5 — inside the odd part's 1e−4; AbsTol 1e−10 rad is
+#: 1e−6 of the 0.01° (1.7e−4 rad) response
 LIN_RTOL, LIN_ATOL = 1e-6, 1e-10
 
 

@@ -820,3 +820,9 @@ CHECK_MUTANTS += [
         "12.5: the intrinsic export 'falls' in OpenSim at 1 × the perturbation instead of 10 ×",
         "OpenSim falls limit"),
 ]
+CHECK_MUTANTS += [
+    _m("namelength-off-by-one", "harness/oracle.py",
+       ("    if len(s) > MATLAB_NAMELENGTHMAX:", "    if len(s) > MATLAB_NAMELENGTHMAX + 1:"),
+       "a 64-character MATLAB array name let through (namelengthmax is 63)", "MATLAB name limit",
+       own_tests=("tests/test_near_miss_harness.py",)),
+]
