@@ -104,10 +104,10 @@ def test_9_2_opensim_mass_matrix_and_gravity_tolerances_at_their_edge(monkeypatc
 @pytest.fixture(scope="module")
 def truth_11():
     """What the stand-in engine answers for 11.1 when it agrees with the port: the port's own
-    disc damping, disc stiffness, follower load, and at a seeded optimum stand-in (the golden α*)
-    its Q − Gm, θ̈ and intervertebral loads; arbitrary moment arms and tensions for the muscles
+    disc damping, disc stiffness, follower load, and at a seeded optimum stand-in (the golden α*
+    of the thesis scenario, on the context's model) its Q − Gm, θ̈ and intervertebral loads; arbitrary moment arms and tensions for the muscles
     (the candidate's Q_muscle = MA·T) and an arbitrary dead load."""
-    from spine_ref.harness import oracle
+    from verification_tasks.inputs import GOLDEN_DIR
     ctx = Context()
     m = ctx.model
     x = np.asarray(ctx.stateo, float)
@@ -117,8 +117,9 @@ def truth_11():
     kin0 = kinematics(ctx.params, np.r_[np.zeros(18), x[18:]])
     Kp = om._disc_stiffness_port(m)
     fm = om._follower(m)
-    th = ctx.thesis_model("normal_58.1", 200.0)
-    a = np.asarray(oracle.golden_values("12.2")["alpha_normal_58.1_200N"], float)
+    th = m                    # any model serves: the check and the stand-in use the same one
+    with np.load(GOLDEN_DIR / "task_12_2.npz") as z:
+        a = np.asarray(z["alpha_normal_58.1_200N"], float)
     sc = Scenario(n_starts=1)
     opt = types.SimpleNamespace(success=True, alpha=a, equilibrium_residual=0.0, reason="")
     ctx.memo(("opensim_model", "optimum"), lambda: (sc, th, opt))

@@ -70,9 +70,10 @@ def alpha_12(ctx):
     """The thesis optimum α* of golden/task_12_2.npz (another machine's SLSQP; in equilibrium to
     7e−12 of the row-scaled tolerance's 1e−6, measured), the port's Aeq, beq and the 12.1
     reference's."""
-    from spine_ref.harness import oracle
     from spine_ref.physics.spineacc import constraints
-    a = np.asarray(oracle.golden_values("12.2")["alpha_normal_58.1_200N"], float)
+    from verification_tasks.inputs import GOLDEN_DIR
+    with np.load(GOLDEN_DIR / "task_12_2.npz") as z:
+        a = np.asarray(z["alpha_normal_58.1_200N"], float)
     c = constraints(g12._thesis(ctx), 20.0, 2.0)
     Aeq_ref, beq_ref, cond, _ = g12._reference_12(ctx)
     return a, (c.Aeq, c.beq), (Aeq_ref, beq_ref, cond)
