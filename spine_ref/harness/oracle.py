@@ -71,9 +71,6 @@ JSON_RULE = ("nested lists, first index outermost (jsondecode/jsonencode order);
              "Infinity/NaN); null — what MATLAB's and Octave's jsonencode write for NaN, Inf and "
              "-Inf alike — is accepted only where the reference value is not finite and stands for "
              "it; a null where the reference is finite fails naming the array and index")
-NOT_PROVIDED = "not provided"
-SCHEMA_VERSION = "spine_ref-oracle-schema/2"
-MATLAB_NAMELENGTHMAX = 63
 
 
 # ---------------------------------------------------------------------------------------------
