@@ -328,3 +328,49 @@ def test_12_5_opensim_falls_beyond_ten_times_the_perturbation(monkeypatch, times
     res = _checks_12_5(monkeypatch, runs, J, E, {m: (1.0, 1.0, 1.0) for m in runs})
     c = next(c for c in res if "falls in OpenSim" in c.name)
     assert c.passed is ok, c.detail
+
+
+def test_12_5_opensim_runs_stopped_beyond_the_linear_range():
+    """A run stops after the first output time beyond SIM_STOP_RAD = LINEAR_RANGE·A (the rate
+    window's end, and the 'falls' limit of 10·A): the stop is exactly that, not a looser one."""
+    A = st.PERTURBATION_RAD
+    assert st.SIM_STOP_RAD == st.LINEAR_RANGE * A == 10 * A
+    assert st.simulation_request()[1][3] == st.SIM_STOP_RAD
+    assert st.simulation_request(A / 2)[1][3] == st.SIM_STOP_RAD   # absolute: A/2 holds k
+
+
+def test_12_5_opensim_falls_when_its_run_stopped_early(monkeypatch):
+    """A falling run that stopped at 1.5 s (its last output beyond 10·A) falls; a run of the
+    standing export that stopped early does not stand, whatever its values; and runs at A/2 or
+    at the coarse accuracy that end before the rate window of the run at A give a failing check,
+    not an IndexError."""
+    A = st.PERTURBATION_RAD
+    n = len(st.SIM_TIMES)
+    grow = A * np.exp(2.2 * np.asarray(st.SIM_TIMES))[:, None] * np.ones((1, 18))
+    k_stop = int(np.flatnonzero(grow[:, 0] > st.SIM_STOP_RAD)[0])
+    fall = grow[:k_stop + 1]                       # what simulate(stop_above=SIM_STOP_RAD) keeps
+    assert k_stop + 1 < n and fall[-1, 0] > 10 * A
+    u = np.zeros((n, 18))
+    J = -np.diag(np.arange(1.0, 37.0))
+    stand = np.full((n, 18), 0.5 * A)
+    runs = {"reflex": (J, J, np.zeros(18), tuple((stand * f, u) for f in (1.0, 0.5, 1.0))),
+            "intrinsic": (J, J, np.zeros(18), ((fall, u[:len(fall)]), (fall * 0.5, u[:len(fall)]),
+                                               (fall, u[:len(fall)])))}
+    E0 = {"reflex": 0 * J, "intrinsic": 0 * J}
+    res = _checks_12_5(monkeypatch, runs, {"reflex": J, "intrinsic": J}, E0,
+                       {m: (1.0, 1.0, 1.0) for m in runs})
+    c = next(c for c in res if "falls in OpenSim" in c.name)
+    assert c.passed and "stopped beyond 10" in c.detail, c.detail
+    # the standing export's run stopped early (e.g. beyond 10·A, then back): it does not stand
+    short = stand[:5]
+    runs2 = dict(runs, reflex=(J, J, np.zeros(18), tuple((short * f, u[:5]) for f in (1.0, 0.5, 1.0))))
+    res = _checks_12_5(monkeypatch, runs2, {"reflex": J, "intrinsic": J}, E0,
+                       {m: (1.0, 1.0, 1.0) for m in runs2})
+    c = next(c for c in res if c.name.startswith("the default export") and "stands" in c.name)
+    assert not c.passed
+    # the A/2 run ends before the window of the run at A (which holds all output times)
+    runs3 = dict(runs, reflex=(J, J, np.zeros(18), ((stand, u), (stand[:3], u[:3]), (stand, u))))
+    res = _checks_12_5(monkeypatch, runs3, {"reflex": J, "intrinsic": J}, E0,
+                       {m: (1.0, 1.0, 1.0) for m in runs3})
+    c = next(c for c in res if "reach the rate window" in c.name)
+    assert not c.passed and "stopped after 3 and 8 output times" in c.detail, c.detail

@@ -327,11 +327,13 @@ class ExportedOsim:
         self.set_state(theta)
         return Jh, J2h, f_scale
 
-    def simulate(self, perturbation, times, accuracy=1e-5):
+    def simulate(self, perturbation, times, accuracy=1e-5, stop_above=None):
         """Forward simulation (``osim.Manager``, CPodes — implicit BDF: the trunk's spectrum reaches
         ≈ 3e4 1/s, which makes explicit integrators take ~1e5 steps — at ``accuracy``) from rest
         at the reference posture with the coordinates ``perturbation`` {name: rad} set. Returns
-        q (len(times), 18) and u (len(times), 18), coordinate order, at ``times`` (s)."""
+        q (k, 18) and u (k, 18), coordinate order, at the first k of ``times`` (s): all of them,
+        or — with ``stop_above`` (rad) — up to and including the first output time at which some
+        |q| exceeds it (a falling trunk is not integrated further)."""
         osim = self.osim
         s = self.model.initSystem()
         cs = self.model.getCoordinateSet()
@@ -347,6 +349,8 @@ class ExportedOsim:
             s = mgr.integrate(float(t))
             Q.append([c.getValue(s) for c in self.coords])
             U.append([c.getSpeedValue(s) for c in self.coords])
+            if stop_above is not None and max(abs(v) for v in Q[-1]) > stop_above:
+                break
         self.state = self.model.initSystem()
         return np.array(Q), np.array(U)
 

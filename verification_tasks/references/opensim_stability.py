@@ -68,14 +68,26 @@ PERTURBATION_RAD = float(np.deg2rad(0.5))
 SIM_ACCURACY = 1e-5
 #: Output times of the simulations, s (2 s: the issue's "Done when").
 SIM_TIMES = tuple(np.round(np.arange(0.25, 2.0001, 0.25), 2))
+#: The rate is measured while the motion stays within this many times the perturbation (the
+#: linear regime): up to the last output time with max |q| ≤ LINEAR_RANGE·A in the run at A.
+LINEAR_RANGE = 10.0
+#: A simulation stops after the first output time with some |q| beyond this (rad), LINEAR_RANGE·A:
+#: the rate window of the run at A ends at the output time before that one, and the other runs of
+#: the mode hold it too (the run at A/2 reaches a given |q| later; the coarse-accuracy run leaves
+#: LINEAR_RANGE·A at an earlier output time only if it is 2× off the run at A there — then the
+#: check says so instead of measuring); a run that stopped is beyond the 'falls' limit of 10·A, and
+#: a trunk that stands never reaches it. The falling intrinsic-only export is integrated to 1.5 s
+#: instead of 2 s, which skips the slowest part of its run (measured: 2.2 s of 4.9 s of CPU at A).
+SIM_STOP_RAD = LINEAR_RANGE * PERTURBATION_RAD
 
 
 def osim_linearisation_requests(h=H_LIN):
     return [("linearisation", (h,))]
 
 
-def simulation_request(perturbation_rad=PERTURBATION_RAD, times=SIM_TIMES, accuracy=SIM_ACCURACY):
-    return ("simulate", ({PERTURBED: perturbation_rad}, times, accuracy))
+def simulation_request(perturbation_rad=PERTURBATION_RAD, times=SIM_TIMES, accuracy=SIM_ACCURACY,
+                       stop_above_rad=SIM_STOP_RAD):
+    return ("simulate", ({PERTURBED: perturbation_rad}, times, accuracy, stop_above_rad))
 
 
 def run(jobs, *, isolated=None):
@@ -183,11 +195,6 @@ def stability_runs(model, scenario, alpha, *, isolated=None) -> dict:
     return out
 
 
-#: The rate is measured while the motion stays within this many times the perturbation (the
-#: linear regime): up to the last output time with max |q| ≤ LINEAR_RANGE·A in the run at A.
-LINEAR_RANGE = 10.0
-
-
 def rate_window(sim, A) -> int:
     """Index of the last output time at which max |q| ≤ LINEAR_RANGE·A in ``sim`` = (q, u)
     (at least the first)."""
@@ -201,7 +208,7 @@ def mode_rate(params, J_port, sim, A, k=None):
     simulation ``sim`` = (q, u) that started from rest with PERTURBED = A; t_k = SIM_TIMES[k]
     (default the last output time)."""
     Q, U = sim
-    k = len(SIM_TIMES) - 1 if k is None else int(k)
+    k = len(sim[0]) - 1 if k is None else int(k)
     p, lam1 = mode_amplitude(params, J_port, Q, U)
     q0 = np.zeros((1, 18))
     q0[0, 1] = A              # body0_y is coordinate 1 (body 0: x, y, z)
@@ -233,6 +240,14 @@ def opensim_checks_12_5(params, runs, J_port, E_port) -> list:
                    f"{em['abscissa_osim']:.6g} 1/s (critical κ = {em['kappa'][0]:.3g}, tol "
                    f"{em['tol'][0]:.2g} 1/s)"))
         k = rate_window(s_a, A)
+        short = min(len(s_half[0]), len(s_coarse[0])) <= k
+        if short:   # cannot happen within the runs' accuracy (SIM_STOP_RAD); a result, not a crash
+            res.append(check_bool(
+                f"OpenSim forward simulations of the {label} reach the rate window of the run at A",
+                False, detail=f"the window ends at t = {SIM_TIMES[k]:g} s; the runs at A/2 and at "
+                              f"accuracy 1e-4 stopped after {len(s_half[0])} and "
+                              f"{len(s_coarse[0])} output times"))
+            continue
         r, lam1 = mode_rate(params, J_port[mode], s_a, A, k)
         r_half, _ = mode_rate(params, J_port[mode], s_half, A / 2, k)
         r_coarse, _ = mode_rate(params, J_port[mode], s_coarse, A, k)
@@ -249,20 +264,24 @@ def opensim_checks_12_5(params, runs, J_port, E_port) -> list:
             detail=f"rate over 0–{SIM_TIMES[k]:g} s {r:.6g} 1/s (A/2: {r_half:.6g}; accuracy "
                    f"1e-4: {r_coarse:.6g}); port max Re λ = {lam1.real:.6g} 1/s"))
         qmax = np.abs(s_a[0]).max(axis=1)
+        shown = (f"max |q(t)| at t = {', '.join(f'{t:g}' for t in SIM_TIMES[:len(qmax)])} s: "
+                 + ", ".join(f"{np.rad2deg(v):.3g}°" for v in qmax)
+                 + (f" (stopped beyond {SIM_STOP_RAD / A:g} × the perturbation)"
+                    if len(qmax) < len(SIM_TIMES) else ""))
         if mode == "reflex":
             res.append(check_bool(
                 f"the {label} stands in OpenSim: max |q| over 2 s ≤ 2 × the 0.5° perturbation "
                 "(the port: max Re λ ≈ 0 — the optimum sits on the stability constraint)",
-                bool(qmax.max() <= 2 * A),
-                detail=f"max |q(t)| at t = {', '.join(f'{t:g}' for t in SIM_TIMES)} s: "
-                       + ", ".join(f"{np.rad2deg(v):.3g}°" for v in qmax)))
+                bool(qmax.max() <= 2 * A and len(qmax) == len(SIM_TIMES)),
+                detail=shown))
         else:
             res.append(check_bool(
-                f"the {label} falls in OpenSim: max |q(2 s)| ≥ 10 × the 0.5° perturbation "
-                f"(the port: max Re λ = {lam1.real:.3g} 1/s, e^(2λ) = {np.exp(2 * lam1.real):.3g})",
+                f"the {label} falls in OpenSim: max |q| at the last output time (2 s, or where "
+                f"the run stopped beyond {SIM_STOP_RAD / A:g} × the perturbation) ≥ 10 × the 0.5° "
+                f"perturbation (the port: max Re λ = {lam1.real:.3g} 1/s, e^(2λ) = "
+                f"{np.exp(2 * lam1.real):.3g})",
                 bool(qmax[-1] >= 10 * A),
-                detail=f"max |q(t)| at t = {', '.join(f'{t:g}' for t in SIM_TIMES)} s: "
-                       + ", ".join(f"{np.rad2deg(v):.3g}°" for v in qmax)))
+                detail=shown))
     return res
 
 
@@ -293,10 +312,12 @@ def stability_report() -> str:
                        f"{em['abscissa_osim']:.3g} | {em['dlam'].max():.2g} | {em['rel']:.2g} "
                        f"(ρ = {np.abs(em['lam_port']).max():.3g} 1/s) | {em['ratio']:.2g} |")
             qmax = np.rad2deg(np.abs(sims[0][0]).max(axis=1))
+            qmax = np.r_[qmax, np.full(len(SIM_TIMES) - len(qmax), np.nan)]   # stopped: "nan"
             k = rate_window(sims[0], PERTURBATION_RAD)
             r, lam1 = mode_rate(model.params, J[mode], sims[0], PERTURBATION_RAD, k)
             r2, _ = mode_rate(model.params, J[mode], sims[1], PERTURBATION_RAD / 2, k)
-            sim.append(f"| {label} | {mode} | " + ", ".join(f"{v:.3g}" for v in qmax)
+            sim.append(f"| {label} | {mode} | "
+                       + ", ".join("—" if np.isnan(v) else f"{v:.3g}" for v in qmax)
                        + f" | {SIM_TIMES[k]:g} s | {r:.4g} | {r2:.4g} | {lam1.real:.4g} |")
     return "\n".join(eig + [""] + sim)
 
