@@ -517,3 +517,224 @@ def test_singular_band_is_round_off_narrow_at_a_simple_crossing_and_wide_near_a_
     D = 1j * wq * np.eye(2) - Jiq - Jdq * np.exp(-1j * wq * tq)
     assert abs(np.linalg.svd(D, compute_uv=False)[-1]) < 1e-12      # (wq, tq) is a root
     assert singular_band(Jiq, Jdq, tq, wq) > 1e3 * singular_band(Ji, Jd, tau, w) + 1e-9
+
+
+# --------------------------------------------------------------------------------------------
+# the modal pre-screen (tdfind(prescreen=True), the default since issue 28): the norm bound β(ω)
+# without forming K, and the low-band certificate (_LowBand). Same grid, exact signs at every
+# grid point, same brentq refinement on the exact K: the crossings must be those of the certified
+# sweep alone (prescreen=False) and of eigvals everywhere (certify=False), to brentq's tolerance.
+def _crossings(Ji, Jd, **kw):
+    return [(c.omega, c.tau) for c in tdfind(Ji, Jd, 1.01 * tdfmax(Ji, Jd), **kw)]
+
+
+def _assert_same(a, b, allow_none=False):
+    assert len(a) == len(b) and (allow_none or len(a) > 0)
+    if a:
+        np.testing.assert_allclose(np.array(a), np.array(b), rtol=REL_TOL)
+
+
+@pytest.mark.parametrize("case", ["36", "switch", "two-in-one-cell", "block"])
+def test_prescreen_finds_the_same_crossings(case):
+    if case == "36":
+        Ji, Jd = rank_deficient_36()
+    elif case == "switch":
+        Ji, Jd = second_order(0.2, 1.0, 0.5)
+    elif case == "two-in-one-cell":
+        Ji, Jd = second_order(0.2, 1.0, math.sqrt(0.0396 + 9e-8))
+    else:
+        Ji, Jd = block_diagonal(BLOCKS)
+    # (certify=False on the same cases: test_certified_sweep_finds_the_same_crossings)
+    _assert_same(_crossings(Ji, Jd), _crossings(Ji, Jd, prescreen=False))
+
+
+#: (Ji, Jd) of the thesis trunk at task 12.2's golden α* (the delay analysis's own input, not an
+#: optimiser's output), and hard variants of it at the same α*: low damping (b = 0.2, b = 0), no
+#: disc stiffness (readings "spec" with disc_model "off"), high reflex gains (Gp = 100, with
+#: Gd = 5), muscle stiffness q = 2 and q = 200 with b = 0.2. Ji + Jd need not be Hurwitz for
+#: tdfind: the crossings are those of the pair, whatever τ = 0 says.
+TRUNK_CASES = {
+    "normal_200N": ("normal_58.1", 200.0, {}),
+    "hypo_200N": ("hypolordosis_32.1", 200.0, {}),
+    "hyper_200N": ("hyperlordosis_84.1", 200.0, {}),
+    "normal_0N": ("normal_58.1", 0.0, {}),
+    "low_damping_b0.2": ("normal_58.1", 200.0, {"b": 0.2}),
+    "no_damping_b0": ("normal_58.1", 200.0, {"b": 0.0}),
+    "discs_off": ("normal_58.1", 200.0, {"readings": "discs_off"}),
+    "reflex_Gp100": ("normal_58.1", 200.0, {"Gp": 100.0}),
+    "reflex_Gp100_Gd5": ("normal_58.1", 200.0, {"Gp": 100.0, "Gd": 5.0}),
+    "stiffness_q2": ("normal_58.1", 200.0, {"q": 2.0}),
+    "stiffness_q200_b0.2": ("normal_58.1", 200.0, {"q": 200.0, "b": 0.2}),
+}
+_TRUNK: dict = {}
+
+
+def trunk_pair(name):
+    if name not in _TRUNK:
+        from pathlib import Path
+
+        from spine_ref.model.readings import get_readings
+        from spine_ref.pipeline.spine_main import (Scenario, build_problem, delay_parts,
+                                                   scenario_model)
+        case, load, kw = TRUNK_CASES[name]
+        kw = dict(kw)
+        if kw.get("readings") == "discs_off":
+            kw["readings"] = get_readings("spec").with_(disc_model="off")
+        sc = Scenario(case=case, load_N=load, simulate=False, **kw)
+        problem, pieces = build_problem(scenario_model(sc), sc)
+        golden = Path(__file__).resolve().parents[1] / "golden" / "task_12_2.npz"
+        alpha = np.load(golden)[f"alpha_{case}_{load:g}N"]
+        _TRUNK[name] = delay_parts(problem, pieces, alpha)
+    return _TRUNK[name]
+
+
+#: default run: the thesis scenario and the low-damping one; all of them (slow) against eigvals
+#: at every swept point as well
+TRUNK_DEFAULT = ["normal_200N", "low_damping_b0.2"]
+
+
+@pytest.mark.parametrize("name", TRUNK_DEFAULT)
+def test_prescreen_trunk_same_crossings_as_the_certified_sweep(name):
+    Ji, Jd = trunk_pair(name)
+    _assert_same(_crossings(Ji, Jd), _crossings(Ji, Jd, prescreen=False))
+
+
+@pytest.mark.slow   # eigvals at every swept point: ~0.4–1.6 s per case; the default run has the above
+@pytest.mark.parametrize("name", list(TRUNK_CASES))
+def test_prescreen_trunk_same_crossings_as_eigvals_everywhere(name):
+    Ji, Jd = trunk_pair(name)
+    a = _crossings(Ji, Jd)      # q = 200, b = 0.2 has none: delay-independent at this α*
+    _assert_same(a, _crossings(Ji, Jd, certify=False), allow_none=True)
+    _assert_same(a, _crossings(Ji, Jd, prescreen=False), allow_none=True)
+    assert tdinvest(Ji, Jd).tau_m == tdinvest(Ji, Jd, prescreen=False).tau_m
+
+
+def _band_and_exact(name, omegas=None):
+    """The low-band certificate of a trunk pair and the solve-based moduli (eigvals of the exact
+    K) at its grid points (or at ``omegas``)."""
+    from spine_ref.analysis.tdfind import _Sweep, frequency_grid
+    Ji, Jd = trunk_pair(name)
+    sw = _Sweep(Ji, Jd, "reduced", 36 * EPS, prescreen=True)
+    band = sw.low_band()
+    assert band is not None
+    if omegas is None:   # every third grid point of the band (the check's cost is eigvals')
+        grid = frequency_grid(1.01 * tdfmax(Ji, Jd), 4000)
+        omegas = grid[grid <= band.omega_b][::3]
+    return sw, band, omegas, sw.moduli(omegas)
+
+
+def _wrong_signs(vals, ok, exact):
+    """Points the certificate claims (ok) whose sign of some sorted |μ| − 1 is wrong."""
+    return ok & np.any(np.sign(vals - 1.0) != np.sign(exact - 1.0), axis=1)
+
+
+@pytest.mark.parametrize("name", ["low_damping_b0.2",
+                                  pytest.param("normal_200N", marks=pytest.mark.slow),
+                                  pytest.param("hyper_200N", marks=pytest.mark.slow),
+                                  pytest.param("discs_off", marks=pytest.mark.slow),
+                                  pytest.param("reflex_Gp100_Gd5", marks=pytest.mark.slow)])
+def test_low_band_signs_exact_and_distance_a_lower_bound(name):
+    # every point the certificate takes: the signs of the sorted |μ| − 1 are those of the exact
+    # moduli, and the distance it claims from the circle is at most the true one (each
+    # eigenvalue lies in some disc, no nearer the circle than that disc). It takes most of the
+    # low band (the trunk's quasi-static mode |μ| = 1 + 2e-7 over ten decades).
+    _, band, w, exact = _band_and_exact(name)
+    vals, ok = band.moduli(w)
+    assert ok.mean() > 0.25
+    assert not _wrong_signs(vals, ok, exact).any()
+    claimed = np.min(np.abs(vals[ok] - 1.0), axis=1)
+    true = np.min(np.abs(exact[ok] - 1.0), axis=1)
+    assert np.all(claimed <= true)
+
+
+_CROSSINGS: dict = {}
+
+
+def _near(name, lo, hi):
+    """401 frequencies within ±2 % of the one crossing of trunk pair ``name`` in (lo, hi)."""
+    if name not in _CROSSINGS:
+        Ji, Jd = trunk_pair(name)
+        _CROSSINGS[name] = [x.omega for x in tdfind(Ji, Jd, 1.01 * tdfmax(Ji, Jd))]
+    c = [w for w in _CROSSINGS[name] if lo < w < hi]
+    assert len(c) == 1
+    return np.linspace(c[0] * (1 - 2e-2), c[0] * (1 + 2e-2), 401)
+
+
+def test_low_band_near_miss_band_bound_tenfold_smaller(monkeypatch):
+    # the band's bound on the entries off row and column k (ω·B1) loosened tenfold: on the
+    # low-damping trunk near its crossing at 1.19 rad/s the certificate then claims wrong signs
+    # at many points, of moduli far from round-off (|μ| − 1 beyond 1e-6); the real one none
+    import spine_ref.analysis.tdfind as tf
+    sw, band, _, _ = _band_and_exact("low_damping_b0.2", np.array([1e-3]))
+    w = _near("low_damping_b0.2", 0.5, band.omega_b)
+    exact = sw.moduli(w)
+    vals, ok = band.moduli(w)
+    assert not _wrong_signs(vals, ok, exact).any()
+    init = tf._LowBand.__init__
+    monkeypatch.setattr(tf._LowBand, "__init__",
+                        lambda self, ev, XW, ZV, k, T0, B1, Rt, wb:
+                        init(self, ev, XW, ZV, k, T0, B1 / 10, Rt, wb))
+    loose = tf._LowBand.build(*sw.modal)
+    vals, ok = loose.moduli(w)
+    wrong = _wrong_signs(vals, ok, exact)
+    assert wrong.sum() > 10
+    assert np.max(np.min(np.abs(exact[wrong] - 1.0), axis=1)) > 1e-6
+
+
+def test_low_band_near_miss_radii_tenfold_smaller(monkeypatch):
+    # the scaled discs' radii (_scaled_discs) tenfold smaller: near the quasi-static crossing of the
+    # low-damping trunk (1.7e-3 rad/s) the certificate then claims |μ| > 1 where the exact modulus
+    # is below 1 — by 3e-11…3e-10, which the double-precision reference resolves: at three of
+    # these points mpmath's eigenvalues of the same modal K at 40 digits agree with it to 3e-13
+    # (slow test below); the real certificate takes none of them
+    import spine_ref.analysis.tdfind as tf
+    sw, band, _, _ = _band_and_exact("low_damping_b0.2", np.array([1e-3]))
+    w = _near("low_damping_b0.2", 1e-4, 1e-2)
+    exact = sw.moduli(w)
+    vals, ok = band.moduli(w)
+    assert ok.sum() > 200 and not _wrong_signs(vals, ok, exact).any()
+    real = tf._scaled_discs
+    monkeypatch.setattr(tf, "_scaled_discs", lambda *a: tuple(x / 10 for x in real(*a)))
+    vals, ok = band.moduli(w)
+    wrong = _wrong_signs(vals, ok, exact)
+    assert wrong.sum() >= 5
+    assert np.sum(np.min(np.abs(exact[wrong] - 1.0), axis=1) > 2e-11) >= 5
+
+
+@pytest.mark.slow   # mpmath's 18×18 eigenvalues at 40 digits: ~5 s per point
+def test_low_band_near_miss_reference_confirmed_by_mpmath(monkeypatch):
+    import mpmath as mp
+    import spine_ref.analysis.tdfind as tf
+    sw, band, _, _ = _band_and_exact("low_damping_b0.2", np.array([1e-3]))
+    w = _near("low_damping_b0.2", 1e-4, 1e-2)
+    exact = sw.moduli(w)
+    real = tf._scaled_discs
+    monkeypatch.setattr(tf, "_scaled_discs", lambda *a: tuple(x / 10 for x in real(*a)))
+    vals, ok = band.moduli(w)
+    wrong = np.flatnonzero(_wrong_signs(vals, ok, exact))
+    ev, W, Z = sw.modal
+    mp.mp.dps = 40
+    for i in wrong[np.argsort(-np.min(np.abs(exact[wrong] - 1.0), axis=1))][:3]:
+        K = sum((mp.matrix(W[:, n].tolist()) * mp.matrix([Z[n].tolist()]))
+                / (1j * mp.mpf(w[i]) - mp.mpc(ev[n])) for n in range(ev.size))
+        mods = sorted((abs(x) for x in mp.eig(K, left=False, right=False)), reverse=True)
+        g = np.array([float(m - 1) for m in mods])
+        np.testing.assert_array_equal(np.sign(g), np.sign(exact[i] - 1.0))
+        assert np.any(np.sign(g) != np.sign(vals[i] - 1.0))
+
+
+def test_modal_norm_bound_is_an_upper_bound():
+    # β(ω) = Σ_n ‖w_n‖‖z_n‖/|jω − e_n| ≥ ‖K(ω)‖₂ ≥ max|μ| at every point of the trunk's grid
+    # (1e-9 relative: the modal K against the solve-based one, cond(P)·eps ≈ 2e3·eps, times the
+    # eigenvalue's condition ≤ 1e4), and the pre-screen skips with it (β < 0.95). β is a proven
+    # inequality (the triangle inequality on the rank-one terms), not a tolerance: it exceeds
+    # max|μ| by 10²–10⁵ where it skips, so no tenfold error of it is observable here; the decision
+    # it feeds is the existing comparison with 1 − near_tol (the tests of the norm-bound skip).
+    from spine_ref.analysis.tdfind import _Sweep, frequency_grid
+    Ji, Jd = trunk_pair("low_damping_b0.2")
+    sw = _Sweep(Ji, Jd, "reduced", 36 * EPS, prescreen=True)
+    w = frequency_grid(1.01 * tdfmax(Ji, Jd), 400)
+    beta = sw.norm_bound(w)
+    top = sw.moduli(w)[:, 0]
+    assert np.all(top <= beta * (1 + 1e-9))
+    assert np.any(beta < 0.95)

@@ -96,7 +96,8 @@ def frequency_grid(omega_max: float, n_grid: int, decades: float = 16.0) -> np.n
 class _Sweep:
     """The reduced (r×r) or generalised eigenproblem at given frequencies."""
 
-    def __init__(self, Ji: np.ndarray, Jd: np.ndarray, method: str, rank_rtol: float):
+    def __init__(self, Ji: np.ndarray, Jd: np.ndarray, method: str, rank_rtol: float,
+                 prescreen: bool = False):
         self.Ji, self.Jd, self.method = Ji, Jd, method
         self.n = Ji.shape[0]
         U, S, Vh = np.linalg.svd(Jd)
@@ -116,6 +117,10 @@ class _Sweep:
             if np.linalg.cond(P) <= 1e6:
                 Pinv = np.linalg.inv(P)
                 self.modal = (ev, self.R @ P, Pinv @ self.L)
+        # the modal pre-screen of the certified sweep (tdfind(prescreen=True)): a norm bound
+        # without forming K, and the low-frequency band certificate (_LowBand)
+        self.prescreen = bool(prescreen) and self.modal is not None
+        self._band: _LowBand | None | bool = False          # built on first use
 
     def mu(self, omegas: np.ndarray) -> np.ndarray:
         """Non-zero eigenvalues μ = 1/λ at each frequency, shape (len(omegas), r)."""
@@ -143,6 +148,61 @@ class _Sweep:
         return _descending(np.abs(self.mu(omegas)))
 
     def moduli_sweep(self, omegas, skip_below: float | None = None, certify: bool = False):
+        """As :meth:`_moduli_sweep` (below); with the pre-screen (``prescreen`` and ``certify``)
+        two certificates first take the points they can, at O(n) or O(n·r) per point instead of
+        forming K (O(n·r²)) and its eigen-decomposition:
+
+        * with ``skip_below``: where β(ω) = Σ_n ‖w_n‖₂‖z_n‖₂/|jω − e_n| ≥ ‖W·diag(1/(jω − e))·Z‖₂
+          = ‖K(ω)‖₂ ≥ max|μ| (the modal K as a sum of rank-one terms w_n z_n/(jω − e_n); the
+          triangle inequality) is below it, the point is skipped as by the norm bound of
+          :meth:`_moduli_sweep`, every modulus returned as β(ω);
+        * at ω ≤ ``_LowBand.omega_b``: the low-band certificate (:class:`_LowBand`), bounds with
+          the exact sign of every |μ|_(k) − 1, as :func:`certified_moduli` returns.
+
+        The other points go through :meth:`_moduli_sweep` as before (one batch)."""
+        omegas = np.asarray(omegas, dtype=float)
+        if not (certify and self.prescreen) or omegas.size == 0:
+            return self._moduli_sweep(omegas, skip_below, certify)
+        m = omegas.size
+        out = np.empty((m, self.r))
+        done = np.zeros(m, bool)
+        skipped = np.zeros(m, bool)
+        if skip_below is not None:
+            beta = self.norm_bound(omegas)
+            skipped = beta < skip_below
+            out[skipped] = beta[skipped, None]
+            done |= skipped
+        band = self.low_band()
+        if band is not None:
+            low = np.flatnonzero(~done & (omegas <= band.omega_b))
+            if low.size:
+                vals, ok = band.moduli(omegas[low])
+                out[low[ok]] = vals[ok]
+                done[low[ok]] = True
+        rest = np.flatnonzero(~done)
+        if rest.size:
+            res = self._moduli_sweep(omegas[rest], skip_below, certify)
+            if skip_below is None:
+                out[rest] = res
+            else:
+                out[rest], skipped[rest] = res
+        return out if skip_below is None else (out, skipped)
+
+    def norm_bound(self, omegas) -> np.ndarray:
+        """β(ω) = Σ_n ‖w_n‖₂‖z_n‖₂/|jω − e_n| ≥ ‖K(ω)‖₂ (modal form), shape (m,)."""
+        ev, W, Z = self.modal
+        c = np.linalg.norm(W, axis=0) * np.linalg.norm(Z, axis=1)
+        with np.errstate(divide="ignore"):
+            return (1.0 / np.abs(1j * np.asarray(omegas, float)[:, None] - ev[None, :])) @ c
+
+    def low_band(self) -> "_LowBand | None":
+        """The low-frequency band certificate of this sweep (built once; None if it does not
+        apply: no modal form, Ji singular, or K(0) not diagonalisable in double precision)."""
+        if self._band is False:
+            self._band = _LowBand.build(*self.modal) if self.modal is not None else None
+        return self._band
+
+    def _moduli_sweep(self, omegas, skip_below: float | None = None, certify: bool = False):
         """As :meth:`moduli`, through the modal form when available (grid bracketing only).
 
         ``skip_below``: where a cheap upper bound on the spectral radius of K(ω),
@@ -343,6 +403,146 @@ def _isolated_eigenvalue(T, k, rho, n_iter: int = 3):
     return mu, good
 
 
+#: the low-band certificate (:class:`_LowBand`) covers 0 < ω ≤ LOW_BAND_FRACTION·min_n |e_n|
+#: (e_n: the eigenvalues of Ji). Not a tolerance: the certificate is valid for any band whose
+#: closure keeps a positive distance from every e_n; the fraction only decides where it is
+#: tried (a point it cannot certify goes to the sweep as before). At 1/2 every distance is at
+#: least |e_n|/2, so ω/(|e_n|·dist_n) ≤ 1/dist_n, which the round-off bound uses.
+LOW_BAND_FRACTION = 0.5
+
+#: multiple of eps in the entrywise round-off bound of :class:`_LowBand` (per unit of
+#: Σ_n (|X||W|)_in (|Z||V|)_nj / dist_n): 4·(n + 2r + 4) — sums of n complex products
+#: (γ_{n+2}, a factor 4 for complex arithmetic) of entries of X·W and Z·V, themselves sums of r
+#: products (γ_r each) — see the class docstring.
+LOW_BAND_ROUND_OFF = 4
+
+
+def _scaled_discs(dk, a, dj, b, base):
+    """Radii of the Gershgorin discs of G·T·G⁻¹, G = diag(1, …, γ at k, …, 1) (:class:`_LowBand`):
+    disc k's γ·a, the others' base_j + b_j/γ, with γ = √(γ_lo·γ_hi), the geometric mean of
+    the smallest γ that keeps every disc j clear of the circle (max_j b_j/d_j, d_j its room
+    without the column-k part) and the largest that keeps disc k clear (d_k/a): when
+    γ_lo < γ_hi both hold with the same relative slack. Shapes: dk, a (m,); dj, b, base (m, r−1).
+    Non-finite radii where no γ exists (d ≤ 0)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        g_lo = np.max(b / dj, axis=1)
+        g_hi = dk / a
+        gam = np.where((g_lo > 0) & (g_hi > 0) & np.isfinite(g_hi), np.sqrt(g_lo * g_hi), np.nan)
+        return gam * a, base + b / gam[:, None]
+
+
+class _LowBand:
+    """A certificate for the sign of every |μ|_(k)(ω) − 1 on a whole low-frequency band, at
+    O(n·r) per frequency, without forming K(ω) — for the one eigenvalue of K near the unit
+    circle over many decades (the trunk's quasi-static mode: |μ| = 1 + 2.3e−7 from 1e−10 to
+    1e−3 rad/s, its crossing at 1.3e−3 rad/s), where the plain Gershgorin discs of
+    :func:`certified_moduli` meet the circle and each point costs a fixed-point iteration.
+
+    K(ω) = W·diag(d(ω))·Z, d_n = 1/(jω − e_n) (the modal form). Let K(0) = V·diag(μ0)·V⁻¹,
+    X ≈ V⁻¹ (computed), and T(ω) = X·K(ω)·V = Σ_n (X w_n)(z_n V)·d_n(ω): nearly diagonal at
+    low ω. k is the index of the μ0 nearest the unit circle. At a frequency ω ≤ ω_b:
+
+    * row k and column k of T(ω) are computed exactly (O(n·r));
+    * every other entry is bounded on the whole band by |T_ji(ω) − T_ji(0)| ≤ ω·B1_ji,
+      B1 = |XW|·diag(1/(|e_n|·dist_n))·|ZV|, since d_n(ω) + 1/e_n = jω/(e_n(jω − e_n)) and
+      |jω − e_n| ≥ dist_n, the distance of e_n from the segment j·[0, ω_b];
+    * Gershgorin's discs of the diagonal similarity G·T·G⁻¹, G = diag(1, …, γ (at k), …, 1):
+      disc k has centre T_kk and radius γ·Σ_{j≠k}|T_kj|; disc j ≠ k has centre T_jj and radius
+      Σ_{i≠j,k}|T_ji| + |T_jk|/γ. With γ between γ_lo = max_j b_j/d_j and γ_hi = d_k/a (d: each
+      disc's room to the circle without the scaled part, a and b the scaled parts) no disc meets
+      the circle; then every connected component of the discs lies wholly inside or outside it,
+      so the number of eigenvalues outside is the number of discs outside and the sorted values
+      returned — each disc's point nearest the circle — have exactly the signs of the sorted
+      |μ| − 1 (as in :func:`certified_moduli`). The scaling is what makes the band wide: the
+      off-diagonal entries grow like ω, the radius of disc k like γ·ω ∝ ω², while the room is
+      ||μ0_k| − 1| (the first-order move jω·(XK′(0)V)_kk of a real μ0 keeps its modulus).
+
+    Round-off. The matrix whose eigenvalues are certified is the modal K(ω) — the object of the
+    modal sweep. X·K·X⁻¹ = T·(I + F)⁻¹ with F = X·V − I, so each entry of the similar matrix is
+    within E_F = ‖T‖_F·f/(1 − f) of T's (f = ‖fl(XV) − I‖_F + r·eps·‖X‖_F‖V‖_F, bounding the
+    exact ‖F‖_F); and each computed entry of T (a sum of n complex products of the computed
+    X·W and Z·V, each a sum of r products) is within LOW_BAND_ROUND_OFF·(n + 2r + 4)·eps·
+    Σ_n (|X||W|)_in (|Z||V|)_nj/dist_n of the exact one (|d_n| ≤ 1/dist_n on the band). Every
+    entry bound gets three times that (the computed row/column k, T(0), and B1 from the computed
+    |XW|, |ZV|) plus E_F, with ‖T(ω)‖_F ≤ ‖T(0)‖_F + ω_b‖B1‖_F."""
+
+    def __init__(self, ev, XW, ZV, k, T0, B1, Rt, omega_b):
+        self.ev, self.XW, self.ZV, self.k = ev, XW, ZV, k
+        self.omega_b = omega_b
+        r = T0.shape[0]
+        others = np.arange(r) != k
+        self.others = others
+        self.c0 = np.abs(np.diagonal(T0))                               # centres' moduli
+        A0 = np.abs(T0) + Rt
+        mask = np.ones((r, r), bool)
+        mask[np.arange(r), np.arange(r)] = False
+        mask[:, k] = False                                              # column k: per point
+        # disc j ≠ k without its column-k entry: p_j + ω·q_j (centre shift + radius)
+        self.p = np.diagonal(Rt) + np.where(mask, A0, 0.0).sum(axis=1)
+        self.q = np.diagonal(B1) + np.where(mask, B1, 0.0).sum(axis=1)
+        self.Rt_row = np.where(others, Rt[k], 0.0).sum()               # Σ_{j≠k} Rt_kj
+        self.Rt_kk = Rt[k, k]
+        self.Rt_col = Rt[:, k]
+
+    @classmethod
+    def build(cls, ev, W, Z) -> "_LowBand | None":
+        n, r = ev.size, W.shape[0]
+        if r < 2 or not np.all(np.abs(ev) > 0):
+            return None
+        omega_b = LOW_BAND_FRACTION * float(np.min(np.abs(ev)))
+        dist = np.abs(ev - 1j * np.clip(ev.imag, 0.0, omega_b))
+        if not np.all(dist > 0):
+            return None
+        K0 = (W * (-1.0 / ev)[None, :]) @ Z
+        try:
+            mu0, V = np.linalg.eig(K0)
+            V = V / np.linalg.norm(V, axis=0)
+            X = np.linalg.inv(V)
+        except np.linalg.LinAlgError:
+            return None
+        eps = np.finfo(float).eps
+        nx, nv = np.linalg.norm(X), np.linalg.norm(V)
+        f = np.linalg.norm(X @ V - np.eye(r)) + r * eps * nx * nv
+        if not (np.isfinite(f) and f < 0.5):
+            return None
+        XW, ZV = X @ W, Z @ V
+        T0 = (XW * (-1.0 / ev)[None, :]) @ ZV
+        B1 = (np.abs(XW) / (np.abs(ev) * dist)[None, :]) @ np.abs(ZV)
+        G = ((np.abs(X) @ np.abs(W)) / dist[None, :]) @ (np.abs(Z) @ np.abs(V))
+        R = LOW_BAND_ROUND_OFF * (n + 2 * r + 4) * eps * G
+        EF = (np.linalg.norm(T0) + omega_b * np.linalg.norm(B1) + 3 * np.linalg.norm(R)) \
+            * f / (1.0 - f)
+        Rt = 3.0 * R + EF
+        if not np.all(np.isfinite(Rt)):
+            return None
+        k = int(np.argmin(np.abs(np.abs(mu0) - 1.0)))
+        return cls(ev, XW, ZV, k, T0, B1, Rt, omega_b)
+
+    def moduli(self, omegas) -> tuple[np.ndarray, np.ndarray]:
+        """(values (m, r), ok (m,)): where ok, the sorted (descending) values have exactly the
+        signs of the sorted |μ|(ω) − 1 (each disc's point nearest the unit circle)."""
+        w = np.asarray(omegas, float)
+        k, others = self.k, self.others
+        d = 1.0 / (1j * w[:, None] - self.ev[None, :])                  # (m, n)
+        row = (d * self.XW[k][None, :]) @ self.ZV                       # (m, r): T_k·
+        col = (d * self.ZV[:, k][None, :]) @ self.XW.T                  # (m, r): T_·k
+        tkk = np.abs(row[:, k])
+        a = np.abs(row[:, others]).sum(axis=1) + self.Rt_row            # disc k, unscaled
+        dk = np.abs(tkk - 1.0) - self.Rt_kk                             # disc k's room
+        base = self.p[others][None, :] + w[:, None] * self.q[others][None, :]
+        c0 = self.c0[others]
+        dj = np.abs(c0 - 1.0)[None, :] - base                           # discs j's room
+        b = np.abs(col[:, others]) + self.Rt_col[others][None, :]      # their column-k part
+        rad_k, rad_j = _scaled_discs(dk, a, dj, b, base)
+        ok = ((dk > 0) & np.all(dj > 0, axis=1) & np.isfinite(rad_k)
+              & (rad_k < dk) & np.all(rad_j < np.abs(c0 - 1.0)[None, :], axis=1))
+        vals = np.empty((w.size, self.c0.size))
+        vals[:, k] = np.where(tkk > 1.0, tkk - self.Rt_kk - rad_k, tkk + self.Rt_kk + rad_k)
+        vals[:, others] = _nearest_circle_point(c0[None, :], rad_j)
+        vals[~ok] = np.nan
+        return _descending(vals), ok
+
+
 def unit_circle_moduli(Ji, Jd, omegas, method: str = "reduced",
                        rank_rtol: float | None = None) -> np.ndarray:
     """Sorted |μ| = 1/|λ| of Chen's eigenproblem at the given frequencies, shape (m, r).
@@ -380,7 +580,7 @@ def _crossing_direction(Ji, Jd, omega, tau) -> complex:
 def tdfind(Ji, Jd, omega_max: float, n_grid: int = 4000, *, method: str = "reduced",
            rank_rtol: float | None = None, near_tol: float = 0.05, n_sub: int = 16,
            zero_tol: float | None = None, near_slope_factor: float | None = 4.0,
-           certify: bool = True) -> list[Crossing]:
+           certify: bool = True, prescreen: bool = True) -> list[Crossing]:
     """All imaginary-axis crossings with 0 < ω ≤ ω_max, sorted by τ.
 
     Port of ``tdfind.m`` (docs/model.md §9, Chen's method).
@@ -413,6 +613,13 @@ def tdfind(Ji, Jd, omega_max: float, n_grid: int = 4000, *, method: str = "reduc
         eigenvalue is not computed, as with the norm-bound skip). False: ``eigvals`` at every
         swept point (the port as verified before; tests compare the two). Used by
         ``method="reduced"`` only; the generalized method keeps its own eigenproblem.
+    prescreen : with ``certify``, two cheaper certificates take the points they can before the
+        certified sweep (:meth:`_Sweep.moduli_sweep`): the modal norm bound β(ω) skips points
+        without forming K, and the low-band certificate (:class:`_LowBand`) gives the exact
+        signs over the low decades where one modulus lies a hair off 1. Same grid, same exact
+        signs at every grid point (so the same coarse brackets), same brentq refinement on the
+        exact K: the same crossings (tests/test_delay_margin.py compare with ``prescreen=False``
+        and with ``certify=False``). False: the certified sweep of issue 10 alone.
     zero_tol : Ji + Jd counts as singular (a root at s = 0 for every τ, the ω → 0 limit λ = 1)
         if σ_min(Ji + Jd) ≤ zero_tol·max(1, ‖Ji + Jd‖₂); default 100·n·eps. Such a case is
         returned as a Crossing with omega = 0, tau = 0.
@@ -437,7 +644,7 @@ def tdfind(Ji, Jd, omega_max: float, n_grid: int = 4000, *, method: str = "reduc
     if zero is not None:
         crossings.append(zero)
 
-    sweep = _Sweep(Ji, Jd, method, rank_rtol)
+    sweep = _Sweep(Ji, Jd, method, rank_rtol, prescreen=prescreen and certify)
     grid = frequency_grid(float(omega_max), int(n_grid))
     if sweep.r == 0 or grid.size < 2:
         return sorted(crossings, key=lambda c: c.tau)

@@ -64,7 +64,7 @@ class DelayMarginResult:
 
 def tdinvest(Ji, Jd, tau_min_reflex: float = TAU_MIN_REFLEX, *, n_grid: int = 4000,
              method: str = "reduced", hurwitz_margin: float = 0.0,
-             certify: bool = True) -> DelayMarginResult:
+             certify: bool = True, prescreen: bool = True) -> DelayMarginResult:
     """Delay margin of ``ẋ = Ji·x(t) + Jd·x(t − τ)`` — port of ``tdinvest.m`` (docs/model.md §9).
 
     Parameters
@@ -76,6 +76,8 @@ def tdinvest(Ji, Jd, tau_min_reflex: float = TAU_MIN_REFLEX, *, n_grid: int = 40
         s; τm below it sets ``below_reflex_limit`` (docs/model.md §9: 0.06 s).
     n_grid, method, certify : passed to :func:`spine_ref.analysis.tdfind.tdfind` (certify: the
         Gershgorin-certified sweep, default; False computes eigenvalues at every swept point).
+    prescreen : passed to :func:`spine_ref.analysis.tdfind.tdfind` (with certify: the modal norm
+        bound and the low-band certificate before the certified sweep; False: without them).
     hurwitz_margin : τ = 0 counts as stable iff max Re eig(Ji + Jd) < −hurwitz_margin (1/s).
 
     Returns
@@ -94,7 +96,7 @@ def tdinvest(Ji, Jd, tau_min_reflex: float = TAU_MIN_REFLEX, *, n_grid: int = 40
     wmax = tdfmax(Ji, Jd)
     # 1 % above the bound so a crossing exactly at the bound is bracketed
     crossings = tuple(c for c in tdfind(Ji, Jd, 1.01 * wmax, n_grid=n_grid, method=method,
-                                             certify=certify)
+                                             certify=certify, prescreen=prescreen)
                       if c.omega > 0)
     if not crossings:
         return DelayMarginResult(
