@@ -62,12 +62,15 @@ def trunk():
     return model, opt, Ji, Jd
 
 
-@pytest.mark.parametrize("certify", [True, False], ids=["certified", "eigvals"])
-def test_bench_tdinvest_trunk(benchmark, trunk, certify):
+@pytest.mark.parametrize("certify,prescreen", [(True, True), (True, False), (False, False)],
+                         ids=["prescreened", "certified", "eigvals"])
+def test_bench_tdinvest_trunk(benchmark, trunk, certify, prescreen):
     """Delay margin of the trunk's (Ji, Jd) (‖Ji‖ ≈ 2e6, quasi-static crossing at 1.5e-3 rad/s):
-    the Gershgorin-certified sweep (default) and eigenvalues at every swept point."""
+    the modal pre-screen before the Gershgorin-certified sweep (default, issue 28), the certified
+    sweep alone (issue 10) and eigenvalues at every swept point — side by side in one run."""
     _, _, Ji, Jd = trunk
-    res = benchmark(tdinvest, Ji, Jd, certify=certify)
+    benchmark.group = "tdinvest trunk"
+    res = benchmark(tdinvest, Ji, Jd, certify=certify, prescreen=prescreen)
     # What is unique is τm *of this machine's (Ji, Jd)*, not a number: the optimum α is not
     # unique (the margin constraint is active, the power flat along it), so τm moved from
     # 0.2652283 s (docs/delay_analysis.md) to 0.26522868 s with numpy 2.4/scipy 1.17 (issue 29,

@@ -128,3 +128,14 @@ def test_bench_scenario_today_no_spread(benchmark, baseline):
     res = benchmark.pedantic(run_scenario, args=(sc,), rounds=3, iterations=1, warmup_rounds=1)
     _same_result(res, baseline.first_result)
     assert res.optimum_spread is None
+
+
+@pytest.mark.benchmark(group="scenario without simulation: today vs baseline")
+def test_bench_scenario_today_no_spread_sqp(benchmark, baseline):
+    # the same work with the project's own SQP on DAQP (`--solver sqp`, issue 28) instead of
+    # SLSQP: the same verified optimal set as the baseline's (membership both ways, τm within
+    # the spread)
+    sc = Scenario(simulate=False, spread=False, solver="sqp")
+    res = benchmark.pedantic(run_scenario, args=(sc,), rounds=3, iterations=1, warmup_rounds=1)
+    _same_result(res, baseline.first_result)
+    assert res.optimization.method == "SQP"

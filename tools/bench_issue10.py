@@ -2,7 +2,8 @@
 ``<!-- generated:issue10:start/end -->``) from ONE pytest-benchmark run, side by side:
 
 * f(x) for one state — numpy (spineacc), the numba kernel (fast_rhs), Pinocchio crba + rnea;
-* the delay margin of the thesis trunk — Gershgorin-certified sweep vs eigenvalues everywhere;
+* the delay margin of the thesis trunk — the modal pre-screen + Gershgorin-certified sweep, the
+  certified sweep alone, eigenvalues everywhere;
 * one scenario without simulation — today vs the baseline commit (tests/test_bench_scenario_speed.py
   extracts it with git archive), and today in the sweep configuration (spread off).
 
@@ -61,7 +62,8 @@ def table(st: dict, before: str, after: str, data: dict) -> str:
         return f"{v * 1e6:.1f} µs" if v < 1e-3 else (f"{v * 1e3:.1f} ms" if v < 1 else f"{v:.2f} s")
 
     pin, fnp, fnb = ("test_pinocchio_crba_rnea_single", "test_f_single", "test_f_single_numba")
-    tdc, tde = "test_bench_tdinvest_trunk[certified]", "test_bench_tdinvest_trunk[eigvals]"
+    tdp, tdc, tde = ("test_bench_tdinvest_trunk[prescreened]", "test_bench_tdinvest_trunk[certified]",
+                     "test_bench_tdinvest_trunk[eigvals]")
     base, today, nosp = ("test_bench_scenario_baseline", "test_bench_scenario_today",
                          "test_bench_scenario_today_no_spread")
     rows = [
@@ -70,7 +72,9 @@ def table(st: dict, before: str, after: str, data: dict) -> str:
         ("f(x), one state, numpy (spineacc, the reference)", fnp,
          f"{mi[fnp] / mi[pin]:.0f}× Pinocchio", "", ""),
         ("Pinocchio crba + rnea, one state", pin, "1", "", ""),
-        ("delay margin of the thesis trunk, certified sweep (default)", tdc,
+        ("delay margin of the thesis trunk, modal pre-screen + certified sweep (default, issue 28)",
+         tdp, f"{mi[tde] / mi[tdp]:.2f}× faster than eigvals everywhere", "", ""),
+        ("delay margin of the thesis trunk, certified sweep alone (issue 10)", tdc,
          f"{mi[tde] / mi[tdc]:.2f}× faster than eigvals everywhere", "", ""),
         ("delay margin of the thesis trunk, eigvals at every swept point", tde, "1", "", ""),
         ("one scenario without simulation, today with spread off — the baseline's work "

@@ -32,6 +32,7 @@ DOC = ROOT / "docs" / "performance.md"
 START, END = "<!-- generated:issue20:start -->", "<!-- generated:issue20:end -->"
 TARGETS = ["tests/test_bench_scenario_speed.py::test_bench_scenario_baseline",
            "tests/test_bench_scenario_speed.py::test_bench_scenario_today_no_spread",
+           "tests/test_bench_scenario_speed.py::test_bench_scenario_today_no_spread_sqp",
            "tests/test_bench_issue20.py"]
 #: the issue's figure for today's reproduce --readings thesis, cold cache (CPU s, 2 workers)
 BEFORE_REPRODUCE_CPU_S = 469.0
@@ -62,19 +63,21 @@ def reproduce_cold() -> dict:
             "summary": doc["summary"], "before": before, "after": after}
 
 
-def breakdown(rounds: int = 5) -> dict:
-    """Where one scenario's time goes (today, spread off, the benchmark's scenario): the minimum
-    over ``rounds`` runs of run_scenario's own timings (Jacobian pieces, optimisation with phase
-    one, delay margin, total) and of the time inside SLSQP's core, ``_slsqplib.slsqp`` (the
-    compiled LSQ subproblem of every iteration and line-search step), measured by a timing
-    wrapper around it (177 calls: a few µs of overhead in all)."""
+def breakdown(rounds: int = 5, solver: str = "slsqp") -> dict:
+    """Where one scenario's time goes (today, spread off, the benchmark's scenario, with
+    ``solver``): the minimum over ``rounds`` runs of run_scenario's own timings (Jacobian pieces,
+    optimisation with phase one, delay margin, total), of phase one alone (a timing wrapper
+    around run_scenario's ``phase_one``), and of the time inside the compiled QP cores: SLSQP's
+    ``_slsqplib.slsqp`` (the LSQ subproblem of every iteration and line-search step; phase one
+    and, with solver "slsqp", the 5 starts) by a timing wrapper, and with solver "sqp" DAQP's own
+    time per start (``StartResult.qp_time_s``, measured by sqp.py around ``daqp.solve``)."""
     import scipy.optimize._slsqp_py as sp
 
+    import spine_ref.pipeline.spine_main as sm
     from spine_ref.pipeline.scenario import Scenario
-    from spine_ref.pipeline.spine_main import run_scenario
-    sc = Scenario(simulate=False, spread=False)
-    core = sp.slsqp
-    acc = {"t": 0.0, "n": 0}
+    sc = Scenario(simulate=False, spread=False, solver=solver)
+    core, p1 = sp.slsqp, sm.phase_one
+    acc = {"t": 0.0, "n": 0, "p1": 0.0, "p1_slsqp": 0.0}
 
     def timed(*a, **k):
         t0 = time.perf_counter()
@@ -83,23 +86,55 @@ def breakdown(rounds: int = 5) -> dict:
         finally:
             acc["t"] += time.perf_counter() - t0
             acc["n"] += 1
-    run_scenario(sc)
+
+    def timed_p1(*a, **k):
+        t0, s0 = time.perf_counter(), acc["t"]
+        try:
+            return p1(*a, **k)
+        finally:
+            acc["p1"] += time.perf_counter() - t0
+            acc["p1_slsqp"] += acc["t"] - s0
+    sm.run_scenario(sc)
     best: dict = {}
-    sp.slsqp = timed
+    sp.slsqp, sm.phase_one = timed, timed_p1
     try:
         for _ in range(rounds):
-            acc.update(t=0.0, n=0)
-            res = run_scenario(sc)
+            acc.update(t=0.0, n=0, p1=0.0, p1_slsqp=0.0)
+            res = sm.run_scenario(sc)
             tm = res.timings
+            starts = res.optimization.starts
+            qp = sum(s.qp_time_s for s in starts) if solver == "sqp" else acc["t"] - acc["p1_slsqp"]
             part = {"total": tm["total"], "jacobian_pieces": tm["jacobian pieces"],
                     "optimisation": tm["optimisation"], "delay_margin": tm["delay margin"],
+                    "phase_one": acc["p1"], "phase_one_slsqp": acc["p1_slsqp"],
+                    "starts": tm["optimisation"] - acc["p1"], "starts_qp": qp,
                     "slsqp_core": acc["t"], "slsqp_calls": acc["n"],
-                    "iterations": sum(s.iterations for s in res.optimization.starts)}
+                    "iterations": sum(s.iterations for s in starts)}
             for k, v in part.items():
                 best[k] = min(best.get(k, v), v)
     finally:
-        sp.slsqp = core
+        sp.slsqp, sm.phase_one = core, p1
     return best
+
+
+def parts_line(parts: dict, solver: str, b5: float) -> str:
+    """One sentence of the measured breakdown of one solver's scenario."""
+    qp_name = ("SLSQP's own core (`_slsqplib.slsqp`)" if solver == "slsqp"
+               else "DAQP's own time (the QP subproblems)")
+    other = parts["total"] - parts["jacobian_pieces"] - parts["optimisation"] \
+        - parts["delay_margin"]
+    return (f"`--solver {solver}`: total {fmt(parts['total'])}; Jacobian pieces "
+            f"{fmt(parts['jacobian_pieces'])}; phase one {fmt(parts['phase_one'])} (of which "
+            f"SLSQP's core {fmt(parts['phase_one_slsqp'])}); the 5 starts "
+            f"{fmt(parts['starts'])} ({parts['iterations']} iterations), of which {qp_name} "
+            f"{fmt(parts['starts_qp'])} — {parts['starts_qp'] / parts['starts']:.0%} of the "
+            f"starts, the rest the objective and the spectral constraint's evaluations "
+            f"(eigen-decompositions of J(α) and their sensitivities) and the solver's own Python; "
+            f"delay margin (`tdinvest`) {fmt(parts['delay_margin'])}; the rest of run_scenario "
+            f"(model, joint loads, result) {fmt(other)}. Against the 5× budget of "
+            f"{fmt(b5)}: the starts {parts['starts'] / b5:.2f} of it, their QP solver "
+            f"{parts['starts_qp'] / b5:.2f}, phase one {parts['phase_one'] / b5:.2f}, the delay "
+            f"margin {parts['delay_margin'] / b5:.2f}.")
 
 
 def table(st, before, after, data, rep, parts=None) -> str:
@@ -107,6 +142,7 @@ def table(st, before, after, data, rep, parts=None) -> str:
     me = {k: v["median"] for k, v in st.items()}
     ro = {k: v["rounds"] for k, v in st.items()}
     base, today = "test_bench_scenario_baseline", "test_bench_scenario_today_no_spread"
+    sqp = "test_bench_scenario_today_no_spread_sqp"
     feas, inf, qc = ("test_bench_feasible_scenario", "test_bench_infeasible_scenario",
                      "test_bench_qcrit_table_5_2_normal")
     r1 = mi[base] / mi[today]
@@ -115,6 +151,9 @@ def table(st, before, after, data, rep, parts=None) -> str:
         ("one scenario without simulation, today (spread off: the baseline's work — Jacobians, "
          "5-start optimisation, delay margin)", today, f"{r1:.2f}× faster than the baseline",
          "≥ 5× faster", "yes" if r1 >= 5 else "**no**"),
+        ("the same with `--solver sqp` (the project's SQP on DAQP, issue 28)", sqp,
+         f"{mi[base] / mi[sqp]:.2f}× faster than the baseline", "≥ 5× faster",
+         "yes" if mi[base] / mi[sqp] >= 5 else "**no**"),
         ("the same, baseline commit 6510a41", base, "1", "", ""),
         ("a feasible scenario (thesis, spread off)", feas, "1", "", ""),
         ("an infeasible scenario (discs off, q = 5: no stable equilibrium)", inf,
@@ -146,17 +185,12 @@ def table(st, before, after, data, rep, parts=None) -> str:
                   f"{'met' if ok else '**not met**'}); load {w['load']}."]
     if parts:
         b5 = mi[base] / 5
-        lines += ["", f"Where today's scenario spends its time (run_scenario's own timings and a "
-                  f"timing wrapper around SLSQP's core; minimum of 5 runs, same process after the "
-                  f"benchmarks): total {fmt(parts['total'])}; Jacobian pieces "
-                  f"{fmt(parts['jacobian_pieces'])}; optimisation (phase one + 5 starts) "
-                  f"{fmt(parts['optimisation'])}, of which SLSQP's own core (`_slsqplib.slsqp`: "
-                  f"{parts['slsqp_calls']} calls, {parts['iterations']} iterations over the 5 "
-                  f"starts) {fmt(parts['slsqp_core'])}; delay margin (`tdinvest`) "
-                  f"{fmt(parts['delay_margin'])}. A 5× speed-up needs the whole scenario in "
-                  f"{fmt(b5)} (the baseline's min / 5): SLSQP's core alone is "
-                  f"{parts['slsqp_core'] / b5:.2f} of that budget and the delay margin "
-                  f"{parts['delay_margin'] / b5:.2f}."]
+        lines += ["", "Where today's scenario spends its time (run_scenario's own timings, timing "
+                  "wrappers around phase one and SLSQP's core, DAQP's time as sqp.py measures it; "
+                  "minimum of 5 runs each, same process after the benchmarks). A 5× speed-up "
+                  f"needs the whole scenario in {fmt(b5)} (the baseline's min / 5)."]
+        for solver, pt in parts.items():
+            lines += ["", "* " + parts_line(pt, solver, b5)]
     if rep:
         ok = rep["cpu_s"] <= 90
         lines += ["", f"`spine-ref reproduce --readings thesis --no-cache` (2 workers), cold "
@@ -172,7 +206,7 @@ def table(st, before, after, data, rep, parts=None) -> str:
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     st, before, after, data = run_benchmarks(TARGETS)
-    parts = breakdown()
+    parts = {solver: breakdown(solver=solver) for solver in ("slsqp", "sqp")}
     rep = reproduce_cold() if "--reproduce" in argv else None
     text = table(st, before, after, data, rep, parts)
     print(text)
