@@ -18,6 +18,11 @@ Implementation (derivation in ``docs/delay_analysis.md``):
   frequency, infinite λ (β ≈ 0) dropped — the literal MATLAB-style form, slower; kept as a cross
   check.
 
+Where a certificate gives the sign of every |μ|_(k) − 1 at a swept point exactly, the point's
+eigenvalues are not computed (docs/delay_analysis.md, "Cheaper sweep points"): the norm bounds,
+the Gershgorin-certified sweep (:func:`certified_moduli`) and, first (``prescreen``, issue 28),
+the modal norm bound without K and the low-band certificate (:class:`_LowBand`).
+
 Crossings are detected as sign changes of g_k(ω) = |μ|_(k) − 1, where |μ|_(k) is the k-th
 largest modulus (a continuous function of ω, so no eigenvalue branch matching is needed), and
 each one is refined by ``scipy.optimize.brentq`` on that continuous function; cells where some
