@@ -108,13 +108,13 @@ def _same_result(new, old):
 
 @pytest.mark.benchmark(group="scenario without simulation: today vs baseline")
 def test_bench_scenario_baseline(benchmark, baseline):
-    res = benchmark.pedantic(baseline, rounds=3, iterations=1, warmup_rounds=0)
+    res = benchmark.pedantic(baseline, rounds=5, iterations=1, warmup_rounds=0)
     assert res.status == "ok"
 
 
 @pytest.mark.benchmark(group="scenario without simulation: today vs baseline")
 def test_bench_scenario_today(benchmark, baseline):
-    res = benchmark.pedantic(run_scenario, args=(SC,), rounds=3, iterations=1, warmup_rounds=1)
+    res = benchmark.pedantic(run_scenario, args=(SC,), rounds=5, iterations=1, warmup_rounds=1)
     _same_result(res, baseline.first_result)
 
 
@@ -125,7 +125,7 @@ def test_bench_scenario_today_no_spread(benchmark, baseline):
     # optimum_spread (issue 7) — so this is the like-for-like row; today's default (spread on)
     # does more work than the baseline. The best start's results are the same.
     sc = Scenario(simulate=False, spread=False)
-    res = benchmark.pedantic(run_scenario, args=(sc,), rounds=3, iterations=1, warmup_rounds=1)
+    res = benchmark.pedantic(run_scenario, args=(sc,), rounds=5, iterations=1, warmup_rounds=1)
     _same_result(res, baseline.first_result)
     assert res.optimum_spread is None
 
@@ -136,6 +136,6 @@ def test_bench_scenario_today_no_spread_sqp(benchmark, baseline):
     # SLSQP: the same verified optimal set as the baseline's (membership both ways, τm within
     # the spread)
     sc = Scenario(simulate=False, spread=False, solver="sqp")
-    res = benchmark.pedantic(run_scenario, args=(sc,), rounds=3, iterations=1, warmup_rounds=1)
+    res = benchmark.pedantic(run_scenario, args=(sc,), rounds=5, iterations=1, warmup_rounds=1)
     _same_result(res, baseline.first_result)
     assert res.optimization.method == "SQP"
