@@ -121,8 +121,8 @@ def parts_line(parts: dict, solver: str, b5: float) -> str:
     """One sentence of the measured breakdown of one solver's scenario."""
     qp_name = ("SLSQP's own core (`_slsqplib.slsqp`)" if solver == "slsqp"
                else "DAQP's own time (the QP subproblems)")
-    other = parts["total"] - parts["jacobian_pieces"] - parts["optimisation"] \
-        - parts["delay_margin"]
+    tot = parts["total"]
+    other = tot - parts["jacobian_pieces"] - parts["optimisation"] - parts["delay_margin"]
     return (f"`--solver {solver}`: total {fmt(parts['total'])}; Jacobian pieces "
             f"{fmt(parts['jacobian_pieces'])}; phase one {fmt(parts['phase_one'])} (of which "
             f"SLSQP's core {fmt(parts['phase_one_slsqp'])}); the 5 starts "
@@ -131,10 +131,11 @@ def parts_line(parts: dict, solver: str, b5: float) -> str:
             f"starts, the rest the objective and the spectral constraint's evaluations "
             f"(eigen-decompositions of J(α) and their sensitivities) and the solver's own Python; "
             f"delay margin (`tdinvest`) {fmt(parts['delay_margin'])}; the rest of run_scenario "
-            f"(model, joint loads, result) {fmt(other)}. Against the 5× budget of "
-            f"{fmt(b5)}: the starts {parts['starts'] / b5:.2f} of it, their QP solver "
-            f"{parts['starts_qp'] / b5:.2f}, phase one {parts['phase_one'] / b5:.2f}, the delay "
-            f"margin {parts['delay_margin'] / b5:.2f}.")
+            f"(model, joint loads, result) {fmt(other)}. Shares of the total: the starts "
+            f"{parts['starts'] / tot:.0%}, their QP solver {parts['starts_qp'] / tot:.0%}, phase "
+            f"one {parts['phase_one'] / tot:.0%}, the delay margin "
+            f"{parts['delay_margin'] / tot:.0%}, the Jacobian pieces "
+            f"{parts['jacobian_pieces'] / tot:.0%}.")
 
 
 def table(st, before, after, data, rep, parts=None) -> str:
@@ -147,17 +148,27 @@ def table(st, before, after, data, rep, parts=None) -> str:
                      "test_bench_qcrit_table_5_2_normal")
     r1 = mi[base] / mi[today]
     r2 = mi[inf] / mi[feas]
+    # the same work measured twice in the run (today's SLSQP row and the feasible row, both
+    # Scenario(simulate=False, spread=False)): their ratio is how far the load moved between
+    # rows, and every ratio of rows carries that factor
+    drift = max(mi[today], mi[feas]) / min(mi[today], mi[feas])
+
+    def met(ratio, goal, at_least):
+        verdict = "yes" if (ratio >= goal if at_least else ratio <= goal) else "**no**"
+        if drift > 1 and goal / drift <= ratio <= goal * drift:
+            verdict += " (within the run's load drift)"
+        return verdict
     rows = [
         ("one scenario without simulation, today (spread off: the baseline's work — Jacobians, "
          "5-start optimisation, delay margin)", today, f"{r1:.2f}× faster than the baseline",
-         "≥ 5× faster", "yes" if r1 >= 5 else "**no**"),
+         "≥ 5× faster", met(r1, 5, True)),
         ("the same with `--solver sqp` (the project's SQP on DAQP, issue 28)", sqp,
          f"{mi[base] / mi[sqp]:.2f}× faster than the baseline", "≥ 5× faster",
-         "yes" if mi[base] / mi[sqp] >= 5 else "**no**"),
+         met(mi[base] / mi[sqp], 5, True)),
         ("the same, baseline commit 6510a41", base, "1", "", ""),
         ("a feasible scenario (thesis, spread off)", feas, "1", "", ""),
         ("an infeasible scenario (discs off, q = 5: no stable equilibrium)", inf,
-         f"{r2:.2f}× the feasible one", "≤ 3×", "yes" if r2 <= 3 else "**no**"),
+         f"{r2:.2f}× the feasible one", "≤ 3×", met(r2, 3, False)),
         ("critical stiffness of Table 5-2's normal case (`thesis`, Ji), direct: phase one per "
          "probe", qc, "", "", ""),
     ]
@@ -167,7 +178,10 @@ def table(st, before, after, data, rep, parts=None) -> str:
              f"1 thread. Machine: {mach.get('cpu', {}).get('brand_raw', mach.get('processor'))},"
              f" {os.cpu_count()} cores, Python {mach['python_version']}; "
              f"{data['datetime'][:16].replace('T', ' ')} UTC.",
-             f"Load: `{before}` before, `{after}` after.", "",
+             f"Load: `{before}` before, `{after}` after. The same work measured twice (today's "
+             f"row and the feasible scenario's) is {drift:.2f}× apart in this run: the load moved "
+             f"between rows by that factor, and a ratio of rows within it of its goal is marked "
+             f"so.", "",
              "| what | min | median | rounds | ratio (min / min) | goal | met? |",
              "|---|---|---|---|---|---|---|"]
     for label, k, ratio, goal, met in rows:
@@ -188,7 +202,10 @@ def table(st, before, after, data, rep, parts=None) -> str:
         lines += ["", "Where today's scenario spends its time (run_scenario's own timings, timing "
                   "wrappers around phase one and SLSQP's core, DAQP's time as sqp.py measures it; "
                   "minimum of 5 runs each, same process after the benchmarks). A 5× speed-up "
-                  f"needs the whole scenario in {fmt(b5)} (the baseline's min / 5)."]
+                  f"needs the whole scenario in {fmt(b5)} (the baseline's min / 5, from the "
+                  "rows above). The breakdown is measured after the rows, at the load of that "
+                  "moment, so its parts are compared with its own total (shares), not with that "
+                  "budget; the solvers' lines are measured back to back."]
         for solver, pt in parts.items():
             lines += ["", "* " + parts_line(pt, solver, b5)]
     if rep:
