@@ -460,17 +460,19 @@ def sys36_usable(tm: float) -> bool:
     return bool(math.isfinite(tm) and lo <= tm <= hi)
 
 
-def sys36_root_checks(roots, omega_c: float) -> list:
+def sys36_root_checks(roots, omega_c) -> list:
     """The 36×36 system's checks at τm on the Newton-polished pseudospectral ``roots``: the root
     nearest jω_c lies on the imaginary axis (|Re s| ≤ 1e−9: Re s ≈ (dRe s/dτ ≈ 5 1/s²)·δτ with
     brentq's δτ ≲ 1e−12·τm, far below; 1e−9 leaves room for Newton's eps·‖Ji‖/|Δ′| floor) and
     ω_c = its Im s to 1e−9 relative (Newton to 1e−13, brentq's ω to 1e−12)."""
+    # the candidate's own array is compared (not a copy), so that a failure names it
+    w = omega_c if isinstance(omega_c, np.ndarray) else np.array([float(omega_c)])
     s = np.asarray(roots)
-    top = s[np.argmin(np.abs(s - 1j * omega_c))]
+    top = s[np.argmin(np.abs(s - 1j * float(w.ravel()[0])))]
     return [check("36×36: |Re s| of the pseudospectral root at τm", abs(top.real), 1e-9,
                   "Newton-polished root; Re s ≈ (dRe s/dτ ≈ 5 1/s²)·δτ with δτ ≲ 1e-12·τm"),
             compare("36×36: ω_c vs Im s of the pseudospectral root at τm",
-                    np.array([omega_c]), np.array([top.imag]), 1e-9,
+                    w, np.array([top.imag]), 1e-9,
                     "Newton-polished root (1e-13) vs brentq-refined ω (1e-12 relative)",
                     rel=True)]
 
@@ -517,7 +519,7 @@ def checks_15_1(ctx, out) -> list:
                           a_lo < 0 < a_hi,
                           detail=f"α(0.99τm) = {a_lo:.3e}, α(1.01τm) = {a_hi:.3e} 1/s (N = 24)"))
     s = rightmost_roots(Ji, Jd, tm, N=24, k=4, refine=True)
-    res += sys36_root_checks(s, float(out["sys36_omega_c"][0]))
+    res += sys36_root_checks(s, out["sys36_omega_c"])
     # the trunk model part
     res.extend(model_checks_15_1(ctx, {k[6:]: v for k, v in out.items() if k.startswith("model_")}))
     return res
