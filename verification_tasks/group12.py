@@ -187,12 +187,8 @@ def checks_12_4(ctx, out):
         j = jacobian_pieces(m, Q_GAIN, B_GAIN, method="forward", step=FD_STEP_RAD * f)
         errs.append(max(np.max(np.abs(j.J0 - ref.J0)), np.max(np.abs(j.Ja - ref.Ja))))
         steps.append(FD_STEP_RAD * f)
-    slope = float(np.polyfit(np.log(steps), np.log(errs), 1)[0])
     err_legacy = max(float(np.max(np.abs(Jp - ref.J0))), float(np.max(np.abs(Ja - ref.Ja))))
-    # forward-difference error model: truncation δ·|f''|/2 (linear in δ, fitted from the larger
-    # steps: errs[0]·δ/δ0) + round-off ≈ eps·|f|/δ (|f| = max|qddA|·1, per unit activation)
     fmag = float(max(np.max(np.abs(ref.qddA)), np.max(np.abs(ref.qddP))))
-    predicted = errs[0] * FD_STEP_RAD / steps[0] + 8 * EPS * fmag / FD_STEP_RAD
     ref_err = max(float(np.max(np.abs(ref2.J0 - ref.J0))), float(np.max(np.abs(ref2.Ja - ref.Ja))))
     # the forward difference re-formed here with the step of docs/model.md §8 from θ̈ at x̄ and x̄ + δe_k
     # (affine_split, checked by 12.3): names the step itself
@@ -203,16 +199,38 @@ def checks_12_4(ctx, out):
     fd_err = max(float(np.max(np.abs(Jp[18:] - dP))),
                  float(np.max(np.abs(Ja[:, 18:, :] - np.moveaxis(dA, 1, 0)))))
     fd_tol = 64 * EPS * fmag / FD_STEP_RAD
+    return [fd_step_check(fd_err, fd_tol, fmag)] + jacobian_secondary_checks(
+        err_legacy, errs, steps, fmag, ref_err, float(np.max(np.abs(ref.Ja))),
+        ref.Ja[:, 18:, 18:], damp)
+
+
+def fd_step_check(fd_err, fd_tol, fmag):
+    """12.4's check that the forward difference uses docs/model.md §8's step."""
+    return check("forward difference uses the step of docs/model.md §8 1e−5° = 1.745e−7 rad: Jp, "
+                 "Ja vs (θ̈(x̄ + δe_k) − θ̈(x̄))/δ re-formed with δ typed from docs/model.md §8",
+                 fd_err, fd_tol,
+                 "64·eps·max|θ̈|/δ: the same difference quotient, the two θ̈ values rounded at a "
+                 "few eps·max|θ̈| each in another batch (a 10× wrong step changes entries by ≈ "
+                 "δ|f''|/2 ≫)",
+                 detail=f"δ = {FD_STEP_RAD:.6g} rad, max|θ̈| = {fmag:.3g} rad/s²")
+
+
+def jacobian_secondary_checks(err_legacy, errs, steps, fmag, ref_err, jmax, damp_c4,
+                              damp) -> list:
+    """12.4's secondary checks: the forward difference (step FD_STEP_RAD) vs the central4
+    reference, error ``err_legacy``, within 2× the error model (below) from the errors ``errs`` at
+    the larger ``steps`` and max|θ̈| ``fmag``; the log–log slope of ``errs`` vs ``steps`` 1 ± 0.1;
+    central4's self-consistency ``ref_err`` (h vs h/2) ≤ 1e−2·err_legacy; central4's damping
+    block ``damp_c4`` vs the analytic ``damp`` to 1e−9 of max|damp| (``jmax`` = max|Ja|, detail)."""
+    slope = float(np.polyfit(np.log(steps), np.log(errs), 1)[0])
+    # forward-difference error model: truncation δ·|f''|/2 (linear in δ, fitted from the larger
+    # steps: errs[0]·δ/δ0) + round-off ≈ eps·|f|/δ (|f| = max|qddA|·1, per unit activation)
+    predicted = errs[0] * FD_STEP_RAD / steps[0] + 8 * EPS * fmag / FD_STEP_RAD
     return [
-        check("forward difference uses the step of docs/model.md §8 1e−5° = 1.745e−7 rad: Jp, Ja vs "
-              "(θ̈(x̄ + δe_k) − θ̈(x̄))/δ re-formed with δ typed from docs/model.md §8", fd_err, fd_tol,
-              "64·eps·max|θ̈|/δ: the same difference quotient, the two θ̈ values rounded at a few "
-              "eps·max|θ̈| each in another batch (a 10× wrong step changes entries by ≈ δ|f''|/2 ≫)",
-              detail=f"δ = {FD_STEP_RAD:.6g} rad, max|θ̈| = {fmag:.3g} rad/s²"),
         check("forward (1e−5°) vs central4 reference, Jp and Ja", err_legacy, 2 * predicted,
               "2× the forward-difference error model δ|f''|/2 + 8·eps|f|/δ (|f''| fitted at 1e−4°, "
               "δ typed from docs/model.md §8)",
-              detail=f"max|J| = {float(np.max(np.abs(ref.Ja))):.3g}; errors at steps "
+              detail=f"max|J| = {jmax:.3g}; errors at steps "
               + ", ".join(f"{np.rad2deg(s):.0e}°: {e:.3g}" for s, e in zip(steps, errs))),
         check("log–log slope of the forward-difference error vs step (1e−4°…1e−2°)",
               abs(slope - 1.0), 0.1, "forward differences are first order: slope 1 ± 0.1",
@@ -221,7 +239,7 @@ def checks_12_4(ctx, out):
               "the reference must be ≥ 100× more accurate than the legacy forward difference"),
         compare("central4 Ja damping block vs analytic −Mm⁻¹ fmax (b/x0) g gᵀ (fmax = 46·PCSA, "
                 "x0 and g = ∂ML/∂θ of the legacy chain)",
-                ref.Ja[:, 18:, 18:], damp, 1e-9 * float(np.max(np.abs(damp))),
+                damp_c4, damp, 1e-9 * float(np.max(np.abs(damp))),
                 "Richardson O(h⁴) ≈ 1e−12 relative plus cond(Mm)·eps ≈ 1e−11 relative; 1e−9 "
                 "relative leaves margin"),
     ]
@@ -393,11 +411,32 @@ def critical_eig_spread(ctx, case, load_N, alpha) -> tuple[float, float, float]:
     J = problem.jacobian(alpha)
     Ei, Ed = fd_roundoff_rows(ctx, case, load_N, alpha)
     mre, first = critical_eig_band(J, Ei + Ed)
-    _, kappa, _, _ = _eig_condition(J)
-    tw = [float(np.max(np.linalg.eigvals(ti + td).real))
-          for ti, td in twin_parts(ctx, case, load_N, alpha)]
-    band = 4 * max(abs(t - mre) for t in tw) + float(kappa[0] * 64 * EPS * np.linalg.norm(J, 2))
+    band = twin_spread_band(J, [ti + td for ti, td in twin_parts(ctx, case, load_N, alpha)])[1]
     return mre, band, first
+
+
+def twin_spread_band(J, twins) -> tuple[float, float]:
+    """(max Re λ of J, band): 4 × the spread of max Re λ over the ``twins`` (Jacobians as correct
+    as J, with other round-off patterns: a candidate's own is another draw; 4× covers the draw)
+    + LAPACK's κ·64·eps·‖J‖₂ of the critical eigenvalue (κ = 1/|wᴴv|, unit vectors)."""
+    lam, kappa, _, _ = _eig_condition(J)
+    mre = float(lam.real[0])
+    tw = [float(np.max(np.linalg.eigvals(t).real)) for t in twins]
+    band = 4 * max(abs(t - mre) for t in tw) + float(kappa[0] * 64 * EPS * np.linalg.norm(J, 2))
+    return mre, band
+
+
+def stable_check(label, mre, band, first):
+    """12.2's "stable" check of an optimum: max Re λ of the reference's J(α) + margin ≤ ctol +
+    ``band`` (:func:`critical_eig_spread`; ``first`` is its first-order bound, for the detail)."""
+    return check(f"{label}: stable — max Re λ(J(α)) + margin, J recomputed by the reference "
+                 "at the candidate's α", mre + MARGIN, CTOL + band,
+                 "the constraint Re λ ≤ −margin (1e−6 1/s) met to the constraint tolerance "
+                 "1e−6, plus the round-off of another implementation's own Jacobian in its "
+                 "constraint: 4 × the spread of max Re λ over three twin Jacobians (steps "
+                 "δ·(1 ± 2⁻¹⁰), δ·(1 + 2⁻⁹)) and LAPACK's κ·64·eps·‖J‖₂",
+                 detail=f"max Re λ = {mre:.6g} 1/s, band {band:.2g} 1/s (first-order worst "
+                        f"case {first:.2g} 1/s)")
 
 
 def optimum_checks(ctx, case, load_N, a, label) -> list:
@@ -411,15 +450,7 @@ def optimum_checks(ctx, case, load_N, a, label) -> list:
     rec = thesis_optimum(ctx, case, load_N)
     problem, model = rec["problem"], rec["model"]
     res = []
-    mre, band, first = critical_eig_spread(ctx, case, load_N, a)
-    res.append(check(f"{label}: stable — max Re λ(J(α)) + margin, J recomputed by the reference "
-                     "at the candidate's α", mre + MARGIN, CTOL + band,
-                     "the constraint Re λ ≤ −margin (1e−6 1/s) met to the constraint tolerance "
-                     "1e−6, plus the round-off of another implementation's own Jacobian in its "
-                     "constraint: 4 × the spread of max Re λ over three twin Jacobians (steps "
-                     "δ·(1 ± 2⁻¹⁰), δ·(1 + 2⁻⁹)) and LAPACK's κ·64·eps·‖J‖₂",
-                     detail=f"max Re λ = {mre:.6g} 1/s, band {band:.2g} 1/s (first-order worst "
-                            f"case {first:.2g} 1/s)"))
+    res.append(stable_check(label, *critical_eig_spread(ctx, case, load_N, a)))
     m_ref = _ref_masses(model)
     P = _hand_power(a, m_ref)
     r = rec["result"]

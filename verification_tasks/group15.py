@@ -281,6 +281,19 @@ def stability_margin_check(case, mre):
                  detail=f"max Re eig {mre:.6g} 1/s")
 
 
+def max_re_check(case, where, mre, mre_ref, band_mre, first_mre):
+    """15.1's candidate max Re eig ``mre`` vs the reference's ``mre_ref`` at the candidate's α,
+    within ``band_mre`` (group12.critical_eig_spread: 4 × the twins' spread + LAPACK's term;
+    ``first_mre``, its first-order bound, for the detail)."""
+    return check(f"{case}: max Re eig vs max Re λ of the reference's J(α) at the "
+                 f"candidate's α ({where})", abs(mre - mre_ref), band_mre,
+                 "4 × the spread of max Re λ over three twin Jacobians of step δ·(1 ± "
+                 "2⁻¹⁰), δ·(1 + 2⁻⁹) at the same α (the forward-difference round-off another "
+                 "implementation's own Jacobian legitimately has) + κ·64·eps·‖J‖₂ (LAPACK)",
+                 detail=f"reference {mre_ref:.6g} 1/s, band {band_mre:.2g} (first-order "
+                        f"worst case {first_mre:.2g}) 1/s")
+
+
 def trunk_margin_checks(ctx, case, tm, wc, mre, a, where) -> tuple[list, bool]:
     """The delay-margin checks of one case at the α the candidate's numbers belong to (its 12.2
     optimum): τm, ω_c, max Re λ against the reference's recomputation at α with the bands of a
@@ -306,13 +319,7 @@ def trunk_margin_checks(ctx, case, tm, wc, mre, a, where) -> tuple[list, bool]:
     Ei, Ed = fd_roundoff_rows(ctx, case, THESIS_LOAD, a)
     _, band_mre, first_mre = critical_eig_spread(ctx, case, THESIS_LOAD, a)
     res.append(stability_margin_check(case, mre))
-    res.append(check(f"{case}: max Re eig vs max Re λ of the reference's J(α) at the "
-                     f"candidate's α ({where})", abs(mre - mre_ref), band_mre,
-                     "4 × the spread of max Re λ over three twin Jacobians of step δ·(1 ± "
-                     "2⁻¹⁰), δ·(1 + 2⁻⁹) at the same α (the forward-difference round-off another "
-                     "implementation's own Jacobian legitimately has) + κ·64·eps·‖J‖₂ (LAPACK)",
-                     detail=f"reference {mre_ref:.6g} 1/s, band {band_mre:.2g} (first-order "
-                            f"worst case {first_mre:.2g}) 1/s"))
+    res.append(max_re_check(case, where, mre, mre_ref, band_mre, first_mre))
     dm = ctx.memo(("15.1", "tdinvest_at", case, a.tobytes()), lambda: tdinvest(Ji, Jd))
     tr, wr = float(dm.tau_m), float(dm.omega_c)
     if not (math.isfinite(tr) and tr > 0 and math.isfinite(wr)):
@@ -321,17 +328,40 @@ def trunk_margin_checks(ctx, case, tm, wc, mre, a, where) -> tuple[list, bool]:
                               "(delay-independent or unstable at 0): the candidate says the "
                               "same", bool(ok), detail=f"candidate τm = {tm!r}, {dm.message}"))
         return res, False
-    sens = crossing_sensitivity(Ji, Jd, tr, wr, Ei, Ed)
     tw = ctx.memo(("15.1", "twin_tdinvest", case, a.tobytes()),
                   lambda: [tdinvest(ti, td) for ti, td in twin_parts(ctx, case, THESIS_LOAD, a)])
     spread_t = max(abs(float(d.tau_m) - tr) for d in tw)
     spread_w = max(abs(float(d.omega_c) - wr) for d in tw)
-    # 4×: three twins sample the round-off pattern; a candidate's is another draw of the
-    # same size (the first-order bound of crossing_sensitivity is in the detail: at the
-    # quasi-static crossings, a near-double root, it overestimates by orders of magnitude)
+    checks, sane = crossing_checks(case, where, Ji, Jd, Ei, Ed, tm, wc, tr, wr, spread_t,
+                                   spread_w)
+    return res + checks, sane
+
+
+def tau_band(spread_t: float, tr: float) -> float:
+    """15.1's τm band: 4 × the twins' spread of τm ``spread_t`` + brentq's 1e−9 relative of the
+    reference's τm ``tr`` (∞ when not finite). 4×: three twins sample the round-off pattern; a
+    candidate's is another draw of the same size (the first-order bound of crossing_sensitivity
+    is in the detail: at the quasi-static crossings, a near-double root, it overestimates by
+    orders of magnitude)."""
     band_t = 4 * spread_t + 1e-9 * tr
-    if not math.isfinite(band_t):
-        band_t = math.inf
+    return band_t if math.isfinite(band_t) else math.inf
+
+
+def bracket_factor(band_t: float, tr: float) -> float:
+    """f of the pseudospectral bracket (1 ∓ f)·τm: 2 × the relative τm band, at least 1 %
+    (the root must move off the axis by more than Newton's floor), at most 50 %."""
+    return min(0.5, max(0.01, 2 * band_t / tr))
+
+
+def crossing_checks(case, where, Ji, Jd, Ei, Ed, tm, wc, tr, wr, spread_t, spread_w):
+    """The checks of :func:`trunk_margin_checks` on a candidate's (τm, ω_c) once the reference's
+    crossing (tr, wr) of (Ji, Jd) is known, with row-wise round-off (Ei, Ed) and the twins'
+    spreads of τm and ω_c (``spread_t``, ``spread_w``): τm within :func:`tau_band`, the sanity
+    gate, the pseudospectral bracket and root, ω_c within the singular band plus the twins',
+    Δ(jω_c) singular. Returns (checks, sane)."""
+    res = []
+    sens = crossing_sensitivity(Ji, Jd, tr, wr, Ei, Ed)
+    band_t = tau_band(spread_t, tr)
     res.append(check(f"{case}: τm vs the reference's τm of J(α) at the candidate's α "
                      f"({where})", abs(tm - tr), band_t,
                      "4 × the spread of τm over three twin Jacobians of step δ·(1 ± 2⁻¹⁰, "
@@ -347,7 +377,7 @@ def trunk_margin_checks(ctx, case, tm, wc, mre, a, where) -> tuple[list, bool]:
                           f"≥ 10 ms, ω_c·τm ≤ 2π, Δ(jω_c) singular to 1e−8)", sane, detail=why))
     if not sane:
         return res, False
-    f = min(0.5, max(0.01, 2 * band_t / tr))
+    f = bracket_factor(band_t, tr)
     a_lo = rightmost_roots(Ji, Jd, (1 - f) * tm, N=PS_N, k=3, refine=True)[0].real
     a_hi = rightmost_roots(Ji, Jd, (1 + f) * tm, N=PS_N, k=3, refine=True)[0].real
     res.append(check_bool(
