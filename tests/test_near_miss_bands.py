@@ -1,13 +1,15 @@
 """Near misses of the oracle's bands that the slow-marked tests of tests/test_oracle_issue25.py
 were the only ones to see (issue 30, last round): 15.1's singular band, first-order crossing
 bands, τm band, pseudospectral bracket, root and ω_c/Δ-singular tolerances; the max Re λ band of
-15.1 and 12.2 (twins' spread + LAPACK's κ term) and 12.2's "stable" check; 12.4's secondary checks.
+15.1 and 12.2 (twins' spread + LAPACK's κ term) and 12.2's "stable" check; 12.4's secondary checks;
+16.1's pipeline bands (the D bound of the stated solver tolerances, the envelope slope's band).
 
 Each band builder is called on a small system whose answer is known without the code under test:
 the block-diagonal delay system diag(ẋ = −x − 2x(t − τ), ẋ = −c·x) (its crossing in closed form,
 verification_tasks/references/closed_form_delay.py, its derivatives by the implicit function
 theorem written out here), an upper-triangular 2×2 whose eigenvalue condition number is
-√(1 + k²/(λ1 − λ2)²), and 12.4's error model fed with errors of a known power law. The correct
+√(1 + k²/(λ1 − λ2)²), 12.4's error model fed with errors of a known power law, and 16.1's D of a
+two-state pure exponential (D ∝ e^(−rt) exactly). The correct
 answer sits inside (0.5×) and a wrong one just outside (2×) each tolerance, written out here from
 its stated derivation — a band loosened tenfold, a term dropped, a floor or a condition number's
 power changed goes red. No task is run (≈ 0.1 s of CPU for the file).
@@ -22,6 +24,7 @@ from scipy.optimize import fsolve
 
 from verification_tasks import group12 as g12
 from verification_tasks import group15 as g15
+from verification_tasks import group16 as g16
 from verification_tasks.references.closed_form_delay import block_diagonal, scalar_margin
 
 EPS = np.finfo(float).eps
@@ -288,3 +291,59 @@ def test_12_4_central4_self_consistency_near_miss(times, ok):
 @pytest.mark.parametrize("times, ok", [(0.5e-9, True), (2e-9, False)])
 def test_12_4_damping_block_near_miss(times, ok):
     assert _secondary(damp_off=times)[0][3].passed is ok
+
+
+# ============================================================================== 16.1 pipeline
+R_DECAY, AMPS = 0.3, np.array([2e-3, -5e-4])
+T_PIPE = np.linspace(0.0, 20.0, 201)
+
+
+def _pipe_reference():
+    """dev = A·e^(−rt) for two states: each time mean m_i = A_i·M (M the trapezoid mean of
+    e^(−rt), written out), so D = ‖dev/|m|‖ = √2·e^(−rt)/M exactly — a pure exponential of slope
+    −r. The bound (docs/model.md §10 propagated): e = 10·(1e−12 + 1e−8·max|dev|) per state,
+    b = e·√(Σ_i (1/|m_i| + |dev_i|/m_i²)²) + 1e−12·max D."""
+    dev = AMPS[:, None] * np.exp(-R_DECAY * T_PIPE)[None, :]
+    x = np.exp(-R_DECAY * T_PIPE)
+    M = float(np.sum(0.5 * (x[1:] + x[:-1]) * np.diff(T_PIPE)) / 20.0)
+    D = math.sqrt(2) * x / M
+    m = np.abs(AMPS) * M
+    e = 10 * (1e-12 + 1e-8 * float(np.abs(AMPS).max()))
+    b = e * np.sqrt(np.sum((1 / m[:, None] + np.abs(dev) / m[:, None] ** 2) ** 2, axis=0)) \
+        + 1e-12 * D.max()
+    return dev, D, b
+
+
+def _pipe_slope_band(D, b):
+    """The envelope: 8 windows of 2.5 s, the first 3 skipped; D falls, so each window's maximum is
+    its first sample, t = 2.5·k (k = 3…7); band = Σ|(t_i − t̄)/Σ(t − t̄)²|·b_i/D_i."""
+    idx = [25 * k for k in range(3, 8)]
+    ti = T_PIPE[idx]
+    c = ti - ti.mean()
+    return float(np.sum(np.abs(c / (c @ c)) * b[idx] / D[idx]))
+
+
+@pytest.mark.parametrize("times, ok", [(0.5, True), (2.0, False)])
+def test_16_1_pipeline_D_near_miss(times, ok):
+    dev, D, b = _pipe_reference()
+    res = g16.pipeline_band_checks("p: ", -1, T_PIPE, D + times * b, -R_DECAY, dev)
+    assert res[0].error == pytest.approx(times, rel=1e-6)
+    assert res[0].passed is ok
+
+
+@pytest.mark.parametrize("times, ok", [(0.5, True), (2.0, False)])
+def test_16_1_pipeline_slope_near_miss(times, ok):
+    """The reference slope is −r exactly; the candidate's off by times × the written-out band."""
+    dev, D, b = _pipe_reference()
+    band = _pipe_slope_band(D, b)
+    assert band < R_DECAY                          # the trend is determined: D falls
+    res = g16.pipeline_band_checks("p: ", -1, T_PIPE, D, -R_DECAY + times * band, dev)
+    assert res[1].tol == pytest.approx(band, rel=1e-6)
+    assert res[1].passed is ok
+    assert len(res) == 3 and res[2].passed          # the sign check: still falling
+
+
+def test_16_1_pipeline_sign_check():
+    """A determined falling D reported with a rising slope fails the sign check."""
+    dev, D, _ = _pipe_reference()
+    assert not g16.pipeline_band_checks("p: ", -1, T_PIPE, D, R_DECAY, dev)[2].passed

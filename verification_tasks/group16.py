@@ -405,7 +405,15 @@ def pipeline_checks(ctx, f, sign, t, D, slope_arr) -> list:
                            f"grid pipeline_{f}_t_grid)", False,
                            detail=f"max |t − grid| = {dev_g:.3g} s")]
     tg, X, FR, FL = pipeline_reference(ctx, f)
-    dev = hermite_at(tg, X, FR, FL, t)                 # x̄ = 0
+    return pipeline_band_checks(name, sign, t, D, slope, hermite_at(tg, X, FR, FL, t))  # x̄ = 0
+
+
+def pipeline_band_checks(name, sign, t, D, slope, dev) -> list:
+    """:func:`pipeline_checks` once the reference's deviations ``dev`` (n, len(t)) on the
+    candidate's grid ``t`` are known: the candidate's ``D`` within the first-order bound of the
+    stated solver tolerances (:func:`d_bound`), its envelope ``slope`` within the band that bound
+    allows (:func:`envelope_fit`), and the sign of a determined trend (``sign``: −1 falls, +1
+    grows)."""
     D_ref, mean = d_formula(t, dev)
     # the candidate's states are in error by ≤ SAFETY·(AbsTol + RelTol·max|x|) (its solver's
     # stated tolerances, dde23 defaults) and so is each time mean; the reference's own error
