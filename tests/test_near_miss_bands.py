@@ -51,6 +51,11 @@ def _scalar_parts(tau, omega):
 TM, WC = scalar_margin(A, B)          # 1.2092 s, √3 rad/s
 
 
+def _approx(x, rel):
+    """pytest.approx relative only: its default abs = 1e−12 would swallow bands of 1e−11."""
+    return pytest.approx(x, rel=rel, abs=0.0)
+
+
 # ============================================================================== singular band
 @pytest.mark.parametrize("c", [1e4, 1e6])
 def test_singular_band_is_n_eps_sigma_max_over_the_slope(c):
@@ -75,9 +80,9 @@ def test_crossing_sensitivity_of_the_scalar_crossing_is_the_implicit_function_th
                                     np.array([e]), np.array([0.0]))
     ds = e / abs(cc)
     band_tau = ds / abs(ds_tau.real)
-    assert sens["band_tau"] == pytest.approx(band_tau, rel=1e-9)
-    assert sens["band_omega"] == pytest.approx(ds + abs(ds_tau) * band_tau, rel=1e-9)
-    assert sens["dre_dtau"] == pytest.approx(ds_tau.real, rel=1e-9)
+    assert sens["band_tau"] == _approx(band_tau, rel=1e-9)
+    assert sens["band_omega"] == _approx(ds + abs(ds_tau) * band_tau, rel=1e-9)
+    assert sens["dre_dtau"] == _approx(ds_tau.real, rel=1e-9)
     h = 1e-6
     dtau_da = (scalar_margin(A + h, B)[0] - scalar_margin(A - h, B)[0]) / (2 * h)
     assert abs(dtau_da) * e <= sens["band_tau"] <= 2 * abs(dtau_da) * e
@@ -113,8 +118,8 @@ def test_crossing_sensitivity_weights_rows_by_the_left_null_vector():
 
 # ============================================================================== τm band, bracket
 def test_tau_band_is_four_spreads_plus_brentq():
-    assert g15.tau_band(1e-4, 0.1) == pytest.approx(4e-4 + 1e-10, rel=1e-12)
-    assert g15.tau_band(0.0, 2.0) == pytest.approx(2e-9, rel=1e-12)
+    assert g15.tau_band(1e-4, 0.1) == _approx(4e-4 + 1e-10, rel=1e-12)
+    assert g15.tau_band(0.0, 2.0) == _approx(2e-9, rel=1e-12)
     assert g15.tau_band(math.nan, 2.0) == math.inf
 
 
@@ -122,7 +127,7 @@ def test_tau_band_is_four_spreads_plus_brentq():
                                             (0.3, 1.0, 0.5)])
 def test_bracket_factor_floor_and_cap(band_t, tr, f):
     """f = min(50 %, max(1 %, 2·band/τm)): the floor, the middle and the cap."""
-    assert g15.bracket_factor(band_t, tr) == pytest.approx(f, rel=1e-12)
+    assert g15.bracket_factor(band_t, tr) == _approx(f, rel=1e-12)
 
 
 # ============================================================================== crossing_checks
@@ -152,12 +157,12 @@ def test_crossing_checks_tolerances_written_out():
     ds_tau, band_t, band_w = _bands()
     got = _checks(TM, WC)
     assert all(r.passed for r in got.values()), [(k, r.error, r.tol) for k, r in got.items()]
-    assert got["τm vs the re"].tol == pytest.approx(band_t, rel=1e-12)
-    assert got["|Re s| of th"].tol == pytest.approx(abs(ds_tau.real) * band_t + 1e-9, rel=1e-9)
-    assert got["ω_c vs Im s "].tol == pytest.approx(1e-3 + band_w / WC, rel=1e-9)
+    assert got["τm vs the re"].tol == _approx(band_t, rel=1e-12)
+    assert got["|Re s| of th"].tol == _approx(abs(ds_tau.real) * band_t + 1e-9, rel=1e-9)
+    assert got["ω_c vs Im s "].tol == _approx(1e-3 + band_w / WC, rel=1e-9)
     dJ = math.sqrt(2) * float(np.linalg.norm(2 * E_ROW))
     tol_s = 1e-12 + (dJ + (1 + TM * abs(B)) * band_w + WC * abs(B) * band_t) / math.hypot(WC, C_BIG)
-    assert got["Δ(jω_c) = jω"].tol == pytest.approx(tol_s, rel=1e-6)
+    assert got["Δ(jω_c) = jω"].tol == _approx(tol_s, rel=1e-6)
 
 
 @pytest.mark.parametrize("times, ok", [(0.5, True), (2.0, False)])
@@ -225,7 +230,7 @@ def test_twin_spread_band_known_condition_number():
     twin = J + np.array([[DELTA, 0.0], [0.0, 0.0]])
     mre, band = g12.twin_spread_band(J, [twin, J.copy()])
     assert mre == LAM1
-    assert band == pytest.approx(_tri_band(), rel=1e-9)
+    assert band == _approx(_tri_band(), rel=1e-9)
 
 
 @pytest.mark.parametrize("times, ok", [(0.5, True), (2.0, False)])
@@ -267,10 +272,10 @@ def test_12_4_secondary_tolerances_written_out():
     1e−9·max|damp| (= 4)."""
     res, predicted = _secondary()
     assert all(c.passed for c in res)
-    assert predicted == pytest.approx(C_TRUNC * FD + 8 * EPS * FMAG / FD, rel=1e-12)
-    assert res[0].tol == pytest.approx(2 * predicted, rel=1e-12)
+    assert predicted == _approx(C_TRUNC * FD + 8 * EPS * FMAG / FD, rel=1e-12)
+    assert res[0].tol == _approx(2 * predicted, rel=1e-12)
     assert res[1].error == pytest.approx(0.0, abs=1e-9) and res[1].tol == 0.1
-    assert res[3].tol == pytest.approx(4e-9, rel=1e-12)
+    assert res[3].tol == _approx(4e-9, rel=1e-12)
 
 
 @pytest.mark.parametrize("times, ok", [(1.9, True), (2.1, False)])
@@ -327,7 +332,7 @@ def _pipe_slope_band(D, b):
 def test_16_1_pipeline_D_near_miss(times, ok):
     dev, D, b = _pipe_reference()
     res = g16.pipeline_band_checks("p: ", -1, T_PIPE, D + times * b, -R_DECAY, dev)
-    assert res[0].error == pytest.approx(times, rel=1e-6)
+    assert res[0].error == _approx(times, rel=1e-6)
     assert res[0].passed is ok
 
 
@@ -338,7 +343,7 @@ def test_16_1_pipeline_slope_near_miss(times, ok):
     band = _pipe_slope_band(D, b)
     assert band < R_DECAY                          # the trend is determined: D falls
     res = g16.pipeline_band_checks("p: ", -1, T_PIPE, D, -R_DECAY + times * band, dev)
-    assert res[1].tol == pytest.approx(band, rel=1e-6)
+    assert res[1].tol == _approx(band, rel=1e-6)
     assert res[1].passed is ok
     assert len(res) == 3 and res[2].passed          # the sign check: still falling
 
