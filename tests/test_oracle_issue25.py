@@ -5,7 +5,11 @@ shapes and dtypes.
 
 The default run keeps what costs seconds (the reference integrator's order, the property test on
 the cheap tasks, the heavy tasks' gate); the near-miss tests of 12.2, 15.1 and 16.1 need the
-thesis optimum (a 5-start optimisation) and Chen sweeps and are slow-marked (≈ 3 min together)."""
+thesis optimum (a 5-start optimisation) and Chen sweeps and are slow-marked (≈ 3 min together).
+Their bands are in the default run on closed-form cases: tests/test_near_miss_bands.py (the band
+builders split out of the tasks: group15.crossing_checks, tau_band, bracket_factor, singular_band,
+crossing_sensitivity, max_re_check; group12.twin_spread_band, stable_check;
+group16.pipeline_band_checks)."""
 import math
 
 import numpy as np
