@@ -684,8 +684,8 @@ CHECK_MUTANTS += [
         "15.1's closed-form tolerance 1e−11 instead of brentq's 1e−12", "15.1 closed-form tolerance"),
     _ps("g15-sys36-re-10x", "group15.py", "abs(top.real), 1e-9,", "abs(top.real), 1e-8,",
         "15.1's 36×36 root off the axis by 1e−8 1/s allowed instead of 1e−9", "15.1 36×36 root"),
-    _ps("g15-sys36-omega-10x", "group15.py", "np.array([omega_c]), np.array([top.imag]), 1e-9,",
-        "np.array([omega_c]), np.array([top.imag]), 1e-8,",
+    _ps("g15-sys36-omega-10x", "group15.py", "w, np.array([top.imag]), 1e-9,",
+        "w, np.array([top.imag]), 1e-8,",
         "15.1's 36×36 ω_c vs Im s to 1e−8 relative instead of 1e−9", "15.1 36×36 root"),
     _ps("g15-sys36-range-10x", "group15.py", "SYS36_TAU_RANGE_S = (1e-3, 10.0)",
         "SYS36_TAU_RANGE_S = (1e-4, 100.0)", "15.1's 36×36 τm gate [0.1 ms, 100 s] instead of "
