@@ -45,3 +45,13 @@ def test_the_benchmark_command_is_not_disabled_by_the_parallel_run():
                        cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0 and "INTERNALERROR" not in r.stdout + r.stderr, r.stdout[-2000:]
     assert "benchmark" in r.stdout.lower()          # the benchmark table was printed
+
+
+def test_readme_numbers_writes_no_test_time_for_a_failing_run():
+    """tools/readme_numbers.py --tests wrote the time of a run with a failing test as the suite's;
+    a failing run (any non-zero exit) now leaves the README's test time alone."""
+    from tools.readme_numbers import suite_time_line
+    line = suite_time_line(0, 290.0, 0.8)
+    assert line.startswith("about 4.8 minutes (`python -m pytest -q -n 2 --dist loadfile`)")
+    assert "load average 0.8" in line
+    assert suite_time_line(1, 290.0, 0.8) is None and suite_time_line(2, 1.0, 0.0) is None

@@ -223,18 +223,32 @@ def main(argv=None) -> int:
     for name in ("activations", "D_t", "trunk"):
         shutil.copyfile(folder / f"{name}.png", FIGURES / f"thesis_scenario_{name}.png")
     shutil.rmtree(folder.parent, ignore_errors=True)
+    failed = None
     if args.tests:
         load0 = os.getloadavg()[0]
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", *TEST_COMMAND], cwd=ROOT, check=False)
-        seconds_t = time.perf_counter() - t0
-        text = _region(text, "test_time",
-                       f"about {seconds_t / 60:.1f} minutes (`python -m {' '.join(TEST_COMMAND)}`) on a "
-                       f"{os.cpu_count()}-core machine at load average {load0:.1f} before the run "
-                       "(measured by `python tools/readme_numbers.py --tests`)")
+        rc = subprocess.run([sys.executable, "-m", *TEST_COMMAND], cwd=ROOT, check=False).returncode
+        line = suite_time_line(rc, time.perf_counter() - t0, load0)
+        if line is None:
+            failed = rc
+        else:
+            text = _region(text, "test_time", line)
     atomic_write(README, lambda p: p.write_text(text, encoding="utf-8"))
     print(f"README.md updated (scenario run {seconds:.1f} s)")
+    if failed is not None:
+        print(f"the test command failed (exit {failed}): the README's test time was not changed")
+        return 1
     return 0
+
+
+def suite_time_line(returncode: int, seconds: float, load: float) -> str | None:
+    """The README's test-time sentence for a run of the test command that took ``seconds`` at
+    load average ``load``; None when the run failed (a failing run's time is not the suite's)."""
+    if returncode != 0:
+        return None
+    return (f"about {seconds / 60:.1f} minutes (`python -m {' '.join(TEST_COMMAND)}`) on a "
+            f"{os.cpu_count()}-core machine at load average {load:.1f} before the run "
+            "(measured by `python tools/readme_numbers.py --tests`)")
 
 
 if __name__ == "__main__":
