@@ -330,7 +330,7 @@ def test_opensim_logs_stay_off_stdout(tmp_path):
                         "--no-activations"], capture_output=True, text=True, cwd=tmp_path,
                        env=env, timeout=300)
     assert p.returncode == 0 and p.stdout == f"wrote {osim_path}\n", p.stdout
-    code = ("from verification_tasks.references.opensim_model import ExportedOsim; "
+    code = ("from verification_tasks.references.opensim_runner import ExportedOsim; "
             "from spine_ref.model.model_parameters import lordosis_case; "
             f"ExportedOsim({str(osim_path)!r}, lordosis_case('normal_58.1'))")
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
