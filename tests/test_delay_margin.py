@@ -453,18 +453,23 @@ def test_certified_moduli_falls_back_to_eigvals_near_the_circle(monkeypatch):
     np.testing.assert_array_equal(np.sign(got - 1.0)[resolved], np.sign(ref - 1.0)[resolved])
 
 
+def _analytic_case(case):
+    """(Ji, Jd) of the analytic sweep cases: the rank-deficient 36-state pair, a second-order
+    switch, two crossings in one grid cell, the block-diagonal system."""
+    if case == "36":
+        return rank_deficient_36()
+    if case == "switch":
+        return second_order(0.2, 1.0, 0.5)
+    if case == "two-in-one-cell":
+        return second_order(0.2, 1.0, math.sqrt(0.0396 + 9e-8))
+    return block_diagonal(BLOCKS)
+
+
 @pytest.mark.parametrize("case", ["36", "switch", "two-in-one-cell", "block"])
 def test_certified_sweep_finds_the_same_crossings(case):
     # the certificate only saves eigenvalue computations: the crossings must be those of the
     # eigvals-everywhere sweep, to the brentq tolerance
-    if case == "36":
-        Ji, Jd = rank_deficient_36()
-    elif case == "switch":
-        Ji, Jd = second_order(0.2, 1.0, 0.5)
-    elif case == "two-in-one-cell":
-        Ji, Jd = second_order(0.2, 1.0, math.sqrt(0.0396 + 9e-8))
-    else:
-        Ji, Jd = block_diagonal(BLOCKS)
+    Ji, Jd = _analytic_case(case)
     wmax = 1.01 * tdfmax(Ji, Jd)
     a = [(c.omega, c.tau) for c in tdfind(Ji, Jd, wmax, certify=True)]
     b = [(c.omega, c.tau) for c in tdfind(Ji, Jd, wmax, certify=False)]
@@ -536,14 +541,7 @@ def _assert_same(a, b, allow_none=False):
 
 @pytest.mark.parametrize("case", ["36", "switch", "two-in-one-cell", "block"])
 def test_prescreen_finds_the_same_crossings(case):
-    if case == "36":
-        Ji, Jd = rank_deficient_36()
-    elif case == "switch":
-        Ji, Jd = second_order(0.2, 1.0, 0.5)
-    elif case == "two-in-one-cell":
-        Ji, Jd = second_order(0.2, 1.0, math.sqrt(0.0396 + 9e-8))
-    else:
-        Ji, Jd = block_diagonal(BLOCKS)
+    Ji, Jd = _analytic_case(case)
     # (certify=False on the same cases: test_certified_sweep_finds_the_same_crossings)
     _assert_same(_crossings(Ji, Jd), _crossings(Ji, Jd, prescreen=False))
 
