@@ -1,6 +1,7 @@
 """Readers shared by the tests that recompute a generated docs region from its run's files
 (tests/test_sensitivity_doc.py, tests/test_sensitivity_sobol_doc.py): the region's text, the
-per-point results CSV, a printed number and the GitHub table after a header line."""
+per-point results CSV, a printed number, its closeness to a value and the GitHub table after a
+header line."""
 from __future__ import annotations
 
 import csv
@@ -25,6 +26,15 @@ def csv_rows(path: Path) -> list[dict]:
 def num(x: str) -> float:
     """A number as a results file writes it; empty, "None" and "nan" are NaN."""
     return math.nan if x in ("", "None", "nan") else float(x)
+
+
+def printed_close(printed: str, value: float, rel: float, abs_: float) -> bool:
+    """A number printed in a doc (``printed``) is ``value`` to its print precision: within
+    rel·|value| + abs_; NaN matches only NaN."""
+    p = float(printed)
+    if math.isnan(value) or math.isnan(p):
+        return math.isnan(value) and math.isnan(p)
+    return abs(p - value) <= rel * abs(value) + abs_
 
 
 def table_after(text: str, header_start: str) -> list[dict]:

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from doc_tables import csv_rows, generated_region, num, table_after
+from doc_tables import csv_rows, generated_region, num, printed_close, table_after
 from spine_ref.studies.sweep import design_matrix, load_spec
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -56,10 +56,7 @@ def _rows():
 
 
 def _close(printed, value):
-    p = float(printed)
-    if math.isnan(value) or math.isnan(p):
-        return math.isnan(value) and math.isnan(p)
-    return abs(p - value) <= REL * abs(value) + ABS
+    return printed_close(printed, value, REL, ABS)
 
 
 def _indices():
