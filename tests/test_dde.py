@@ -50,6 +50,42 @@ def test_references_agree():
                                atol=1e-15)
 
 
+
+
+def test_block_method_of_steps_action_equals_the_full_exponential():
+    """linear_exact evaluates expm(M·s)·w by its action (expm_multiply); on task 16.1's 36-state
+    system (τ = 0.5, 4 s: blocks up to 360 × 360) it equals the full exponential
+    scipy.linalg.expm(M·s) @ w, the stack built here again, to round-off: 1e−13 of max|x| (both
+    are accurate to ~eps·‖M‖τ, ‖M‖₁·τ ≈ 30; observed 8e−16). The comparison resolves a 1e−9
+    relative change of B (a near miss of the method-of-steps coupling)."""
+    import scipy.linalg
+
+    from verification_tasks.group16 import T_36, _sys36
+    A, B, h = _sys36()
+    n, tau = 36, 0.5
+
+    def full(Bm, t):
+        K = int(math.floor(t.max() / tau))
+        M = [np.kron(np.eye(k + 2), A) for k in range(K + 1)]
+        for k, Mk in enumerate(M):
+            Mk[:n * (k + 1), n:] += np.kron(np.eye(k + 1), Bm)
+            Mk[-n:, -n:] = 0.0                                   # ḣ = 0
+        w = [np.concatenate([h, h])]
+        for k in range(1, K + 1):
+            e = scipy.linalg.expm(M[k - 1] * tau) @ w[k - 1]
+            w.append(np.concatenate([e[:-n], h, h]))
+        out = []
+        for ti in t:
+            k = min(int(math.floor(ti / tau)), K)
+            out.append((scipy.linalg.expm(M[k] * (ti - k * tau)) @ w[k])[:n])
+        return np.array(out).T
+
+    t = T_36[::4]
+    X = linear_exact(A, B, tau, t, h)
+    ref = full(B, t)
+    tol = 1e-13 * np.abs(ref).max()
+    assert np.abs(X - ref).max() <= tol
+    assert np.abs(X - full(B * (1 + 1e-9), t)).max() > tol
 @pytest.mark.parametrize("a,b,tau,c,n", [("-1/2", "-3/2", "7/10", "1", 9), ("0", "-1", "1", "1", 6),
                                          ("1/3", "-2", "1/2", "-3/4", 6)])
 def test_scalar_pieces_solve_the_dde_exactly(a, b, tau, c, n):

@@ -105,7 +105,7 @@ t = Task("1.1", reference="test", kind="identity/property", outputs_fn=burn)
 t.checks_fn = lambda ctx, out: [check("x", 0.0, 1.0, "test")]
 registry.WALL_GUARD_FACTOR = 1000.0  # this test is about the CPU budget, not the hang guard
 os.sched_setaffinity(0, {CPU})
-os.nice(5)                          # below the competing busy loops' priority
+os.nice(10)                         # below the competing busy loop's priority (CFS weight 110 vs 1024)
 print("ready", flush=True)
 sys.stdin.readline()                # the busy loops run from here on
 r = evaluate(t, Context(), budget_s=BUDGET)
@@ -115,10 +115,11 @@ print(json.dumps({"status": r.status, "wall": r.seconds, "cpu": getattr(r, "cpu_
 
 
 def test_same_verdict_under_a_competing_cpu_load():
-    """Three busy-loop processes share one core with the task (which runs at a lower priority),
-    so the task gets at most a quarter of the core: its wall time exceeds its budget — a
-    wall-clock budget would make it an error — while its CPU time, and so its verdict, stay the
-    same."""
+    """A busy-loop process shares one core with the task, which runs at nice 10 (CFS weight 110
+    against the loop's 1024): the task gets at most a tenth of the core, so its 0.1 s of CPU
+    take ≈ 1 s of wall — beyond its 0.3 s budget, which a wall-clock budget would make an error —
+    while its CPU time, and so its verdict, stay the same. (One loop at nice 0 against nice 10
+    starves the task as much as three loops against nice 5, at a third of the CPU.)"""
     if not hasattr(os, "sched_setaffinity"):
         import pytest
         pytest.skip("needs os.sched_setaffinity (Linux)")
@@ -132,8 +133,8 @@ def test_same_verdict_under_a_competing_cpu_load():
     spinners = []
     try:
         assert child.stdout.readline().strip() == "ready"      # imports done, pinned, niced
-        spinners = [subprocess.Popen([sys.executable, "-c", spin]) for _ in range(3)]
-        time.sleep(0.5)                                         # the busy loops are running
+        spinners = [subprocess.Popen([sys.executable, "-c", spin])]
+        time.sleep(0.3)                                         # the busy loop is running
         stdout, stderr = child.communicate("go\n", timeout=180)
     finally:
         for p in spinners + [child]:

@@ -455,7 +455,7 @@ def solver_checks(out, references=None) -> list:
     against the exact method-of-steps solutions, within SAFETY × (AbsTol + RelTol·max|x|) of
     dde23's defaults (max|x| = 1 for the two scalar problems with unit history).
     ``references``: (unit, scalar, 36-state) exact solutions on T_UNIT, T_SCAL, T_36 (default:
-    computed — the block-expm one ≈ 6 s)."""
+    computed; the block-expm one by the exponential's action, ≈ 0.1 s)."""
     if references is None:
         A, B, h = _sys36()
         references = (unit_delay_decay(T_UNIT), scalar_exact("-1/2", "-3/2", "7/10", "1", T_SCAL),
