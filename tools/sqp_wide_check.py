@@ -58,55 +58,52 @@ def power_class(p_sqp: float, p_slsqp: float, rel: float) -> str:
     return "same" if abs(d) <= rel else ("sqp_lower" if d < 0 else "slsqp_lower")
 
 
+def same_result(a: dict, b: dict, rel: float) -> bool:
+    """Rows ``a`` and ``b`` (verdict, power_W) give the same result: the same verdict and, where
+    stable, powers within ``rel`` relative of ``b``'s."""
+    return a["verdict"] == b["verdict"] and (
+        a["verdict"] != "stable" or power_class(fnum(a["power_W"]), fnum(b["power_W"]), rel)
+        == "same")
+
+
 def disagreements(sqp: list[dict], slsqp: list[dict], rel: float) -> list[int]:
     """Design points where the verdicts differ, or both are stable and the powers differ by more
     than ``rel`` relative."""
-    out = []
-    for a, b in zip(sqp, slsqp):
-        if a["verdict"] != b["verdict"]:
-            out.append(int(a["point"]))
-        elif a["verdict"] == "stable" and power_class(fnum(a["power_W"]), fnum(b["power_W"]),
-                                                        rel) != "same":
-            out.append(int(a["point"]))
-    return out
+    return [int(a["point"]) for a, b in zip(sqp, slsqp) if not same_result(a, b, rel)]
 
 
-def recheck(points: list[int]) -> dict:
-    """Today's SLSQP (the default solver) at the design points ``points``: {point: row}."""
-    from spine_ref.studies.sweep import SCENARIO, design_matrix, evaluate_scenario, load_spec, \
-        point_definition
+def design_definitions() -> list[dict]:
+    """The scenario definition of every design point of the SQP sweep (its spec's solver)."""
+    from spine_ref.studies.sweep import SCENARIO, design_matrix, load_spec, point_definition
     sp = load_spec(SPEC)
-    X = design_matrix(sp)
+    return [SCENARIO.canon(point_definition(sp, u)) for u in design_matrix(sp)]
+
+
+def _solve(definition: dict, solver: str) -> dict:
+    """(cpu_s, verdict, power_W) of ``definition`` run with ``solver``."""
+    from spine_ref.studies.sweep import evaluate_scenario
+    r = evaluate_scenario({**definition, "solver": solver})
+    return {"cpu_s": r.get("cpu_s"), "verdict": r["verdict"],
+            "power_W": r.get("scalars", {}).get("power_W")}
+
+
+def recheck(defs: list[dict], points: list[int]) -> dict:
+    """Today's SLSQP (the default solver) at the design points ``points``: {point: row}."""
     out = {}
     for i in points:
-        d = SCENARIO.canon(point_definition(sp, X[i]))
-        d.pop("solver", None)                                     # the default: SLSQP
-        r = evaluate_scenario(d)
-        sc = r.get("scalars", {})
-        out[i] = {"verdict": r["verdict"], "power_W": sc.get("power_W"),
-                  "cpu_s": r.get("cpu_s")}
+        out[i] = _solve(defs[i], "slsqp")
         print(json.dumps({"point": i, **out[i]}), flush=True)
     return out
 
 
-def timing_sample(k: int) -> list[dict]:
+def timing_sample(defs: list[dict], k: int) -> list[dict]:
     """Side by side in this process: ``k`` design points evenly spread over the design, each run
     with SLSQP and then with the SQP (thread CPU time of each, as the sweeps record it), so
     that the two solvers' costs are measured under the same load."""
-    from spine_ref.studies.sweep import SCENARIO, design_matrix, evaluate_scenario, load_spec, \
-        point_definition
-    sp = load_spec(SPEC)
-    X = design_matrix(sp)
     out = []
-    for i in sorted({int(round(j * (len(X) - 1) / max(k - 1, 1))) for j in range(k)}):
-        d = SCENARIO.canon(point_definition(sp, X[i]))
-        row = {"point": i}
-        for solver in ("slsqp", "sqp"):
-            r = evaluate_scenario({**d, "solver": solver})
-            row[solver] = {"cpu_s": r.get("cpu_s"), "verdict": r["verdict"],
-                           "power_W": r.get("scalars", {}).get("power_W")}
-        out.append(row)
-        print(json.dumps(row), flush=True)
+    for i in sorted({int(round(j * (len(defs) - 1) / max(k - 1, 1))) for j in range(k)}):
+        out.append({"point": i, **{solver: _solve(defs[i], solver) for solver in ("slsqp", "sqp")}})
+        print(json.dumps(out[-1]), flush=True)
     return out
 
 
@@ -160,14 +157,8 @@ def text(sqp, slsqp, rec) -> str:
                   f"{max(pr):.2f}; the verdicts agree at {same} of {len(ts)}.", ""]
     rc = rec["recheck"]
     if rc:
-        same_now = sum(1 for k, r in rc.items()
-                       if r["verdict"] == slsqp[int(k)]["verdict"]
-                       and (r["verdict"] != "stable" or power_class(
-                           fnum(r["power_W"]), fnum(slsqp[int(k)]["power_W"]), REL) == "same"))
-        sqp_eq_now = sum(1 for k, r in rc.items()
-                         if r["verdict"] == sqp[int(k)]["verdict"]
-                         and (r["verdict"] != "stable" or power_class(
-                             fnum(sqp[int(k)]["power_W"]), fnum(r["power_W"]), REL) == "same"))
+        same_now = sum(same_result(r, slsqp[int(k)], REL) for k, r in rc.items())
+        sqp_eq_now = sum(same_result(sqp[int(k)], r, REL) for k, r in rc.items())
         lines += [f"**The {len(rc)} points that disagree, re-run with today's SLSQP**: today's "
                   f"SLSQP repeats the stored SLSQP result at {same_now} and agrees with the SQP "
                   f"at {sqp_eq_now}, of the {len(rc)}.",
@@ -210,9 +201,10 @@ def main(argv=None):
         return 0
     load0 = os.getloadavg()[0]
     t0 = time.perf_counter()
-    rc = recheck(pts[:args.recheck])
+    defs = design_definitions()
+    rc = recheck(defs, pts[:args.recheck])
     tl0 = os.getloadavg()[0]
-    ts = timing_sample(args.timing_sample) if args.timing_sample else []
+    ts = timing_sample(defs, args.timing_sample) if args.timing_sample else []
     tl1 = os.getloadavg()[0]
     sj = Path(args.store).parent / run.spec.name / "sweep.json"   # spine-ref sweep's summary
     swept = json.loads(sj.read_text()) if sj.exists() else {}
