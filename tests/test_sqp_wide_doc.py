@@ -153,3 +153,21 @@ def test_the_findings(data):
     assert rc and all(r["verdict"] == slsqp[int(k)]["verdict"] for k, r in rc.items())
     from spine_ref.pipeline.scenario import Scenario
     assert Scenario().solver == "slsqp"
+
+
+def test_a_missing_or_empty_store_is_a_one_line_error(tmp_path):
+    """The tools' stored_run (sqp_wide_check, sensitivity_showcase --analyse-only) on a store
+    that does not exist (which opening it would create) or holds no rows: one line naming the
+    file and what to run, not a list of 'new fields' of design point 0."""
+    import sys
+    sys.path.insert(0, str(ROOT / "tools"))
+    from sensitivity_showcase import stored_run
+    from spine_ref.studies.sweepstore import SQLiteStore
+    spec = ROOT / "tools" / "sweeps" / "wide_morris_1000_sqp.toml"
+    missing = tmp_path / "missing.sqlite"
+    with pytest.raises(SystemExit, match="missing.sqlite: no such results store"):
+        stored_run(missing, spec)
+    assert not missing.exists()
+    SQLiteStore(tmp_path / "empty.sqlite")
+    with pytest.raises(SystemExit, match="empty.sqlite: the results store holds no rows"):
+        stored_run(tmp_path / "empty.sqlite", spec)

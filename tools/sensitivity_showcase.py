@@ -461,6 +461,8 @@ def stored_run(store, spec_file):
     from spine_ref.studies.sweepstore import SQLiteStore, canonical_json
 
     spec = load_spec(spec_file)
+    if not Path(store).is_file():          # (SQLiteStore would create an empty one)
+        raise SystemExit(f"{store}: no such results store — run the sweep of {spec_file} first")
     # every row of the store (a nested Sobol design's rows may carry the larger design's name);
     # a definition stored by several sweeps takes this sweep's row
     rows = sorted(SQLiteStore(store).rows(), key=lambda r: r["sweep"] == spec.name)
@@ -468,7 +470,10 @@ def stored_run(store, spec_file):
     for r in rows:
         d = json.loads(r["definition_json"])
         by_def[canonical_json(d)] = r
-    fields_ = set(json.loads(rows[0]["definition_json"])) if rows else set()
+    if not rows:
+        raise SystemExit(f"{store}: the results store holds no rows — run the sweep of "
+                         f"{spec_file} first")
+    fields_ = set(json.loads(rows[0]["definition_json"]))
     X = design_matrix(spec)
     keys, got = [], {}
     for i, u in enumerate(X):
