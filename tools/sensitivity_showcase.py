@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
 import shutil
 import sys
@@ -107,6 +108,53 @@ def rows_span(run) -> dict:
          for r in rows if r.get("finished_at")]
     return {"rows_mean_cpu_s": sum(cpu) / len(cpu) if cpu else None, "rows_with_cpu": len(cpu),
             "rows_span_s": (max(a for a, _ in t) - min(a - e for a, e in t)) if t else None}
+
+
+def progress_path(name) -> Path:
+    return ROOT / "sweeps" / name / "progress.json"
+
+
+def progress_record(name, store, started: float, workers, samples) -> dict:
+    """A computing run's checkpoint: when it started, its wall time so far, its workers and their
+    niceness, the 1-min load samples so far, and how many of its design's distinct scenarios the
+    store holds (rows stored by this sweep name)."""
+    import statistics
+    import sqlite3
+    with sqlite3.connect(store) as con:
+        stored = con.execute("SELECT COUNT(*) FROM results WHERE sweep = ?", (name,)).fetchone()[0]
+    return {"sweep": name, "started_at": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime(started)),
+            "checkpoint_at": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+            "wall_s": time.time() - started, "workers": workers, "nice": os.nice(0),
+            "stored_rows_of_this_sweep": stored,
+            "load": (f"mean {statistics.mean(samples):.1f}, min {min(samples):.1f} and max "
+                     f"{max(samples):.1f} over {len(samples)} samples every 15 s (1-min load "
+                     f"average, {os.cpu_count()} cores)") if samples else None}
+
+
+def write_progress(name, store, started, workers, samples) -> None:
+    from spine_ref.base.files import atomic_write
+    rec = progress_record(name, store, started, workers, samples)
+    atomic_write(progress_path(name), lambda p: p.write_text(json.dumps(rec, indent=2),
+                                                              encoding="utf-8"))
+
+
+def computing_runs(run) -> list[dict]:
+    """The records of the other sweeps whose rows make up ``run`` when none of its rows was stored
+    under its own name (a nested prefix of a larger design, analysed from that design's store):
+    each one's last checkpoint (progress.json), else []. A sweep without a checkpoint stops
+    here: the text would have no timing to give."""
+    names = sorted({r.get("sweep") for r in run.rows.values()})
+    if run.spec.name in names:
+        return []
+    out = []
+    for n in names:
+        p = progress_path(n)
+        if not p.exists():
+            raise SystemExit(f"the rows of {run.spec.name} were stored by the sweep {n}, which "
+                             f"left no checkpoint {p}: its timing is unknown")
+        out.append({**json.loads(p.read_text(encoding="utf-8")),
+                    "rows_in_this_design": sum(r.get("sweep") == n for r in run.rows.values())})
+    return out
 
 
 def design_rows(run):
@@ -328,16 +376,31 @@ def sobol_text(run, analysis) -> str:
     rows_per = 2 * k + 2 if sp.calc_second_order else k + 2
     cpu = [float(r["cpu_s"]) for r in run.rows.values() if r.get("cpu_s") is not None]
     mean_cpu = sum(cpu) / len(cpu)
+    by = s.get("computed_by")
+    if by:     # a nested prefix of a larger design's run (computing_runs)
+        c = by[0]
+        how = (f"every one computed by the run of `{c['sweep']}` (tools/sweeps/{c['sweep']}.toml, "
+               f"whose first {sp.n} base samples these are; started {c['started_at']}, "
+               f"{c['stored_rows_of_this_sweep']:,} of its distinct scenarios stored at its last "
+               f"checkpoint {c['checkpoint_at']}), read from its store with `--store … "
+               f"--analyse-only`")
+        wall = (f"Wall span of these rows in that run: {s['wall_s']:.0f} s on {c['workers']} local "
+                f"Dask workers at nice {c['nice']}; machine load during that run (to its last "
+                f"checkpoint): {c['load']} — the machine is shared, so the wall time says more "
+                "about the other jobs than about the model.")
+    else:
+        how = (f"{s['computed_now']} computed in the computing run, {s['from_store']} taken from "
+               "the store")
+        wall = (f"Wall time of the computing run: {s['wall_s']:.0f} s on {s.get('workers', '?')} "
+                f"local Dask workers at nice 10 for its {s['computed_now']} scenarios; machine load "
+                f"during the run: {s.get('load', '?')} — the machine is shared, so the wall time "
+                "says more about the other jobs than about the model.")
     lines = [f"Run: `python tools/sensitivity_showcase.py --spec {sp.name}` — {s['points']} design "
              f"points ({s['distinct_points']} distinct scenarios: a categorical factor's AB_i row "
-             f"repeats A where B has the same level; {s['computed_now']} computed in the computing "
-             f"run, {s['from_store']} taken from the store), Sobol (Saltelli) with N = {sp.n} base samples × "
-             f"({k} + 2) rows, second order {'yes' if sp.calc_second_order else 'no'}, seed "
-             f"{sp.seed}; code version `{s['code_version']}`.",
-             f"Wall time of the computing run: {s['wall_s']:.0f} s on {s.get('workers', '?')} local "
-             f"Dask workers at nice 10 for its {s['computed_now']} scenarios; machine load during "
-             f"the run: {s.get('load', '?')} — the machine is shared, so the wall time says more "
-             "about the other jobs than about the model.",
+             f"repeats A where B has the same level; {how}), Sobol (Saltelli) with N = {sp.n} base "
+             f"samples × ({k} + 2) rows, second order {'yes' if sp.calc_second_order else 'no'}, "
+             f"seed {sp.seed}; code version `{s['code_version']}`.",
+             wall,
              f"CPU time per scenario on its worker thread: {mean_cpu:.2f} s on average, "
              f"{statistics_median(cpu):.2f} s median, over the {len(cpu)} distinct scenarios of "
              f"the design ({sum(cpu):.0f} s in all, from the stored rows, whichever run computed "
@@ -517,15 +580,21 @@ def main(argv=None):
     if args.analyse_only:
         run = stored_run(store, SPEC)
         workers, load0, load1 = None, os.getloadavg()[0], os.getloadavg()[0]
+        computing = computing_runs(run)
     else:
         with DaskExecutor(scheduler=args.scheduler, n_workers=args.workers) as ex:
             workers = ex.n_workers
             load0 = os.getloadavg()[0]
             samples, stop = [], threading.Event()
+            started = time.time()
 
-            def sample():   # the 1-min load average every 15 s while the sweep runs
+            def sample():   # the 1-min load average every 15 s while the sweep runs, and every
+                # minute a checkpoint of the run (progress_record) for a nested prefix analysed
+                # while this run goes on or after it was stopped
                 while not stop.wait(15.0):
                     samples.append(os.getloadavg()[0])
+                    if len(samples) % 4 == 0:
+                        write_progress(args.spec, store, started, workers, samples)
             th = threading.Thread(target=sample, daemon=True)
             th.start()
             try:
@@ -556,7 +625,14 @@ def main(argv=None):
                         else "") + f" (1-min load average, {os.cpu_count()} cores)",
                     "script_wall_s": time.perf_counter() - t0,
                     **rows_span(run)})
-    if run.computed == 0:   # keep the timing of the run that computed the scenarios
+    if run.computed == 0 and args.analyse_only and computing:
+        # a nested prefix of a larger design's run (every row stored by another sweep): the
+        # timing is that run's record and these rows' own span, not this (computing-free) call's
+        summary.update({"computed_by": computing, "wall_s": summary["rows_span_s"],
+                        "workers": computing[0].get("workers"),
+                        "nice": computing[0].get("nice"), "load": computing[0].get("load")})
+        (out / "sweep_computing_run.json").write_text(json.dumps(summary, indent=2))
+    elif run.computed == 0:   # keep the timing of the run that computed the scenarios
         old = out / "sweep_computing_run.json"
         if old.exists():   # (a Sobol text names the computing run's counts: kept as they were)
             summary = json.loads(old.read_text())
