@@ -178,7 +178,16 @@ def test_timing_line_and_the_target_are_the_run_record():
     sp, rows, text = load_spec(SPEC), _rows(), _region()
     assert s["points"] == len(rows) and s["workers"] == WORKERS
     assert s["verdicts"] == dict(Counter(r["verdict"] for r in rows))
-    assert f"Wall time of the computing run: {s['wall_s']:.0f} s on {s['workers']} local" in text
+    by = s.get("computed_by")
+    if by:   # a nested prefix of a larger design's run: that run's record, these rows' wall span
+        assert [c["rows_in_this_design"] for c in by] == [s["distinct_points"]]
+        assert s["wall_s"] == s["rows_span_s"] and s["workers"] == by[0]["workers"]
+        assert (f"every one computed by the run of `{by[0]['sweep']}` (tools/sweeps/"
+                f"{by[0]['sweep']}.toml, whose first {sp.n} base samples these are") in text
+        assert f"Wall span of these rows in that run: {s['wall_s']:.0f} s on {s['workers']} local" \
+            f" Dask workers at nice {by[0]['nice']}" in text
+    else:
+        assert f"Wall time of the computing run: {s['wall_s']:.0f} s on {s['workers']} local" in text
     assert s["load"] in text
     # the distinct scenarios' CPU times: one per distinct factor combination of the file
     seen = {}
@@ -316,6 +325,33 @@ def test_the_cost_findings_read_the_records():
     then = sum(p["cpu_s_then"] for p in c["morris_points"])
     assert f"took {now:.1f} s of CPU against the {then:.1f} s" in line
     assert f"{b:.1f} s against {a:.1f} s of CPU ({a / b:.2f}× in all" in line
+
+
+@pytest.mark.skipif(not PROBE.exists(), reason="the cost probe has not been run")
+def test_what_one_scenario_is_made_of_reads_the_probe():
+    """The paragraph on the eigen-decompositions per scenario: its counts, shares and the floor
+    against the target's per-scenario budget, recomputed from the probe record's raw counts; the
+    floor is the smaller solver's count × the time of one decomposition alone."""
+    c = json.loads(PROBE.read_text(encoding="utf-8"))
+    m = c["made_of"]
+    n, t = m["scenarios"], m["eig_alone_s"]
+    assert n == len(c["sobol_points"]) == len(load_spec(SPEC).factors) + 2
+    line = next(ln for ln in _region().splitlines() if ln.startswith("**What one scenario is made"))
+    for s, inner in (("slsqp", "calls of SLSQP's compiled core"), ("sqp", "QP solves")):
+        r = m[s]
+        e, i = r["eig"]["calls"] / n, r["inner"]["calls"] / n
+        pe = 100 * r["eig"]["cpu_s"] / r["total_cpu_s"]
+        assert f"{e:.0f} eigen-solver calls" in line and f"{i:.0f} {inner}" in line, s
+        assert f"{e:.0f} eigen-solver calls per scenario ({pe:.0f} %" in line or \
+            f"{e:.0f} eigen-solver calls ({pe:.0f} %)" in line, s
+        # a profile's inner solves are part of the scenario's time, the counts are whole calls
+        assert 0 < r["inner"]["cpu_s"] + r["eig"]["cpu_s"] <= r["total_cpu_s"], s
+    floor = min(m["slsqp"]["eig"]["calls"], m["sqp"]["eig"]["calls"]) / n * t
+    need = TARGET_S * WORKERS / (TARGET_N * (2 * len(load_spec(SPEC).factors) + 2))
+    assert f"{t * 1e6:.0f} µs" in line and f"costs {floor:.2f} s per scenario" in line
+    assert f"{floor / need:.1f}× the {need:.3f} s the target allows" in line
+    # the claim "whatever the optimiser": the decompositions alone exceed the budget
+    assert floor > need
 
 
 def test_the_printed_digits_tolerance_has_a_near_miss():

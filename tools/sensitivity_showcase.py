@@ -22,7 +22,11 @@ intervals per output, and the comparison with the wide Morris screening's μ* (S
 top three, the factor pairs ordered oppositely and whether the intervals resolve them); no
 fraction-per-value table or figure (a Sobol design has no grid of values). Sobol designs are
 nested (the first N base samples of a larger N are the smaller design), so ``--store`` may name a
-larger or smaller design's store to resume from.
+larger or smaller design's store to resume from. A computing run checkpoints itself every minute
+(``sweeps/<NAME>/progress.json``), so a nested prefix can be analysed while the larger run goes on
+or after it stopped: ``--spec wide_sobol_128 --store sweeps/wide_sobol_1024.sqlite
+--analyse-only`` finds every row stored by the run of ``wide_sobol_1024_first`` and takes that
+run's record (workers, niceness, load) and the rows' own wall span for its timing line.
 
     nice -n 10 python tools/sensitivity_showcase.py [--spec NAME] [--workers 2] [--scheduler ADDRESS]
                                                     [--store FILE.sqlite] [--analyse-only]
@@ -507,7 +511,36 @@ def cost_probe_text(mean_cpu, need) -> list[str]:
             f"SLSQP: {b:.1f} s against {a:.1f} s of CPU ({a / b:.2f}× in all; per point "
             f"{per[0]:.2f}–{per[-1]:.2f}×), the same verdict at {same} of {len(so)} points, "
             f"powers within {dp:.1e} relative where both have one — far from the "
-            f"{mean_cpu / need:.0f}× the target needs. The sweeps keep SLSQP (the default).", ""]
+            f"{mean_cpu / need:.0f}× the target needs. The sweeps keep SLSQP (the default).", ""
+            ] + made_of_text(c, need)
+
+
+def made_of_text(c: dict, need: float) -> list[str]:
+    """The probe's part (3): eigen-solver calls and inner solves per scenario of each solver, and
+    the floor the decompositions alone set against the per-scenario cost the target allows."""
+    m = c.get("made_of")
+    if not m:
+        return []
+    n, t = m["scenarios"], m["eig_alone_s"]
+    part = {}
+    for s in ("slsqp", "sqp"):
+        r = m[s]
+        part[s] = (r["eig"]["calls"] / n, 100 * r["eig"]["cpu_s"] / r["total_cpu_s"],
+                   r["inner"]["calls"] / n, 100 * r["inner"]["cpu_s"] / r["total_cpu_s"])
+    floor = min(part["slsqp"][0], part["sqp"][0]) * t
+    (e1, pe1, i1, pi1), (e2, pe2, i2, pi2) = part["slsqp"], part["sqp"]
+    return [f"**What one scenario is made of** (the same probe, counted under cProfile on those "
+            f"{n} scenarios): with SLSQP {e1:.0f} eigen-solver calls per scenario ({pe1:.0f} % of "
+            f"its CPU) and {i1:.0f} calls of SLSQP's compiled core ({pi1:.0f} %); with the SQP "
+            f"{e2:.0f} eigen-solver calls ({pe2:.0f} %) and {i2:.0f} QP solves ({pi2:.0f} %). "
+            f"One decomposition of the thesis scenario's 36 × 36 state matrix alone takes "
+            f"{t * 1e6:.0f} µs of CPU on this machine today, so the fewer of the two counts costs "
+            f"{floor:.2f} s per scenario in decompositions alone, {floor / need:.1f}× the "
+            f"{need:.3f} s the target allows: at this machine's speed today even an optimiser "
+            "that cost nothing besides its spectral evaluations would miss the target, and the "
+            "inner solves are the larger part of what is spent. Reaching it takes fewer spectral "
+            "evaluations per scenario (fewer starts or iterations, which would change what a "
+            "verdict means), an inner solve far cheaper than either, and a faster machine.", ""]
 
 
 def statistics_median(v):
