@@ -377,9 +377,35 @@ def test_cli_sweep_runs_and_resumes(tmp_path, capsys):
             str(tmp_path / "x.csv"), "--no-plots"]
     assert main(args) == 0
     assert "2 points, 2 computed, 0 from the store" in capsys.readouterr().out
+    # the load the run's times were measured under: at its first and last report at least
+    ld = json.loads((tmp_path / "tiny" / "sweep.json").read_text(encoding="utf-8"))["load_1min"]
+    assert ld["samples"] >= 2 and ld["min"] <= ld["mean"] <= ld["max"]
+    assert ld["cores"] == os.cpu_count()
     assert main(args) == 0
     assert "2 points, 0 computed, 2 from the store" in capsys.readouterr().out
     assert (tmp_path / "tiny" / "indices.md").exists() and (tmp_path / "x.csv").exists()
+
+
+def test_progress_samples_the_load_at_most_every_interval(monkeypatch):
+    """Progress samples the 1-min load at the forced (first and last) reports and, between, not
+    more often than LOAD_EVERY_S: a report 1 ms short of the interval adds no sample, one at the
+    interval does."""
+    from spine_ref.studies import sweep as sw
+    clock = {"t": 100.0}
+    monkeypatch.setattr(sw.time, "perf_counter", lambda: clock["t"])
+    monkeypatch.setattr(sw.os, "getloadavg", lambda: (clock["t"] / 100.0, 0.0, 0.0))
+    pr = sw.Progress(total=10, reused=0, out=lambda m: None, every=0.0)
+    pr.update(None, force=True)                       # the first report
+    clock["t"] += sw.LOAD_EVERY_S - 1e-3
+    pr.update({"verdict": "stable"})
+    assert pr.load_samples == [1.0]
+    clock["t"] += 1e-3
+    pr.update({"verdict": "stable"})
+    assert len(pr.load_samples) == 2
+    clock["t"] += 1.0
+    pr.update(None, force=True)                       # the last report
+    assert len(pr.load_samples) == 3
+    assert pr.load["samples"] == 3 and pr.load["min"] == 1.0 and pr.load["cores"] == os.cpu_count()
 
 
 def test_studies_run_their_scenario_lists_through_an_executor(monkeypatch):

@@ -664,15 +664,39 @@ def evaluator_of(spec: SweepSpec) -> Evaluator:
 
 
 # ------------------------------------------------------------------------------------ running
+#: the machine's 1-min load average is sampled at most this often while a sweep runs (s): the
+#: average itself moves on a minute's scale, so finer samples would repeat each other
+LOAD_EVERY_S = 15.0
+
+
 class Progress:
-    """Counts, rate and ETA on stderr (at most every ``every`` s, and at the end)."""
+    """Counts, rate and ETA on stderr (at most every ``every`` s, and at the end), and the
+    machine's 1-min load average sampled on the way (:attr:`load`: what the run's wall and CPU
+    times were measured under; at the first and the last report, and at most every
+    :data:`LOAD_EVERY_S` between)."""
 
     def __init__(self, total: int, reused: int, out=None, every: float = 2.0):
         self.total, self.reused, self.done, self.errors = total, reused, 0, 0
         self.t0 = time.perf_counter()
         self._last = 0.0
+        self._last_load = -math.inf
+        self.load_samples: list[float] = []
         self.out = out if out is not None else (lambda m: print(m, file=sys.stderr, flush=True))
         self.every = every
+
+    def _sample_load(self, now, force):
+        if (force or now - self._last_load >= LOAD_EVERY_S) and hasattr(os, "getloadavg"):
+            self._last_load = now
+            self.load_samples.append(float(os.getloadavg()[0]))
+
+    @property
+    def load(self) -> dict:
+        """The load samples' summary: mean, min, max, how many, and the machine's cores."""
+        v = self.load_samples
+        if not v:
+            return {}
+        return {"mean": sum(v) / len(v), "min": min(v), "max": max(v), "samples": len(v),
+                "cores": os.cpu_count()}
 
     def update(self, row, force=False):
         if row is not None:
@@ -682,6 +706,7 @@ class Progress:
         if not force and now - self._last < self.every and self.done < self.todo:
             return
         self._last = now
+        self._sample_load(now, force)
         el = now - self.t0
         rate = self.done / el if el > 0 else 0.0
         left = self.todo - self.done
@@ -717,6 +742,8 @@ class SweepRun:
     complete: bool
     version: str = ""
     analysis: dict = field(default_factory=dict)
+    #: the 1-min load average during the run (Progress.load; empty for a run not computed here)
+    load: dict = field(default_factory=dict)
 
     def Y(self, output: str) -> np.ndarray:
         """Output ``output`` per design point (NaN where missing). Derived outputs:
@@ -794,5 +821,5 @@ def run_sweep(spec, store, executor=None, *, evaluator: Evaluator | None = None,
     rows = store.get(defs)
     return SweepRun(spec=spec, X=X, keys=keys, rows=rows, computed=prog.done,
                     reused=prog.reused, wall_s=wall, complete=complete and len(rows) == len(defs),
-                    version=version)
+                    version=version, load=prog.load)
 

@@ -445,7 +445,7 @@ def write_outputs(run, out_dir, *, plots: bool = True) -> Path:
                "code_version": run.version, "points": len(run.keys),
                "distinct_points": len(set(run.keys)), "computed_now": run.computed,
                "from_store": run.reused, "wall_s": run.wall_s, "complete": run.complete,
-               "verdicts": verdicts}
+               "load_1min": run.load or None, "verdicts": verdicts}
     atomic_write(out / "sweep.json", lambda p: p.write_text(
         json.dumps(summary, indent=2, default=list), encoding="utf-8"))
     return out
