@@ -113,6 +113,25 @@ def test_results_file_is_the_design_of_the_spec():
             assert (r[f.name] == v) if f.levels else float(r[f.name]) == pytest.approx(v, abs=1e-12)
 
 
+def test_the_run_is_the_issues_design_in_nested_parts():
+    """What "How it is made" says: wide_sobol_1024 is the issue's design (N = 1024 with second
+    order, 26 624 points); wide_sobol_1024_first holds exactly its A, AB_i and B rows; and the
+    analysed design is the first N base samples of that first part, point for point."""
+    sweeps = ROOT / "tools" / "sweeps"
+    full, first, sp = (load_spec(sweeps / "wide_sobol_1024.toml"),
+                       load_spec(sweeps / "wide_sobol_1024_first.toml"), load_spec(SPEC))
+    k = len(full.factors)
+    assert full.n == TARGET_N and full.calc_second_order and full.n_points == 26_624
+    assert first.n == TARGET_N and not first.calc_second_order
+    assert full.factors == first.factors == sp.factors and full.base == first.base == sp.base
+    X2 = design_matrix(full).reshape(TARGET_N, 2 * k + 2, k)
+    X1 = design_matrix(first)
+    B1 = X1.reshape(TARGET_N, k + 2, k)
+    assert np.array_equal(X2[:, :k + 1], B1[:, :k + 1]) and np.array_equal(X2[:, -1], B1[:, -1])
+    Xp = design_matrix(sp)
+    assert np.array_equal(Xp, X1[:len(Xp)])
+
+
 def test_the_wide_screening_factors_and_outputs():
     """The Sobol design varies the wide screening's 12 factors over the same ranges and levels,
     from the same base, with the same outputs."""
@@ -263,40 +282,130 @@ def test_the_comparison_with_morris_by_hand():
             abs(st[f] - st[g]) > c[f] + c[g] for f, g in pairs), o
 
 
-def test_the_findings_read_the_indices():
-    """The bullets of "What the Sobol run says, and what it cannot yet" against the indices files
-    and the comparison table: each claim below is one bullet's."""
-    ix, mo = _indices(), _morris()
-    table = {t["output"]: t for t in table_after(_region(), "Agreement with the Morris")}
-    # the intervals resolve almost nothing for the 0/1 outputs; negative S1 estimates
-    for o in BINARY:
-        assert int(table[o]["ST interval above 0"]) <= 1, o
-        assert int(table[o]["of them resolved by the ST intervals"]) == 0, o
-    assert any(v["S1"] < 0 for o in BINARY for v in ix[o].values())
-    # the coarse picture agrees: ρ > 0 wherever defined; the same leader for two outputs
-    rhos = [float(t["ρ (ST, μ*)"]) for t in table.values() if t["ρ (ST, μ*)"] != "nan"]
-    assert rhos and all(r > 0 for r in rhos)
+def _rho(x, y):
+    """Spearman's ρ by hand (Pearson's correlation of the midranks); NaN for a constant one."""
+    x, y = _midranks(x), _midranks(y)
+    if np.ptp(x) == 0 or np.ptp(y) == 0:
+        return math.nan
+    x, y = x - x.mean(), y - y.mean()
+    return float(np.sum(x * y) / math.sqrt(np.sum(x * x) * np.sum(y * y)))
 
-    def top(d):
-        return max((f for f in d if math.isfinite(d[f])), key=lambda f: d[f])
-    for o, f in (("equilibrium_feasible", "readings.load_anterior_m"), ("power_W", "case")):
-        assert top({g: v["ST"] for g, v in ix[o].items()}) == f == top(mo[o]), o
-    # zero in both where a factor cannot act
-    for o, fs in (("equilibrium_feasible", ("q", "b", "Gp", "Gd", "disc_stiffness_scale")),
-                  ("stable_equilibrium", ("b", "Gd"))):
-        for f in fs:
-            assert ix[o][f]["ST"] == 0.0 and mo[o][f] == 0.0, (o, f)
-    # where they differ: q first by μ*, another factor first by ST, their intervals overlap
+
+def _st_half_width(y, k, i, seed, resamples=1000):
+    """The 95 % half-width of factor i's ST by hand: 1.96 · the standard deviation of the
+    estimate over ``resamples`` resamples (with replacement) of its usable base samples, drawn
+    as SALib draws them (numpy's default_rng(seed).integers(n, size=(n, resamples)))."""
+    y = np.asarray(y, dtype=float)
+    f = np.isfinite(y)
+    z = (y - y[f].mean()) / y[f].std()
+    blk = z.reshape(-1, k + 2)
+    A, B, AB = blk[:, 0], blk[:, -1], blk[:, i + 1]
+    u = np.isfinite(A) & np.isfinite(B) & np.isfinite(AB)
+    a, b, ab = A[u], B[u], AB[u]
+    n = a.size
+    r = np.random.default_rng(seed).integers(n, size=(n, resamples))
+    ar, br, abr = a[r], b[r], ab[r]
+    if np.ptp(np.r_[ar, br]) == 0:
+        return 0.0
+    v = np.var(np.r_[ar, br], axis=0)
+    est = np.where(v > np.finfo(float).eps, 0.5 * np.mean((ar - abr) ** 2, axis=0) / v, 0.0)
+    return 1.959963984540054 * float(est.std(ddof=1))
+
+
+def test_how_the_indices_settle_with_n_by_hand():
+    """The convergence table: on each nested prefix N' (the first N' base samples of the
+    results file), ST by hand, Spearman's ρ with the full design's ST, and the median half-width
+    of the factors with ST > 0 at the full N (recomputed with the seeded resamples by hand)."""
+    sp = load_spec(SPEC)
+    k, step = len(sp.factors), len(sp.factors) + 2
+    rows, text = _rows(), _region()
+    table = {t["output"]: t for t in table_after(text, "**How the indices settle with N.**")}
+    sizes = [16 * 2 ** j for j in range(12) if 16 * 2 ** j <= sp.n]
+    assert sizes[-1] == sp.n and len(sizes) >= 2
+    assert {c for t in table.values() for c in t} == {"output"} | {
+        f"{w} at N' = {m}" for m in sizes for w in ("ρ", "±")}
+    for o in sp.outputs:
+        y = np.array([num(r[o]) for r in rows])
+        _, full, _ = by_hand(y, k)
+        t = table[o]
+        pos = [i for i in range(k) if full[i] > 0]
+        for m in sizes:
+            _, st, _ = by_hand(y[:m * step], k)
+            rho = _rho(st, full)
+            got = t[f"ρ at N' = {m}"]
+            assert (got == "nan") if math.isnan(rho) else abs(float(got) - rho) <= 0.005 + 1e-9, \
+                (o, m, got, rho)
+            if pos:
+                hw = float(np.median([_st_half_width(y[:m * step], k, i, sp.seed) for i in pos]))
+                assert abs(float(t[f"± at N' = {m}"]) - hw) <= 0.005 + 1e-9, (o, m)
+        # the full N against itself: ρ = 1 wherever the ranking varies
+        assert t[f"ρ at N' = {sp.n}"] in ("1.00", "nan"), o
+
+
+def _table(header):
+    return {t["output"]: t for t in table_after(_region(), header)}
+
+
+def test_the_findings_read_the_indices():
+    """The bullets of "What the Sobol run says, and what it cannot yet" against the indices files,
+    the results file and the generated tables: each claim below is one bullet's."""
+    ix, mo = _indices(), _morris()
+    comp = _table("Agreement with the Morris")
+    conv = _table("**How the indices settle with N.**")
+    sp = load_spec(SPEC)
+    rows = _rows()
+
+    def st(o):
+        return {f: v["ST"] for f, v in ix[o].items()}
+
+    def top3(d):
+        return sorted((f for f in d if math.isfinite(d[f]) and d[f] > 0), key=lambda f: -d[f])[:3]
+    # smooth outputs rank alike; b and Gd do not move the optimum
+    for o in ("power_W", "muscle_force_N"):
+        assert float(comp[o]["ρ (ST, μ*)"]) >= 0.9, o
+        assert set(top3(st(o))) == set(top3(mo[o])) == {"case", "load_N",
+                                                        "readings.load_anterior_m"}, o
+        assert ix[o]["b"]["ST"] < 1e-6 and ix[o]["Gd"]["ST"] < 1e-6, o
+    # whether an equilibrium exists: the same three leaders in the same order, ρ = 1; the zeros
+    o = "equilibrium_feasible"
+    assert top3(st(o)) == top3(mo[o]) and comp[o]["ρ (ST, μ*)"] == "1.00"
+    zero = {"q", "b", "Gp", "Gd", "disc_stiffness_scale", "readings.stability_at_zero_delay",
+            "readings.load_height_m", "readings.load_kind"}
+    assert {f for f, v in st(o).items() if v == 0.0} == zero
+    assert all(mo[o][f] == 0.0 for f in zero)
+    assert sum(num(r[o]) == 0 for r in rows) < len(rows) / 20
+    widths = {b: float(comp[b]["median ST 95% CI ± (ST > 0)"]) for b in BINARY}
+    assert max(widths, key=widths.get) == o
+    # the stability verdicts are interactions: ΣS1 within the combined interval, ΣST well over 1
     for o in ("stable", "stable_equilibrium"):
-        st = {f: v["ST"] for f, v in ix[o].items()}
-        lead = top(st)
-        assert top(mo[o]) == "q" and lead != "q", (o, lead)
-        d, q = ix[o][lead], ix[o]["q"]
-        assert abs(d["ST"] - q["ST"]) < d["ST_conf"] + q["ST_conf"], o
-    # a zero ST at this N that Morris ranks second
-    z = "readings.stability_at_zero_delay"
-    assert ix["stable_equilibrium"][z]["ST"] == 0.0
-    assert sorted(mo["stable_equilibrium"], key=lambda f: -mo["stable_equilibrium"][f])[1] == z
+        s1 = [v["S1"] for v in ix[o].values()]
+        c1 = [v["S1_conf"] for v in ix[o].values()]
+        assert abs(sum(s1)) <= math.sqrt(sum(c * c for c in c1)), o
+        assert sum(st(o).values()) > 2.0, o
+    # the rankings differ most for `stable` among the stability outputs; q leads both; the noise
+    stab = ("stable", "stable_equilibrium", "equilibrium_feasible", "stability_deficit_1_s")
+    assert min(stab, key=lambda o: float(comp[o]["ρ (ST, μ*)"])) == "stable"
+    for o in ("stable", "stable_equilibrium"):
+        assert top3(st(o))[0] == top3(mo[o])[0] == "q", o
+    assert int(comp["stable"]["of them resolved by the ST intervals"]) <= 1
+    assert int(comp["stable_equilibrium"]["of them resolved by the ST intervals"]) == 0
+    # 1/τm: heavy-tailed, the widest intervals, the least settled and least Morris-like ranking
+    y = np.array([num(r["inv_tau_m_1_s"]) for r in rows])
+    y = y[np.isfinite(y)]
+    assert y.max() > 1000 * np.median(y)
+    every = {o: float(comp[o]["median ST 95% CI ± (ST > 0)"]) for o in comp}
+    assert max(every, key=every.get) == "inv_tau_m_1_s"
+    half = f"ρ at N' = {sp.n // 2}"
+    finite = {o: float(t[half]) for o, t in conv.items() if t[half] != "nan"}
+    assert min(finite, key=finite.get) == "inv_tau_m_1_s"
+    assert min(comp, key=lambda o: float(comp[o]["ρ (ST, μ*)"])) == "inv_tau_m_1_s"
+    # how the indices settle: the half-size prefix agrees (ρ > 0.8) for all but 1/τm, and the
+    # intervals of the stability verdicts and max Re λ halve at least from N' = 16 to N
+    for o, t in conv.items():
+        if o != "inv_tau_m_1_s":
+            assert float(t[half]) > 0.8, o
+    for o in ("stable", "stable_equilibrium", "max_re_lambda"):
+        assert float(conv[o]["± at N' = 16"]) >= 2 * float(conv[o][f"± at N' = {sp.n}"]), o
 
 
 PROBE = ROOT / "docs" / "sensitivity_wide_sobol_cost_probe.json"

@@ -464,6 +464,7 @@ def sobol_text(run, analysis) -> str:
                          "ST interval above 0": len(sig),
                          "pairs ordered oppositely": len(pairs),
                          "of them resolved by the ST intervals": len(resolved)})
+    lines += convergence_text(run, analysis)
     if comp:
         lines += [f"Agreement with the Morris screening of the same factors "
                   f"(`{morris_name(sp.name)}`, μ* from "
@@ -475,6 +476,127 @@ def sobol_text(run, analysis) -> str:
                   "with ST > 0:", "",
                   tabulate(comp, headers="keys", tablefmt="github", floatfmt=".2f"), ""]
     return "\n".join(lines)
+
+
+#: the smallest prefix the convergence table shows (16 base samples: below it an interval from
+#: 1000 resamples of a handful of base samples says little)
+CONVERGENCE_FROM = 16
+#: the convergence figure's ST axis (plot_convergence)
+YLIM_CONVERGENCE = (-0.3, 1.5)
+
+
+def convergence_figure_path(name):
+    return ROOT / "docs" / "figures" / f"sensitivity_{name}_convergence.png"
+
+
+def convergence(run) -> dict:
+    """ST and its interval on every nested prefix of a first-order Sobol design: {output: {N':
+    (ST, ST_conf)}} for N' = CONVERGENCE_FROM, 2·CONVERGENCE_FROM, …, N — the first N' base
+    samples are the design of N' (nested), so each prefix is that smaller design's analysis
+    (spine_ref.studies.sweep_analysis.sobol_partial, SALib's estimators and resamples; equal to
+    SALib's where every point is finite), seeded as the full analysis."""
+    import numpy as np
+    from spine_ref.studies.sweep_analysis import sobol_partial
+    sp = run.spec
+    k = len(sp.factors)
+    step = k + 2
+    sizes = []
+    n = CONVERGENCE_FROM
+    while n <= sp.n:
+        sizes.append(n)
+        n *= 2
+    out = {}
+    for o in sp.outputs:
+        y = run.Y(o)
+        out[o] = {}
+        for m in sizes:
+            r = sobol_partial(sp.problem, y[:m * step], seed=sp.seed)
+            out[o][m] = (np.asarray(r["ST"]), np.asarray(r["ST_conf"]))
+    return out
+
+
+def plot_convergence(run, conv, path) -> None:
+    """ST ± interval against N' per factor, one panel per output (log2 axis)."""
+    import numpy as np
+    from spine_ref.pipeline.plots import pyplot
+    plt = pyplot()
+    names = [f.name for f in run.spec.factors]
+    outs = list(conv)
+    ncol = 4
+    nrow = -(-len(outs) // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4.6 * ncol, 3.6 * nrow), squeeze=False)
+    for ax, o in zip(axes.flat, outs):
+        sizes = sorted(conv[o])
+        for i, f in enumerate(names):
+            st = np.array([conv[o][m][0][i] for m in sizes])
+            ci = np.array([conv[o][m][1][i] for m in sizes])
+            ax.errorbar(np.array(sizes) * (1 + 0.03 * (i - len(names) / 2)), st, yerr=ci,
+                        marker="o", ms=3, lw=0.8, capsize=2, label=f, color=f"C{i % 10}",
+                        ls="-" if i < 10 else "--")
+        ax.set_xscale("log", base=2)
+        ax.set_xticks(sizes)
+        ax.set_xticklabels([str(m) for m in sizes])
+        ax.axhline(0.0, color="0.6", lw=0.6)
+        # ST is a share of variance (0 … 1); estimates far outside are the estimator's noise at
+        # few base samples (1/τm's heavy tail gives 1e5): the axis keeps the shares readable
+        lo, hi = YLIM_CONVERGENCE
+        vals = np.concatenate([conv[o][m][0] for m in sizes])
+        ax.set_ylim(lo, hi)
+        if np.any((vals < lo) | (vals > hi)):
+            ax.text(0.02, 0.96, f"axis clipped to {lo:g} … {hi:g}", transform=ax.transAxes,
+                    fontsize=7, va="top", color="C3")
+        ax.set_title(o, fontsize=9)
+        ax.set_xlabel("base samples N'", fontsize=8)
+        ax.set_ylabel("ST (95 % interval)", fontsize=8)
+        ax.tick_params(labelsize=7)
+    for ax in list(axes.flat)[len(outs):]:
+        ax.axis("off")
+    h, lab = axes.flat[0].get_legend_handles_labels()
+    fig.legend(h, lab, loc="lower center", ncol=6, fontsize=7)
+    fig.suptitle(f"{run.spec.name}: total indices on the nested prefixes of the design",
+                 fontsize=10)
+    fig.tight_layout(rect=(0, 0.07, 1, 0.97))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def convergence_text(run, analysis) -> list[str]:
+    """How the indices settle with N: per output, on each nested prefix N', Spearman's ρ of its
+    ST with the full design's over the 12 factors and the median ST interval half-width of the
+    factors with ST > 0 at the full N; the figure of ST against N'."""
+    import math
+
+    import numpy as np
+    from tabulate import tabulate
+    sp = run.spec
+    if sp.calc_second_order or sp.n < 2 * CONVERGENCE_FROM:
+        return []
+    conv = convergence(run)
+    plot_convergence(run, conv, convergence_figure_path(sp.name))
+    names = [f.name for f in sp.factors]
+    rows = []
+    for o in sp.outputs:
+        full = np.asarray(analysis[o]["ST"], dtype=float)
+        if not np.isfinite(full).any():
+            continue
+        pos = [i for i in range(len(names)) if full[i] > 0]
+        row = {"output": o}
+        for m in sorted(conv[o]):
+            st, ci = conv[o][m]
+            row[f"ρ at N' = {m}"] = spearman(dict(zip(names, st)), dict(zip(names, full)))
+            row[f"± at N' = {m}"] = (float(np.median([ci[i] for i in pos])) if pos
+                                     else math.nan)
+        rows.append(row)
+    return [f"**How the indices settle with N.** The first N' base samples of this design are the "
+            f"complete design of N' (nested), so each prefix N' = {CONVERGENCE_FROM}, "
+            f"{2 * CONVERGENCE_FROM}, … {sp.n} gets the same analysis (the same estimators and "
+            "seeded resamples): per output, Spearman's ρ of the prefix's ST with the full N's over "
+            "the 12 factors, and the median 95 % half-width (±) of the ST of the factors whose ST "
+            f"is above 0 at N = {sp.n}. Figure: "
+            f"[`docs/figures/sensitivity_{sp.name}_convergence.png`](figures/sensitivity_"
+            f"{sp.name}_convergence.png).", "",
+            tabulate(rows, headers="keys", tablefmt="github", floatfmt=".2f"), ""]
 
 
 #: the record of tools/sobol_cost_probe.py

@@ -15,7 +15,7 @@ on a scenario's cost whatever the optimiser. Writes docs/sensitivity_wide_sobol_
 which tools/sensitivity_showcase.py's Sobol text reads.
 
 The first base sample is the same for every N (the Sobol designs are nested), so the record of a
-run with ``--sobol-spec wide_sobol_8`` holds for wide_sobol_16.
+run with ``--sobol-spec wide_sobol_16`` holds for every N (wide_sobol_64, wide_sobol_1024_first, …).
 
     nice -n 10 python tools/sobol_cost_probe.py [--morris 6] [--sobol-spec wide_sobol_16]
 """
