@@ -39,6 +39,36 @@ def test_the_checkpoint_counts_its_own_rows_and_records_the_niceness(tmp_path, m
     assert rec["load"].startswith("mean 2.0, min 1.0 and max 3.0 over 3 samples")
 
 
+def test_a_resumed_run_keeps_the_earlier_segments(tmp_path, monkeypatch):
+    """A run resumed from the store adds a segment: wall time and load over both runs (weighted
+    by their samples), the first run's start; its own later checkpoints replace, not add, its
+    segment; a checkpoint written before segments existed becomes the first segment."""
+    monkeypatch.setattr(tool, "ROOT", tmp_path)
+    store = _store(tmp_path / "s.sqlite", ["big"] * 3)
+    t1 = time.time() - 1000.0
+    tool.write_progress("big", store, t1, 2, [1.0, 1.0])          # run 1: 2 samples at 1.0
+    t2 = time.time() - 100.0
+    tool.write_progress("big", store, t2, 2, [4.0])               # run 2 (resumed)
+    tool.write_progress("big", store, t2, 2, [4.0, 4.0, 4.0, 4.0])   # run 2, a minute later
+    rec = json.loads((tmp_path / "sweeps" / "big" / "progress.json").read_text(encoding="utf-8"))
+    assert len(rec["segments"]) == 2
+    assert rec["started_at"] == time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime(t1))
+    assert 1099.0 <= rec["wall_s"] <= 1200.0
+    assert rec["load"].startswith("mean 3.0, min 1.0 and max 4.0 over 6 samples")   # (2 + 16) / 6
+    assert rec["load"].endswith("in 2 runs resumed from one another")
+    # a one-run checkpoint of before (no segments): kept as the first segment
+    (tmp_path / "sweeps" / "old").mkdir()
+    (tmp_path / "sweeps" / "old" / "progress.json").write_text(json.dumps(
+        {"sweep": "old", "started_at": "2026-12-25 02:10 UTC", "wall_s": 500.0, "workers": 2,
+         "nice": 19, "load": "mean 2.0, min 1.8 and max 2.2 over 4 samples every 15 s (…)"}),
+        encoding="utf-8")
+    tool.write_progress("old", store, time.time() - 10.0, 2, [2.0])
+    rec = json.loads((tmp_path / "sweeps" / "old" / "progress.json").read_text(encoding="utf-8"))
+    assert rec["started_at"] == "2026-12-25 02:10 UTC" and len(rec["segments"]) == 2
+    assert 509.0 <= rec["wall_s"] <= 520.0
+    assert rec["load"].startswith("mean 2.0, min 1.8 and max 2.2 over 5 samples")
+
+
 def _run(name, sweeps):
     return SimpleNamespace(spec=SimpleNamespace(name=name),
                            rows={f"k{i}": {"sweep": s} for i, s in enumerate(sweeps)})

@@ -118,28 +118,56 @@ def progress_path(name) -> Path:
     return ROOT / "sweeps" / name / "progress.json"
 
 
-def progress_record(name, store, started: float, workers, samples) -> dict:
+def load_words(mean, lo, hi, n) -> str:
+    return (f"mean {mean:.1f}, min {lo:.1f} and max {hi:.1f} over {n} samples every 15 s (1-min "
+            f"load average, {os.cpu_count()} cores)")
+
+
+def progress_record(name, store, started: float, workers, samples, previous=None) -> dict:
     """A computing run's checkpoint: when it started, its wall time so far, its workers and their
     niceness, the 1-min load samples so far, and how many of its design's distinct scenarios the
-    store holds (rows stored by this sweep name)."""
-    import statistics
+    store holds (rows stored by this sweep name). A run resumed from the store is a new segment:
+    the ``previous`` checkpoint's other segments are kept, and ``load`` and ``wall_s`` are over
+    all segments (the time between segments, when nothing ran, is not in ``wall_s``)."""
     import sqlite3
     with sqlite3.connect(store) as con:
         stored = con.execute("SELECT COUNT(*) FROM results WHERE sweep = ?", (name,)).fetchone()[0]
-    return {"sweep": name, "started_at": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime(started)),
+    start = time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime(started))
+    seg = {"started_at": start, "wall_s": time.time() - started, "workers": workers,
+           "nice": os.nice(0), "load_samples": len(samples),
+           "load_mean": sum(samples) / len(samples) if samples else None,
+           "load_min": min(samples) if samples else None,
+           "load_max": max(samples) if samples else None}
+    segs = [g for g in (previous or {}).get("segments", []) if g["started_at"] != start] + [seg]
+    with_load = [g for g in segs if g["load_samples"]]
+    n = sum(g["load_samples"] for g in with_load)
+    return {"sweep": name, "started_at": segs[0]["started_at"],
             "checkpoint_at": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
-            "wall_s": time.time() - started, "workers": workers, "nice": os.nice(0),
-            "stored_rows_of_this_sweep": stored,
-            "load": (f"mean {statistics.mean(samples):.1f}, min {min(samples):.1f} and max "
-                     f"{max(samples):.1f} over {len(samples)} samples every 15 s (1-min load "
-                     f"average, {os.cpu_count()} cores)") if samples else None}
+            "wall_s": sum(g["wall_s"] for g in segs), "workers": workers, "nice": os.nice(0),
+            "stored_rows_of_this_sweep": stored, "segments": segs,
+            "load": load_words(sum(g["load_mean"] * g["load_samples"] for g in with_load) / n,
+                               min(g["load_min"] for g in with_load),
+                               max(g["load_max"] for g in with_load), n) + (
+                f" in {len(segs)} runs resumed from one another" if len(segs) > 1 else "")
+            if n else None}
 
 
 def write_progress(name, store, started, workers, samples) -> None:
     from spine_ref.base.files import atomic_write
-    rec = progress_record(name, store, started, workers, samples)
-    atomic_write(progress_path(name), lambda p: p.write_text(json.dumps(rec, indent=2),
-                                                              encoding="utf-8"))
+    p = progress_path(name)
+    previous = json.loads(p.read_text(encoding="utf-8")) if p.exists() else None
+    if previous is not None and "segments" not in previous:   # a one-run checkpoint of before
+        m = re.match(r"mean ([\d.]+), min ([\d.]+) and max ([\d.]+) over (\d+) samples",
+                     previous.get("load") or "")
+        previous = {"segments": [{
+            "started_at": previous["started_at"], "wall_s": previous["wall_s"],
+            "workers": previous["workers"], "nice": previous["nice"],
+            "load_samples": int(m.group(4)) if m else 0,
+            "load_mean": float(m.group(1)) if m else None,
+            "load_min": float(m.group(2)) if m else None,
+            "load_max": float(m.group(3)) if m else None}]}
+    rec = progress_record(name, store, started, workers, samples, previous)
+    atomic_write(p, lambda q: q.write_text(json.dumps(rec, indent=2), encoding="utf-8"))
 
 
 def computing_runs(run) -> list[dict]:
