@@ -406,6 +406,10 @@ def test_the_findings_read_the_indices():
             assert float(t[half]) > 0.8, o
     for o in ("stable", "stable_equilibrium", "max_re_lambda"):
         assert float(conv[o]["± at N' = 16"]) >= 2 * float(conv[o][f"± at N' = {sp.n}"]), o
+    # the first two ST intervals overlap: for the stability verdicts, and for power and force
+    for o in ("stable", "stable_equilibrium", "power_W", "muscle_force_N"):
+        f1, f2 = top3(st(o))[:2]
+        assert ix[o][f1]["ST"] - ix[o][f2]["ST"] < ix[o][f1]["ST_conf"] + ix[o][f2]["ST_conf"], o
 
 
 PROBE = ROOT / "docs" / "sensitivity_wide_sobol_cost_probe.json"
