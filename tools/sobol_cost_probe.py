@@ -8,8 +8,8 @@ project's SQP (``solver = "sqp"``, spine_ref.analysis.sqp), side by side: the CP
 whether verdicts and powers agree; (3) what those scenarios are made of, counted under cProfile
 while (2) runs: how many eigen-decompositions of the 36 × 36 state matrix each solver's scenarios
 need (LAPACK's geev through scipy.linalg.eig/eigvals and numpy.linalg.eig/eigvals: phase one,
-the power starts, the acceptance tests, the delay margin) and how many calls of SLSQP's compiled core or of the SQP's QP
-solver, with the CPU each took, and the CPU time of one decomposition measured alone (the thesis
+the power starts, the acceptance tests, the delay margin) and how many calls of SLSQP's compiled
+core or of the SQP's QP solver, with the CPU each took, and the CPU time of one decomposition measured alone (the thesis
 scenario's state matrix, best of 5 rounds of 200, no profiler) — the floor the decompositions set
 on a scenario's cost whatever the optimiser. Writes docs/sensitivity_wide_sobol_cost_probe.json,
 which tools/sensitivity_showcase.py's Sobol text reads.
@@ -24,9 +24,9 @@ from __future__ import annotations
 import argparse
 import cProfile
 import csv
-import pstats
 import json
 import os
+import pstats
 import sys
 import time
 from pathlib import Path
@@ -122,7 +122,8 @@ def main(argv=None):
         (ROOT / "docs" / "sensitivity_wide_morris_1000_run.json").read_text())["code_version"],
            "finished_at": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
            "load_1min": {"min": min(load), "max": max(load), "mean": sum(load) / len(load)},
-           "cores": os.cpu_count(), "morris_points": morris, "sobol_points": sobol, "made_of": made_of,
+           "cores": os.cpu_count(), "morris_points": morris, "sobol_points": sobol,
+           "made_of": made_of,
            "sobol_spec": args.sobol_spec}
     atomic_write(OUT, lambda p: p.write_text(json.dumps(rec, indent=2), encoding="utf-8"))
     print(f"wrote {OUT}")
