@@ -376,19 +376,39 @@ def test_the_findings_read_the_indices():
     assert sum(num(r[o]) == 0 for r in rows) < len(rows) / 20
     widths = {b: float(comp[b]["median ST 95% CI ± (ST > 0)"]) for b in BINARY}
     assert max(widths, key=widths.get) == o
-    # the stability verdicts are interactions: ΣS1 within the combined interval, ΣST well over 1
+    # the stability verdicts are mostly interactions: ΣS1 below 1 by more than its combined
+    # interval (at least a fifth unexplained; for `stable` within its interval of 0), ΣST above
+    # 1.5 at the low end of its combined interval; the single S1 intervals that exclude 0
     for o in ("stable", "stable_equilibrium"):
-        s1 = [v["S1"] for v in ix[o].values()]
-        c1 = [v["S1_conf"] for v in ix[o].values()]
-        assert abs(sum(s1)) <= math.sqrt(sum(c * c for c in c1)), o
-        assert sum(st(o).values()) > 2.0, o
-    # the rankings differ most for `stable` among the stability outputs; q leads both; the noise
+        s1 = sum(v["S1"] for v in ix[o].values())
+        c1 = math.sqrt(sum(v["S1_conf"] ** 2 for v in ix[o].values()))
+        sT = sum(st(o).values())
+        cT = math.sqrt(sum(v["ST_conf"] ** 2 for v in ix[o].values()))
+        assert s1 + c1 < 0.8 and sT - cT > 1.5, (o, s1, c1, sT, cT)
+    s1 = [v["S1"] for v in ix["stable"].values()]
+    c1 = [v["S1_conf"] for v in ix["stable"].values()]
+    assert abs(sum(s1)) <= math.sqrt(sum(c * c for c in c1))
+    excl = {(o, f, v["S1"] > 0) for o in ("stable", "stable_equilibrium")
+            for f, v in ix[o].items() if abs(v["S1"]) > v["S1_conf"]}
+    assert excl == {("stable", "disc_stiffness_scale", True), ("stable_equilibrium", "q", True),
+                    ("stable", "Gp", False)}, excl
+    # the rankings differ most for `stable` among the stability outputs; q leads both methods
+    # for stable_equilibrium, and Morris for `stable`, whose ST leader is the disc stiffness
+    # with q second and overlapping
     stab = ("stable", "stable_equilibrium", "equilibrium_feasible", "stability_deficit_1_s")
     assert min(stab, key=lambda o: float(comp[o]["ρ (ST, μ*)"])) == "stable"
-    for o in ("stable", "stable_equilibrium"):
-        assert top3(st(o))[0] == top3(mo[o])[0] == "q", o
-    assert int(comp["stable"]["of them resolved by the ST intervals"]) <= 1
+    assert top3(st("stable_equilibrium"))[0] == top3(mo["stable_equilibrium"])[0] == "q"
     assert int(comp["stable_equilibrium"]["of them resolved by the ST intervals"]) == 0
+    assert top3(mo["stable"])[0] == "q" and top3(st("stable"))[:2] == ["disc_stiffness_scale", "q"]
+    d, q = ix["stable"]["disc_stiffness_scale"], ix["stable"]["q"]
+    assert d["ST"] - q["ST"] < d["ST_conf"] + q["ST_conf"]
+    # "a few" resolved pairs, each with one of the three factors the sub-bullets explain
+    resolved = [(f, g) for f, g in itertools.combinations(st("stable"), 2)
+                if (st("stable")[f] - st("stable")[g]) * (mo["stable"][f] - mo["stable"][g]) < 0
+                and abs(st("stable")[f] - st("stable")[g]) > ix["stable"][f]["ST_conf"]
+                + ix["stable"][g]["ST_conf"]]
+    assert 1 <= len(resolved) <= 3 == int(comp["stable"]["of them resolved by the ST intervals"])
+    assert all({"b", "readings.stability_at_zero_delay", "Gd"} & {f, g} for f, g in resolved)
     # 1/τm: heavy-tailed, the widest intervals, the least settled and least Morris-like ranking
     y = np.array([num(r["inv_tau_m_1_s"]) for r in rows])
     y = y[np.isfinite(y)]
@@ -399,11 +419,20 @@ def test_the_findings_read_the_indices():
     finite = {o: float(t[half]) for o, t in conv.items() if t[half] != "nan"}
     assert min(finite, key=finite.get) == "inv_tau_m_1_s"
     assert min(comp, key=lambda o: float(comp[o]["ρ (ST, μ*)"])) == "inv_tau_m_1_s"
-    # how the indices settle: the half-size prefix agrees (ρ > 0.8) for all but 1/τm, and the
-    # intervals of the stability verdicts and max Re λ halve at least from N' = 16 to N
+    # how the indices settle: the half-size prefix agrees (ρ > 0.8) for all but 1/τm and the
+    # deficit; the deficit is 0 at most finite points, has a tail of many (> 10) times its
+    # non-zero median, and its median half-width did not fall from the half-size prefix to N;
+    # the intervals of the stability verdicts and max Re λ halve at least from N' = 16 to N
     for o, t in conv.items():
-        if o != "inv_tau_m_1_s":
+        if o in ("inv_tau_m_1_s", "stability_deficit_1_s"):
+            assert float(t[half]) <= 0.8, o
+        else:
             assert float(t[half]) > 0.8, o
+    y = np.array([num(r["stability_deficit_1_s"]) for r in rows])
+    y = y[np.isfinite(y)]
+    assert np.mean(y == 0) > 0.5 and y.max() > 10 * np.median(y[y > 0])
+    t = conv["stability_deficit_1_s"]
+    assert float(t[f"± at N' = {sp.n}"]) >= float(t[f"± at N' = {sp.n // 2}"])
     for o in ("stable", "stable_equilibrium", "max_re_lambda"):
         assert float(conv[o]["± at N' = 16"]) >= 2 * float(conv[o][f"± at N' = {sp.n}"]), o
     # the first two ST intervals overlap: for the stability verdicts, and for power and force
@@ -411,6 +440,81 @@ def test_the_findings_read_the_indices():
         f1, f2 = top3(st(o))[:2]
         assert ix[o][f1]["ST"] - ix[o][f2]["ST"] < ix[o][f1]["ST_conf"] + ix[o][f2]["ST_conf"], o
 
+
+MORRIS_RESULTS = ROOT / "docs" / "sensitivity_wide_morris_1000_results.csv"
+
+
+def _changes(rows, names, factor):
+    """Morris: the steps (the points before and after) of ``factor`` in the trajectories of
+    len(names) + 1 points; each step moves one factor."""
+    out, k = [], len(names)
+    for t in range(len(rows) // (k + 1)):
+        tr = rows[t * (k + 1):(t + 1) * (k + 1)]
+        for a, b in zip(tr, tr[1:]):
+            moved = [f for f in a if f in names and a[f] != b[f]]
+            assert len(moved) == 1, moved          # a Morris step moves one factor
+            if moved[0] == factor:
+                out.append((a, b))
+    return out
+
+
+def _resamples(rows, k, i):
+    """Sobol: per base sample the rows A and AB_i (A with factor i taken from B)."""
+    return [(rows[j * (k + 2)], rows[j * (k + 2) + 1 + i]) for j in range(len(rows) // (k + 2))]
+
+
+def _flip_share(pairs):
+    return sum(a["stable"] != b["stable"] for a, b in pairs) / len(pairs)
+
+
+@pytest.mark.skipif(not MORRIS_RESULTS.exists(), reason="the wide Morris screening has not been run")
+def test_where_the_rankings_differ_the_designs_say_why():
+    """The three sub-bullets of "Where the rankings differ", recomputed from the per-point
+    results of both runs: the share of b's Morris steps and Sobol resamples that change `stable`,
+    and where b acts; the same for the two-level τ = 0 reading against the disc stiffness; and
+    where Gd's Morris changes and the points unstable at zero delay lie."""
+    sp = load_spec(SPEC)
+    k, names = len(sp.factors), [f.name for f in sp.factors]
+    mrows, srows = csv_rows(MORRIS_RESULTS), _rows()
+    assert len(mrows) % (k + 1) == 0 and len(srows) == sp.n * (k + 2)
+
+    def morris(f):
+        return _changes(mrows, names, f)
+
+    def sobol(f):
+        return _resamples(srows, k, names.index(f))
+    # b: below 1 the delay margin is below the reflex limit ≥ 3× as often (Sobol's A and B rows)
+    ab = [r for j in range(sp.n) for r in (srows[j * (k + 2)], srows[(j + 1) * (k + 2) - 1])]
+    low = [r["verdict"] == "below_reflex_limit" for r in ab if float(r["b"]) < 1.0]
+    high = [r["verdict"] == "below_reflex_limit" for r in ab if float(r["b"]) >= 1.0]
+    assert np.mean(low) >= 3 * np.mean(high), (np.mean(low), np.mean(high))
+    lo, hi = next(f.bounds for f in sp.factors if f.name == "b")
+    assert (1.0 - lo) / (hi - lo) == pytest.approx(1 / 7)        # "the lowest seventh"
+    # the Morris grid: a quarter of its points on b = 0.5, each b step two thirds of the range
+    mb = [float(r["b"]) for r in mrows]
+    assert 0.2 < mb.count(lo) / len(mb) < 0.3
+    assert all(abs(abs(float(x["b"]) - float(y["b"])) - 2 / 3 * (hi - lo)) < 1e-9
+               for x, y in morris("b"))
+    assert _flip_share(morris("b")) > _flip_share(sobol("b"))
+    # the τ = 0 reading: more changes than the disc stiffness per Morris step, fewer per Sobol
+    # resample; it keeps its level in about half the resamples (binomial, 3 σ)
+    tz, ds = "readings.stability_at_zero_delay", "disc_stiffness_scale"
+    assert _flip_share(morris(tz)) > _flip_share(morris(ds))
+    assert _flip_share(sobol(tz)) < _flip_share(sobol(ds))
+    kept = sum(a[tz] == b[tz] for a, b in sobol(tz))
+    assert abs(kept - sp.n / 2) <= 3 * math.sqrt(sp.n / 4), kept
+    assert all(a[tz] != b[tz] for a, b in morris(tz))
+    # Gd: half of its Morris changes make the spine unstable at zero delay, at Gp = 0; most of
+    # the Morris points unstable at zero delay have Gp = 0; the Sobol run has a smaller share of
+    # them and a smaller share of Gd resamples that change the verdict
+    gd = [(a, b) for a, b in morris("Gd") if a["stable"] != b["stable"]]
+    to_unstable = [(a, b) for a, b in gd if "unstable_at_zero_delay" in (a["verdict"], b["verdict"])]
+    assert 2 * len(to_unstable) >= len(gd) and all(float(a["Gp"]) == 0.0 for a, _ in to_unstable)
+    mu = [r for r in mrows if r["verdict"] == "unstable_at_zero_delay"]
+    su = [r for r in srows if r["verdict"] == "unstable_at_zero_delay"]
+    assert 2 * sum(float(r["Gp"]) == 0.0 for r in mu) > len(mu)
+    assert len(su) / len(srows) < len(mu) / len(mrows)
+    assert _flip_share(sobol("Gd")) < _flip_share(morris("Gd"))
 
 PROBE = ROOT / "docs" / "sensitivity_wide_sobol_cost_probe.json"
 

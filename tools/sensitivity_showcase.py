@@ -24,7 +24,7 @@ fraction-per-value table or figure (a Sobol design has no grid of values). Sobol
 nested (the first N base samples of a larger N are the smaller design), so ``--store`` may name a
 larger or smaller design's store to resume from. A computing run checkpoints itself every minute
 (``sweeps/<NAME>/progress.json``), so a nested prefix can be analysed while the larger run goes on
-or after it stopped: ``--spec wide_sobol_128 --store sweeps/wide_sobol_1024.sqlite
+or after it stopped: ``--spec wide_sobol_256 --store sweeps/wide_sobol_1024.sqlite
 --analyse-only`` finds every row stored by the run of ``wide_sobol_1024_first`` and takes that
 run's record (workers, niceness, load) and the rows' own wall span for its timing line.
 
