@@ -590,3 +590,24 @@ def test_sweep_indices_plot_has_units_few_labels_and_says_why_a_panel_is_empty(t
     assert [SA.output_unit(n) for n in ("power_W", "muscle_force_N", "tau_m_s",
                                         "inv_tau_m_1_s", "max_re_lambda", "stable")] == \
         ["W", "N", "s", "1/s", "1/s", "1"]
+
+
+def test_sobol_indices_panel_clips_only_an_interval_beyond_the_share_axis(tmp_path, monkeypatch):
+    """A Sobol panel whose interval reaches beyond INDEX_YLIM (1/τm's heavy tail gives ± 1e8)
+    gets that axis and says so; one whose intervals end just inside it (ST + conf = 1.49, S1 −
+    conf = −0.29) keeps matplotlib's own axis and no note."""
+    import numpy as np
+    from spine_ref.studies import sweep_analysis as SA
+    figs = []
+    monkeypatch.setattr(SA, "save", lambda fig, path: figs.append(fig))
+    lo, hi = SA.INDEX_YLIM
+    names = ["a", "b"]
+    inside = {"names": names, "S1": np.array([-0.19, 0.2]), "S1_conf": np.array([0.1, 0.1]),
+              "ST": np.array([1.39, 0.3]), "ST_conf": np.array([0.1, 0.1])}
+    beyond = {"names": names, "S1": np.array([0.0, 0.2]), "S1_conf": np.array([2e6, 0.1]),
+              "ST": np.array([1.5, 0.3]), "ST_conf": np.array([4e8, 0.1])}
+    SA.plot_indices({"power_W": inside, "inv_tau_m_1_s": beyond}, tmp_path / "i.png")
+    a, b = figs[0].axes[:2]
+    assert b.get_ylim() == (lo, hi) and any("clipped" in t.get_text() for t in b.texts)
+    assert not any("clipped" in t.get_text() for t in a.texts)
+    assert a.get_ylim() != (lo, hi) and a.get_ylim()[1] >= 1.49

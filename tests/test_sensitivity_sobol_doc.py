@@ -136,7 +136,33 @@ def test_the_wide_screening_factors_and_outputs():
     """The Sobol design varies the wide screening's 12 factors over the same ranges and levels,
     from the same base, with the same outputs."""
     sp, mo = load_spec(SPEC), load_spec(ROOT / "tools" / "sweeps" / "wide_morris_1000.toml")
-    assert sp.factors == mo.factors and sp.base == mo.base and sp.outputs == mo.outputs
+    assert sp.factors == mo.factors and sp.base == mo.base
+    assert sp.outputs == mo.outputs + ("tau_m_percentile",)
+
+
+def test_the_percentile_of_tau_m_by_hand():
+    """tau_m_percentile in the results file is τm's percentile among the design's points,
+    (midrank − ½)/n over the points with a τm (τm = ∞ ties at the top), NaN where τm is: here
+    with the ranks counted by hand (below, equal) from the file's τm column. A percentile off by
+    one rank (1/n) where τm has no equal fails."""
+    rows = _rows()
+    t = np.array([num(r["tau_m_s"]) for r in rows])
+    p = np.array([num(r["tau_m_percentile"]) for r in rows])
+    ok = ~np.isnan(t)
+    assert np.array_equal(np.isnan(p), ~ok)
+    v = np.sort(t[ok])
+    below = np.searchsorted(v, t[ok], side="left")
+    equal = np.searchsorted(v, t[ok], side="right") - below
+    # midrank = below + (equal + 1)/2. The file keeps 10 significant digits: values equal there
+    # but not in the run (two scenarios that differ only in a reading the delay margin does not
+    # use give τm equal to round-off) are ranked apart by the run, each within its group of
+    # `equal` ranks, so at most (equal − 1)/2n from the group's mean; a value with no equal in
+    # the file has its own rank exactly (to the file's 10 digits)
+    n = int(ok.sum())
+    off = np.abs(p[ok] - (below + (equal + 1) / 2 - 0.5) / n)
+    assert np.all(off <= (equal - 1) / (2 * n) + 1e-9), off.max()
+    assert np.all(off[equal == 1] <= 1e-9)
+    assert np.all(p[ok][np.isinf(t[ok])] == p[ok].max()) and 0 < p[ok].min() < p[ok].max() < 1
 
 
 def test_verdict_counts_and_stability_classes():
@@ -409,6 +435,24 @@ def test_the_findings_read_the_indices():
                 + ix["stable"][g]["ST_conf"]]
     assert 1 <= len(resolved) <= 3 == int(comp["stable"]["of them resolved by the ST intervals"])
     assert all({"b", "readings.stability_at_zero_delay", "Gd"} & {f, g} for f, g in resolved)
+    # τm's percentile: narrower ST intervals (median ±) than every stability output; half-size
+    # prefix ρ > 0.8; ΣS1 − its combined interval > 0.5; Gp, b lead with S1 intervals above 0,
+    # Gp's ST interval clear of the third's; the signs of their rank correlations
+    o = "tau_m_percentile"
+    hw = float(conv[o][f"± at N' = {sp.n}"])
+    for other in ("stable", "stable_equilibrium", "equilibrium_feasible",
+                  "stability_deficit_1_s", "inv_tau_m_1_s", "max_re_lambda"):
+        assert hw < float(conv[other][f"± at N' = {sp.n}"]), other
+    assert float(conv[o][f"ρ at N' = {sp.n // 2}"]) > 0.8
+    s1 = sum(v["S1"] for v in ix[o].values())
+    assert s1 - math.sqrt(sum(v["S1_conf"] ** 2 for v in ix[o].values())) > 0.5
+    lead = top3(st(o))
+    assert lead[:2] == ["Gp", "b"] and all(ix[o][f]["S1"] > ix[o][f]["S1_conf"] for f in lead[:2])
+    assert ix[o]["Gp"]["ST"] - ix[o]["Gp"]["ST_conf"] > ix[o][lead[2]]["ST"] + ix[o][lead[2]]["ST_conf"]
+    pct = np.array([num(r[o]) for r in rows])
+    fin = np.isfinite(pct)
+    for f, sign in (("Gp", -1), ("b", 1)):
+        assert sign * _rho([float(r[f]) for r, u in zip(rows, fin) if u], pct[fin]) > 0, f
     # 1/τm: heavy-tailed, the widest intervals, the least settled and least Morris-like ranking
     y = np.array([num(r["inv_tau_m_1_s"]) for r in rows])
     y = y[np.isfinite(y)]
@@ -576,3 +620,26 @@ def test_the_printed_digits_tolerance_has_a_near_miss():
     0.5712 and 0.5705, not 0.5745 (0.6 % off)."""
     assert _close("0.571", 0.5712) and _close("0.571", 0.5705)
     assert not _close("0.571", 0.5745) and not _close("0.571", 0.571 * (1 + 2 * REL))
+
+
+@pytest.mark.skipif(not MORRIS_RESULTS.exists(), reason="the wide Morris screening has not been run")
+def test_morris_on_the_percentile_of_tau_m_puts_gp_and_b_first():
+    """The percentile finding's last sentence: τm's percentile within the Morris design (ranked
+    by hand as in test_the_percentile_of_tau_m_by_hand), its mean absolute change per step of
+    each factor over the steps where both ends have a τm (every step is the same fraction of a
+    range, so this orders the factors as μ* does), puts Gp and b first."""
+    names = [f.name for f in load_spec(SPEC).factors]
+    mrows = csv_rows(MORRIS_RESULTS)
+    t = np.array([num(r["tau_m_s"]) for r in mrows])
+    ok = ~np.isnan(t)
+    v = np.sort(t[ok])
+    p = np.full(t.shape, math.nan)
+    below = np.searchsorted(v, t[ok], side="left")
+    p[ok] = (below + (np.searchsorted(v, t[ok], side="right") - below + 1) / 2 - 0.5) / ok.sum()
+    idx = {id(r): i for i, r in enumerate(mrows)}
+    mu = {}
+    for f in names:
+        d = [abs(p[idx[id(b)]] - p[idx[id(a)]]) for a, b in _changes(mrows, names, f)]
+        d = [x for x in d if math.isfinite(x)]
+        mu[f] = float(np.mean(d))
+    assert sorted(mu, key=lambda f: -mu[f])[:2] == ["Gp", "b"], mu

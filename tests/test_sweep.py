@@ -423,3 +423,20 @@ def test_derived_inverse_delay_margin_is_zero_for_delay_independent_stability():
                    computed=0, reused=3, wall_s=0.0, complete=True)
     y = run.Y("inv_tau_m_1_s")
     assert y[0] == 0.0 and y[1] == 4.0 and math.isnan(y[2])
+
+
+def test_derived_percentile_of_the_delay_margin_by_hand():
+    """tau_m_percentile: (midrank − ½)/n over the points with a τm. τm = [0.3, ∞, None, 0.1,
+    0.3, 0] has the ranks 3.5, 5, –, 2, 3.5, 1 among n = 5, so the percentiles 0.6, 0.9, NaN,
+    0.3, 0.6, 0.1 (ties share their mean rank; ∞ is the top, 0 the bottom)."""
+    from spine_ref.studies.sweep import SweepRun
+    taus = [0.3, math.inf, None, 0.1, 0.3, 0.0]
+    keys = list("abcdef")
+    run = SweepRun(spec=None, X=np.zeros((6, 1)), keys=keys,
+                   rows={k: {"tau_m_s": t} for k, t in zip(keys, taus)},
+                   computed=0, reused=6, wall_s=0.0, complete=True)
+    y = run.Y("tau_m_percentile")
+    assert math.isnan(y[2])
+    assert np.allclose(np.delete(y, 2), [0.6, 0.9, 0.3, 0.6, 0.1], rtol=0, atol=1e-15)
+    # a rank off by one (e.g. ties broken, 0.3s at ranks 3 and 4: 0.5 and 0.7) is not this
+    assert not np.allclose(np.delete(y, 2), [0.5, 0.9, 0.3, 0.7, 0.1], rtol=0, atol=1e-15)

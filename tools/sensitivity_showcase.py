@@ -46,6 +46,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from spine_ref.studies.sweep_analysis import INDEX_YLIM  # noqa: E402  (after the path)
+
 DOC = ROOT / "docs" / "sensitivity.md"
 DEFAULT_SPEC = "thesis_morris_1000"
 
@@ -77,7 +79,8 @@ def results_path(name):
 
 UNITS = {"power_W": "W", "muscle_force_N": "N", "tau_m_s": "s", "inv_tau_m_1_s": "1/s",
          "max_re_lambda": "1/s", "stable": "0/1", "stable_equilibrium": "0/1",
-         "equilibrium_feasible": "0/1", "stability_deficit_1_s": "1/s"}
+         "equilibrium_feasible": "0/1", "stability_deficit_1_s": "1/s",
+         "tau_m_percentile": "τm's percentile among the design's points, 0–1"}
 #: the 0/1 outputs whose fraction per factor value the stable-fraction table and figure show
 FRACTIONS = ("equilibrium_feasible", "stable_equilibrium", "stable")
 
@@ -509,8 +512,8 @@ def sobol_text(run, analysis) -> str:
 #: the smallest prefix the convergence table shows (16 base samples: below it an interval from
 #: 1000 resamples of a handful of base samples says little)
 CONVERGENCE_FROM = 16
-#: the convergence figure's ST axis (plot_convergence)
-YLIM_CONVERGENCE = (-0.3, 1.5)
+#: the convergence figure's ST axis (plot_convergence): the indices figure's
+YLIM_CONVERGENCE = INDEX_YLIM
 
 
 def convergence_figure_path(name):

@@ -77,6 +77,7 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
+import scipy.stats
 
 from ..base.errors import SpineRefInputError
 from ..base.file_limits import check_file_size
@@ -748,7 +749,9 @@ class SweepRun:
     def Y(self, output: str) -> np.ndarray:
         """Output ``output`` per design point (NaN where missing). Derived outputs:
         ``inv_tau_m_1_s`` = 1/τm (1/s; 0 for delay-independent stability, τm = ∞), finite
-        wherever the delay margin was computed, so Morris can use every such point."""
+        wherever the delay margin was computed, so Morris can use every such point;
+        ``tau_m_percentile`` = τm's percentile among this design's points
+        (:func:`design_percentile`)."""
         if output in DERIVED:
             src, f = DERIVED[output]
             with np.errstate(divide="ignore"):
@@ -756,8 +759,24 @@ class SweepRun:
         return np.array([_num(self.rows.get(k, {}).get(output)) for k in self.keys], dtype=float)
 
 
-#: outputs computed from stored scalars at analysis time: name → (stored scalar, function)
-DERIVED = {"inv_tau_m_1_s": ("tau_m_s", lambda t: 1.0 / t)}
+def design_percentile(y: np.ndarray) -> np.ndarray:
+    """The percentile of each value among the design's values: (midrank − ½)/n over the n points
+    where y is not NaN (ties, τm = ∞ among them, share their mean rank), NaN where y is. A
+    monotone, bounded transform for an output whose variance a few extreme points make (the
+    rank transformation of Saltelli & Sobol 1995, Reliab. Eng. Syst. Saf. 50:225); the indices
+    of it are those of the output's rank, which depends on the analysed design as a whole."""
+    y = np.asarray(y, dtype=float)
+    out = np.full(y.shape, math.nan)
+    ok = ~np.isnan(y)
+    if ok.any():
+        out[ok] = (scipy.stats.rankdata(y[ok], method="average") - 0.5) / int(ok.sum())
+    return out
+
+
+#: outputs computed from stored scalars at analysis time: name → (stored scalar, function of
+#: that scalar over the design's points)
+DERIVED = {"inv_tau_m_1_s": ("tau_m_s", lambda t: 1.0 / t),
+           "tau_m_percentile": ("tau_m_s", design_percentile)}
 
 
 def _num(v):

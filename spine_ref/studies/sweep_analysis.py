@@ -253,6 +253,8 @@ def indices_table(analysis: dict) -> list[dict]:
     return rows
 
 
+#: the index axis of a Sobol or RBD-FAST panel when an estimate's interval reaches beyond it
+INDEX_YLIM = (-0.3, 1.5)
 #: how many factors a Morris panel names (the largest μ*)
 LABELLED_FACTORS = 6
 #: the unit of a sweep output, from its name's suffix (the outputs' names carry their units)
@@ -325,6 +327,17 @@ def plot_indices(analysis: dict, path) -> Path | None:
                 ax.bar(x + w / 2, np.asarray(r["ST"])[o], w,
                        yerr=np.nan_to_num(np.asarray(r["ST_conf"])[o]), capsize=2, label="ST")
             ax.axhline(0.0, color="k", lw=0.5)
+            # an index is a share of the variance (0 … 1): an interval far beyond is the
+            # estimator's noise (1/τm's heavy tail gives 1e8) and would flatten every bar
+            ends = np.concatenate([np.asarray(r[c], float) + s * np.nan_to_num(
+                np.asarray(r[c + "_conf"], float)) for c in ("S1", "ST") if c in r
+                for s in (-1, 1)])
+            ends = ends[np.isfinite(ends)]
+            lo, hi = INDEX_YLIM
+            if ends.size and (ends.min() < lo or ends.max() > hi):
+                ax.set_ylim(lo, hi)
+                ax.text(0.02, 0.96, f"axis clipped to {lo:g} … {hi:g}", transform=ax.transAxes,
+                        fontsize=7, va="top", color="C3")
             ax.set_xticks(x, [names[i].replace("readings.", "r.") for i in o], rotation=60,
                           fontsize=7, ha="right")
             ax.set_ylabel("index (1: share of the variance)")
