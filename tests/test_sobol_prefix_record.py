@@ -90,3 +90,16 @@ def test_a_prefix_whose_computing_run_left_no_checkpoint_stops(tmp_path, monkeyp
     with pytest.raises(SystemExit, match=r"stored by the sweep big, which left no checkpoint "
                                          r".*progress\.json"):
         tool.computing_runs(_run("small", ["big"] * 4))
+
+
+def test_a_prefix_whose_rows_two_sweeps_stored_stops(tmp_path, monkeypatch):
+    """The text names one computing run: rows of two (both with a checkpoint) are refused, with
+    both names, rather than timed as the first one's; one sweep's rows are not."""
+    monkeypatch.setattr(tool, "ROOT", tmp_path)
+    for n in ("big", "other"):
+        (tmp_path / "sweeps" / n).mkdir(parents=True)
+        (tmp_path / "sweeps" / n / "progress.json").write_text(
+            json.dumps({"sweep": n, "workers": 2, "nice": 19}), encoding="utf-8")
+    with pytest.raises(SystemExit, match=r"stored by 2 sweeps \(big, other\)"):
+        tool.computing_runs(_run("small", ["big"] * 3 + ["other"]))
+    assert len(tool.computing_runs(_run("small", ["other"] * 4))) == 1

@@ -171,3 +171,16 @@ def test_a_missing_or_empty_store_is_a_one_line_error(tmp_path):
     SQLiteStore(tmp_path / "empty.sqlite")
     with pytest.raises(SystemExit, match="empty.sqlite: the results store holds no rows"):
         stored_run(tmp_path / "empty.sqlite", spec)
+
+
+def test_the_sqp_runs_load_comes_from_its_sweep_json_when_recorded():
+    """--sqp-run-load given wins; else sweep.json's load_1min (spine-ref sweep records it since
+    issue 28); else the committed record's words (that SQP sweep predates the recording)."""
+    from sqp_wide_check import sqp_run_load
+    ld = {"mean": 2.04, "min": 1.0, "max": 3.96, "samples": 12, "cores": 2}
+    assert sqp_run_load("told", {"load_1min": ld}) == "told"
+    assert sqp_run_load(None, {"load_1min": ld}) == (
+        "1-min load average mean 2.0, min 1.0 and max 4.0 over 12 samples (2 cores), recorded "
+        "by spine-ref sweep")
+    assert sqp_run_load(None, {}) == sqp_run_load(None, {"load_1min": None}) == \
+        "load not recorded by spine-ref sweep"

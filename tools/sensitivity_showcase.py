@@ -177,10 +177,15 @@ def computing_runs(run) -> list[dict]:
     """The records of the other sweeps whose rows make up ``run`` when none of its rows was stored
     under its own name (a nested prefix of a larger design, analysed from that design's store):
     each one's last checkpoint (progress.json), else []. A sweep without a checkpoint stops
-    here: the text would have no timing to give."""
+    here: the text would have no timing to give. So does a prefix whose rows several sweeps
+    stored: its text names one computing run, and would give the others' rows its timing."""
     names = sorted({r.get("sweep") for r in run.rows.values()})
     if run.spec.name in names:
         return []
+    if len(names) > 1:
+        raise SystemExit(f"the rows of {run.spec.name} were stored by {len(names)} sweeps "
+                         f"({', '.join(map(str, names))}): its timing line names one computing "
+                         "run; analyse a prefix of one run's rows")
     out = []
     for n in names:
         p = progress_path(n)

@@ -166,13 +166,28 @@ def text(sqp, slsqp, rec) -> str:
     return "\n".join(lines)
 
 
+def sqp_run_load(given, swept: dict) -> str:
+    """The SQP sweep's load for the record: ``given`` (--sqp-run-load) if any, else the
+    ``load_1min`` summary spine-ref sweep writes into its sweep.json (sweeps since issue 28),
+    else that it was not recorded (the SQP sweep of the committed record predates it)."""
+    if given is not None:
+        return given
+    ld = swept.get("load_1min")
+    if ld:
+        return (f"1-min load average mean {ld['mean']:.1f}, min {ld['min']:.1f} and max "
+                f"{ld['max']:.1f} over {ld['samples']} samples ({ld['cores']} cores), recorded "
+                "by spine-ref sweep")
+    return "load not recorded by spine-ref sweep"
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--store", default=str(ROOT / "sweeps" / "wide_morris_1000_sqp.sqlite"))
     ap.add_argument("--recheck", type=int, default=80,
                     help="at most this many disagreeing points re-run with today's SLSQP")
-    ap.add_argument("--sqp-run-load", default="load not recorded by spine-ref sweep",
-                    help="what is known of the machine's load during the SQP sweep")
+    ap.add_argument("--sqp-run-load", default=None,
+                    help="what is known of the machine's load during the SQP sweep (default: "
+                         "the load_1min its sweep.json records, where it does)")
     ap.add_argument("--from-record", action="store_true",
                     help="compute nothing and read no store: the text from the committed results "
                          "CSV and the record's re-run points and side-by-side sample (e.g. after "
@@ -212,7 +227,7 @@ def main(argv=None):
                                   "--workers 2", "code_version": run.version,
                        "wall_s": swept.get("wall_s"), "workers": 2,
                        "finished_at": max(r["finished_at"] for r in run.rows.values()),
-                       "load": args.sqp_run_load},
+                       "load": sqp_run_load(args.sqp_run_load, swept)},
            "slsqp_code_version": json.loads((ROOT / "docs" / "sensitivity_wide_morris_1000_run.json")
                                             .read_text()).get("code_version"),
            "disagreeing_points": pts, "rechecked": pts[:args.recheck],
