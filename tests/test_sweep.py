@@ -408,6 +408,31 @@ def test_progress_samples_the_load_at_most_every_interval(monkeypatch):
     assert pr.load["samples"] == 3 and pr.load["min"] == 1.0 and pr.load["cores"] == os.cpu_count()
 
 
+def test_a_sweep_hands_each_load_sample_to_its_checkpoint(monkeypatch):
+    """run_sweep's on_load_sample gets the samples so far at each of Progress's samples (the
+    Sobol showcase checkpoints its run from it): at the first report, at a report LOAD_EVERY_S
+    or more after it, and at the last; a report 1 ms short of the interval, and one 2 s after a
+    sample, call nothing (each point here moves a fake clock on by the next step)."""
+    from spine_ref.studies import sweep as sw
+    clock = {"t": 0.0}
+    monkeypatch.setattr(sw.time, "perf_counter", lambda: clock["t"])
+    monkeypatch.setattr(sw.os, "getloadavg", lambda: (1.5, 0.0, 0.0))
+    steps = iter([sw.LOAD_EVERY_S - 1e-3, 2.0, 2.0])   # reports at 14.999 s, 16.999 s, 18.999 s
+
+    def slow_linear(d):   # each point moves the fake clock on
+        clock["t"] += next(steps, 0.0)
+        return {"status": "ok", "verdict": "ok", "result": {}, "scalars": {"y": d["a"]}}
+    seen = []
+    spec = {"name": "lin3", "outputs": ["y"], "design": {"method": "grid", "levels": 3},
+            "factors": {"a": [0.0, 1.0]}}
+    run = sw.run_sweep(spec, SQLiteStore(":memory:"), SerialExecutor(),
+                       evaluator=Evaluator("linear", slow_linear), progress=lambda m: None,
+                       on_load_sample=seen.append)
+    assert run.computed == 3
+    assert [len(x) for x in seen] == [1, 2, 3] and seen[-1] == [1.5, 1.5, 1.5]
+    assert run.load["samples"] == 3
+
+
 def test_studies_run_their_scenario_lists_through_an_executor(monkeypatch):
     from spine_ref.studies import studies
     monkeypatch.setattr(studies, "run_scenario", lambda sc: ("ran", sc.q))

@@ -39,7 +39,6 @@ import os
 import re
 import shutil
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -514,6 +513,9 @@ def sobol_text(run, analysis) -> str:
     return "\n".join(lines)
 
 
+#: a checkpoint (progress.json) at every 4th of run_sweep's load samples, 15 s
+#: (spine_ref.studies.sweep.LOAD_EVERY_S) apart: one a minute
+CHECKPOINT_SAMPLES = 4
 #: the smallest prefix the convergence table shows (16 base samples: below it an interval from
 #: 1000 resamples of a handful of base samples says little)
 CONVERGENCE_FROM = 16
@@ -776,22 +778,15 @@ def main(argv=None):
         with DaskExecutor(scheduler=args.scheduler, n_workers=args.workers) as ex:
             workers = ex.n_workers
             load0 = os.getloadavg()[0]
-            samples, stop = [], threading.Event()
             started = time.time()
 
-            def sample():   # the 1-min load average every 15 s while the sweep runs, and every
-                # minute a checkpoint of the run (progress_record) for a nested prefix analysed
-                # while this run goes on or after it was stopped
-                while not stop.wait(15.0):
-                    samples.append(os.getloadavg()[0])
-                    if len(samples) % 4 == 0:
-                        write_progress(args.spec, store, started, workers, samples)
-            th = threading.Thread(target=sample, daemon=True)
-            th.start()
-            try:
-                run = run_sweep(SPEC, store, ex)
-            finally:
-                stop.set()
+            def checkpoint(samples):   # run_sweep samples the 1-min load every LOAD_EVERY_S
+                # (15 s); every CHECKPOINT_SAMPLES-th sample (a minute) a checkpoint of the run
+                # (progress_record) for a nested prefix analysed while it goes on or after it
+                # was stopped
+                if len(samples) % CHECKPOINT_SAMPLES == 0:
+                    write_progress(args.spec, store, started, workers, samples)
+            run = run_sweep(SPEC, store, ex, on_load_sample=checkpoint)
             load1 = os.getloadavg()[0]
     analysis = analyse(run)
     out = write_outputs(run, ROOT / "sweeps" / run.spec.name)
@@ -811,9 +806,9 @@ def main(argv=None):
                                               "max": max(v)} for k, v in by_cpu.items()},
                     "cpu_s_total": sum(sum(v) for v in by_cpu.values()) if by_cpu else None,
                     "load": f"{load0:.1f} at the start, {load1:.1f} at the end" + (
-                        f", mean {statistics.mean(samples):.1f} and max {max(samples):.1f} over "
-                        f"{len(samples)} samples every 15 s" if not args.analyse_only and samples
-                        else "") + f" (1-min load average, {os.cpu_count()} cores)",
+                        f", mean {run.load['mean']:.1f} and max {run.load['max']:.1f} over "
+                        f"{run.load['samples']} samples every 15 s" if run.load else "")
+                    + f" (1-min load average, {os.cpu_count()} cores)",
                     "script_wall_s": time.perf_counter() - t0,
                     **rows_span(run)})
     if run.computed == 0 and args.analyse_only and computing:

@@ -674,9 +674,10 @@ class Progress:
     """Counts, rate and ETA on stderr (at most every ``every`` s, and at the end), and the
     machine's 1-min load average sampled on the way (:attr:`load`: what the run's wall and CPU
     times were measured under; at the first and the last report, and at most every
-    :data:`LOAD_EVERY_S` between)."""
+    :data:`LOAD_EVERY_S` between). ``on_sample(samples)``, if given, is called after each sample
+    with the samples so far (e.g. to checkpoint a long run)."""
 
-    def __init__(self, total: int, reused: int, out=None, every: float = 2.0):
+    def __init__(self, total: int, reused: int, out=None, every: float = 2.0, on_sample=None):
         self.total, self.reused, self.done, self.errors = total, reused, 0, 0
         self.t0 = time.perf_counter()
         self._last = 0.0
@@ -684,11 +685,14 @@ class Progress:
         self.load_samples: list[float] = []
         self.out = out if out is not None else (lambda m: print(m, file=sys.stderr, flush=True))
         self.every = every
+        self.on_sample = on_sample
 
     def _sample_load(self, now, force):
         if (force or now - self._last_load >= LOAD_EVERY_S) and hasattr(os, "getloadavg"):
             self._last_load = now
             self.load_samples.append(float(os.getloadavg()[0]))
+            if self.on_sample is not None:
+                self.on_sample(list(self.load_samples))
 
     @property
     def load(self) -> dict:
@@ -784,12 +788,13 @@ def _num(v):
 
 
 def run_sweep(spec, store, executor=None, *, evaluator: Evaluator | None = None, progress=None,
-              should_stop=None, version: str | None = None) -> SweepRun:
+              should_stop=None, version: str | None = None, on_load_sample=None) -> SweepRun:
     """Run the sweep ``spec`` (path, dict or SweepSpec) into ``store`` (path or ResultStore) on
     ``executor`` (default: a local Dask cluster of the machine's cores, closed at the end).
     Points already stored (same definition, evaluator and code version) are not computed again.
     ``should_stop()`` true stops early (in-flight points are finished and stored). ``evaluator``
-    (default: the spec's ``evaluate``, :func:`evaluator_of`) is what each point computes."""
+    (default: the spec's ``evaluate``, :func:`evaluator_of`) is what each point computes.
+    ``on_load_sample(samples)`` is called at each of the run's load samples (:class:`Progress`)."""
     spec = load_spec(spec)
     if evaluator is None:
         check_outputs(spec)       # a misspelt output would be a NaN column after the whole run
@@ -810,7 +815,7 @@ def run_sweep(spec, store, executor=None, *, evaluator: Evaluator | None = None,
     store = open_store(store)
     stored = store.known(defs)
     todo = [k for k in defs if k not in stored]
-    prog = Progress(len(defs), len(defs) - len(todo), out=say)
+    prog = Progress(len(defs), len(defs) - len(todo), out=say, on_sample=on_load_sample)
     prog.update(None, force=True)
     host = socket.gethostname()
 
