@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 from doc_tables import csv_rows, generated_region, num, printed_close, table_after
+from spine_ref.analysis.optimize import FMINCON_DEFAULTS, RESCUE_TIGHTENING
 from spine_ref.studies.sweep import design_matrix, load_spec
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -559,6 +560,67 @@ def test_where_the_rankings_differ_the_designs_say_why():
     assert 2 * sum(float(r["Gp"]) == 0.0 for r in mu) > len(mu)
     assert len(su) / len(srows) < len(mu) / len(mrows)
     assert _flip_share(sobol("Gd")) < _flip_share(morris("Gd"))
+
+STARTS = ROOT / "docs" / f"sensitivity_{NAME}_starts.csv"
+
+
+@pytest.mark.skipif(not STARTS.exists(), reason="the per-start record has not been written")
+def test_where_a_scenarios_time_goes_by_hand():
+    """The per-start file is the design's distinct scenarios (each at its first design point,
+    as the results file has them), with at most n_starts starts each, a start for every scenario
+    with an optimum, start times within the scenario's wall time and SLSQP's exit statuses; the
+    paragraph's shares, counts, median and tail are recomputed from it here."""
+    sp, rows = load_spec(SPEC), _rows()
+    st = csv_rows(STARTS)
+    first = {}
+    for r in rows:
+        first.setdefault(tuple(r[f.name] for f in sp.factors), r)
+    by = {}
+    for r in st:
+        by.setdefault(int(r["point"]), []).append(r)
+    assert set(by) == {int(r["point"]) for r in first.values()}
+    for i, rs in by.items():
+        assert len({r["elapsed_s"] for r in rs}) == 1, i
+        real = [r for r in rs if r["start"] != ""]
+        assert len(real) == len(rs) or len(rs) == 1, i           # no start: one row
+        assert sorted(int(r["start"]) for r in real) == list(range(len(real))), i
+        assert len(real) <= sp.base["n_starts"] + len(RESCUE_TIGHTENING)   # seeded + rescue
+        # a start's time is part of its scenario's (the file rounds both to 0.1 ms)
+        assert sum(float(r["time_s"]) for r in real) <= float(rs[0]["elapsed_s"]) + 5e-4 * (
+            len(real) + 1), i
+        if math.isfinite(num(rows[i]["power_W"])):
+            assert real, i
+    real = [r for r in st if r["start"] != ""]
+    assert {r["method"] for r in real} == {"SLSQP"}
+    assert {int(r["exit_status"]) for r in real} <= {0, 3, 4, 5, 6, 7, 8, 9}
+    t = np.array([float(r["time_s"]) for r in real])
+    ex = np.array([int(r["exit_status"]) for r in real])
+    it = np.array([int(r["iterations"]) for r in real])
+    wall = sum(float(rs[0]["elapsed_s"]) for rs in by.values())
+    line = next(ln for ln in _region().splitlines() if ln.startswith("**Where a scenario's time"))
+    assert f"design's {len(by)} distinct scenarios" in line
+    assert f"take {100 * t.sum() / wall:.0f} % of the scenarios' wall time" in line
+    conv = ex == 0
+    assert f"{100 * t[conv].sum() / t.sum():.0f} % is in the {conv.sum()} starts that converged" in line
+    assert f"{100 * t[ex == 8].sum() / t.sum():.0f} % in the {(ex == 8).sum()} that ended on a failed" in line
+    assert f"{100 * t[ex == 9].sum() / t.sum():.1f} % in the {(ex == 9).sum()} that reached" in line
+    rest = ~np.isin(ex, [0, 8, 9])
+    assert f"{100 * t[rest].sum() / t.sum():.2f} % in the {rest.sum()} others" in line
+    assert f"a median of {np.median(it[conv]):.0f} iterations" in line
+    per = np.median(t[conv] / np.maximum(it[conv], 1))
+    assert f"({1e3 * per:.1f} ms each, wall)" in line
+    assert "the iteration limit (exit 9, fmincon's MaxIterations 1000)" in line
+    assert FMINCON_DEFAULTS["MaxIterations"] == 1000 and (it[ex == 9] >= 1000).all()
+    # the tail: the converged starts at or above the 90th percentile of their iterations (the
+    # smallest count that at least 10 % of them reach), by hand
+    srt = np.sort(it[conv])
+    k = srt[int(math.ceil(0.9 * (len(srt) - 1)))]
+    tail = conv & (it >= k)
+    share = t[tail].sum() / t[conv].sum()
+    assert f"those of {k} iterations or more ({100 * tail.sum() / conv.sum():.0f} % of them) take " \
+        f"{100 * share:.0f} % of the converged starts' time" in line
+    # the conclusion: the slow converged starts carry more of the time than all failing ones
+    assert t[tail].sum() > t[~conv].sum() and share > 0.3
 
 PROBE = ROOT / "docs" / "sensitivity_wide_sobol_cost_probe.json"
 

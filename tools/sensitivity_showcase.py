@@ -250,6 +250,87 @@ def write_results_csv(run, path):
     atomic_write(Path(path), w)
 
 
+def starts_path(name):
+    return ROOT / "docs" / f"sensitivity_{name}_starts.csv"
+
+
+def write_starts_csv(run, path):
+    """Per distinct scenario of the design (at its first design point) its wall time and each
+    power start's SLSQP exit status, iterations and wall time, from the stored result (a scenario
+    without starts — no equilibrium, or no stable one — gets one row without a start): what the
+    paragraph "Where a scenario's time goes" is computed from."""
+    import csv
+
+    from spine_ref.base.files import atomic_write
+
+    first = {}
+    for i, k in enumerate(run.keys):
+        first.setdefault(k, i)
+
+    def w(p):
+        with open(p, "w", newline="", encoding="utf-8") as fh:
+            wr = csv.writer(fh)
+            wr.writerow(["point", "elapsed_s", "method", "start", "exit_status", "iterations",
+                         "time_s"])
+            for k, i in first.items():
+                r = run.rows.get(k, {})
+                res = json.loads(r.get("result_json") or "null") or {}
+                opt = res.get("optimization") or {}
+                el = f"{float(r['elapsed_s']):.4f}"
+                starts = opt.get("starts") or []
+                if not starts:
+                    wr.writerow([i, el, "", "", "", "", ""])
+                for st in starts:
+                    wr.writerow([i, el, opt.get("method"), st.get("index"), st.get("exit_status"),
+                                 st.get("iterations"), f"{float(st['time_s']):.4f}"])
+    atomic_write(Path(path), w)
+
+
+#: SLSQP's exit statuses (scipy.optimize's messages) as the paragraph names them
+SLSQP_EXITS = {0: "converged", 8: "a failed line search (exit 8, positive directional "
+               "derivative)", 9: "the iteration limit (exit 9, fmincon's MaxIterations 1000)"}
+#: the share of converged starts with the most iterations the paragraph isolates (its tail)
+TAIL_SHARE = 0.1
+
+
+def starts_text(path) -> list[str]:
+    """The paragraph on where a scenario's time goes, from write_starts_csv's file."""
+    import csv
+
+    import numpy as np
+
+    with open(path, newline="", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    if not rows or any(r["method"] not in ("SLSQP", "") for r in rows):
+        return []
+    wall = sum(float(r["elapsed_s"]) for r in {r["point"]: r for r in rows}.values())
+    st = [r for r in rows if r["start"] != ""]
+    t = np.array([float(r["time_s"]) for r in st])
+    ex = np.array([int(r["exit_status"]) for r in st])
+    it = np.array([int(r["iterations"]) for r in st])
+    by = {e: float(t[ex == e].sum()) / t.sum() for e in SLSQP_EXITS}
+    other = 1.0 - sum(by.values())
+    conv = ex == 0
+    k = float(np.quantile(it[conv], 1.0 - TAIL_SHARE, method="higher"))
+    tail = conv & (it >= k)
+    n_sc = len({r["point"] for r in rows})
+    return [f"**Where a scenario's time goes** (the stored per-start records of the design's "
+            f"{n_sc} distinct scenarios, [`docs/{Path(path).name}`]({Path(path).name})): the "
+            f"power starts (the seeded ones and any rescue starts from phase one's point) take "
+            f"{100 * t.sum() / wall:.0f} % of the scenarios' wall time in all "
+            f"(the rest: the model's set-up, phase one, the delay margin and the loads). Of the starts' "
+            f"time, {100 * by[0]:.0f} % is in the {int(conv.sum())} starts that converged, "
+            f"{100 * by[8]:.0f} % in the {int((ex == 8).sum())} that ended on {SLSQP_EXITS[8]}, "
+            f"{100 * by[9]:.1f} % in the {int((ex == 9).sum())} that reached "
+            f"{SLSQP_EXITS[9]}, {100 * other:.2f} % in the {int((~np.isin(ex, list(SLSQP_EXITS))).sum())} "
+            f"others. A converged start takes a median of {np.median(it[conv]):.0f} iterations "
+            f"({1e3 * np.median(t[conv] / np.maximum(it[conv], 1)):.1f} ms each, wall), but those "
+            f"of {k:.0f} iterations or more ({100 * tail.sum() / conv.sum():.0f} % of them) take "
+            f"{100 * t[tail].sum() / t[conv].sum():.0f} % of the converged starts' time: the cost "
+            "is carried by starts that converge slowly, not by starts that fail, so stopping the "
+            "failing starts early would not approach the target.", ""]
+
+
 def generated_text(run, analysis) -> str:
     import numpy as np
     from tabulate import tabulate
@@ -465,6 +546,7 @@ def sobol_text(run, analysis) -> str:
               f"without second order), against the target's {TARGET_WALL_S // 60} minutes, which "
               f"would need ≤ {need:.3f} s per scenario ({mean_cpu / need:.1f}× less than measured). "
               f"This run's N = {sp.n} is {rows_per * sp.n} design points.", ""]
+    lines += starts_text(starts_path(sp.name))
     lines += cost_probe_text(mean_cpu, need)
     mor = morris_indices(morris_name(sp.name)) if morris_name(sp.name) else {}
     comp = []
@@ -838,6 +920,8 @@ def main(argv=None):
             plot_fractions(run, [o for o in FRACTIONS if o in run.spec.outputs],
                            stable_figure_path(args.spec))
         write_results_csv(run, results_path(args.spec))
+        if run.spec.method == "sobol":
+            write_starts_csv(run, starts_path(args.spec))
         # the computing run's summary (wall time, worker times by verdict, load): what the text's
         # timing line says, for the benchmark table (docs/performance.md) and the doc test
         atomic_write(run_json_path(args.spec), lambda p: p.write_text(
