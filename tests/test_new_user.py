@@ -594,8 +594,9 @@ def test_sweep_indices_plot_has_units_few_labels_and_says_why_a_panel_is_empty(t
 
 def test_sobol_indices_panel_clips_only_an_interval_beyond_the_share_axis(tmp_path, monkeypatch):
     """A Sobol panel whose interval reaches beyond INDEX_YLIM (1/τm's heavy tail gives ± 1e8)
-    gets that axis and says so; one whose intervals end just inside it (ST + conf = 1.49, S1 −
-    conf = −0.29) keeps matplotlib's own axis and no note."""
+    gets that axis and says so, as does one just beyond it (ST + conf = 1.51); one whose
+    intervals end just inside it (ST + conf = 1.49, S1 − conf = −0.29) keeps matplotlib's own
+    axis and no note."""
     import numpy as np
     from spine_ref.studies import sweep_analysis as SA
     figs = []
@@ -606,8 +607,13 @@ def test_sobol_indices_panel_clips_only_an_interval_beyond_the_share_axis(tmp_pa
               "ST": np.array([1.39, 0.3]), "ST_conf": np.array([0.1, 0.1])}
     beyond = {"names": names, "S1": np.array([0.0, 0.2]), "S1_conf": np.array([2e6, 0.1]),
               "ST": np.array([1.5, 0.3]), "ST_conf": np.array([4e8, 0.1])}
-    SA.plot_indices({"power_W": inside, "inv_tau_m_1_s": beyond}, tmp_path / "i.png")
-    a, b = figs[0].axes[:2]
-    assert b.get_ylim() == (lo, hi) and any("clipped" in t.get_text() for t in b.texts)
+    just = {"names": names, "S1": np.array([0.0, 0.2]), "S1_conf": np.array([0.1, 0.1]),
+            "ST": np.array([1.41, 0.3]), "ST_conf": np.array([0.1, 0.1])}     # ends at 1.51
+    SA.plot_indices({"power_W": inside, "inv_tau_m_1_s": beyond, "stable": just},
+                    tmp_path / "i.png")
+    a, b, c = figs[0].axes[:3]
+    assert (lo, hi) == (-0.3, 1.5)     # a share of variance is 0 … 1: the axis shows a bit more
+    for ax in (b, c):
+        assert ax.get_ylim() == (lo, hi) and any("clipped" in t.get_text() for t in ax.texts)
     assert not any("clipped" in t.get_text() for t in a.texts)
     assert a.get_ylim() != (lo, hi) and a.get_ylim()[1] >= 1.49

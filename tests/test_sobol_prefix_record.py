@@ -103,3 +103,22 @@ def test_a_prefix_whose_rows_two_sweeps_stored_stops(tmp_path, monkeypatch):
     with pytest.raises(SystemExit, match=r"stored by 2 sweeps \(big, other\)"):
         tool.computing_runs(_run("small", ["big"] * 3 + ["other"]))
     assert len(tool.computing_runs(_run("small", ["other"] * 4))) == 1
+
+
+def test_the_computing_run_checkpoints_at_every_fourth_load_sample(tmp_path, monkeypatch):
+    """checkpointer: run_sweep's load samples come 15 s apart, a checkpoint every 4th (a
+    minute): none after 3 samples, one after 4 (with all 4), none at 5, the next at 8."""
+    monkeypatch.setattr(tool, "ROOT", tmp_path)
+    store = _store(tmp_path / "s.sqlite", ["big"] * 3)
+    cp = tool.checkpointer("big", store, time.time(), 2)
+    path = tmp_path / "sweeps" / "big" / "progress.json"
+    samples = []
+    written = []
+    for x in range(1, 9):
+        samples.append(float(x))
+        before = path.read_text(encoding="utf-8") if path.exists() else None
+        cp(list(samples))
+        written.append(path.exists() and path.read_text(encoding="utf-8") != before)
+    assert written == [False, False, False, True, False, False, False, True]
+    assert json.loads(path.read_text(encoding="utf-8"))["load"].startswith(
+        "mean 4.5, min 1.0 and max 8.0 over 8 samples")

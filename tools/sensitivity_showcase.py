@@ -172,6 +172,16 @@ def write_progress(name, store, started, workers, samples) -> None:
     atomic_write(p, lambda q: q.write_text(json.dumps(rec, indent=2), encoding="utf-8"))
 
 
+def checkpointer(name, store, started, workers):
+    """run_sweep's on_load_sample for a computing run: run_sweep samples the 1-min load every
+    LOAD_EVERY_S (15 s); at every CHECKPOINT_SAMPLES-th sample (a minute) a checkpoint of the run
+    (write_progress) for a nested prefix analysed while it goes on or after it was stopped."""
+    def checkpoint(samples):
+        if len(samples) % CHECKPOINT_SAMPLES == 0:
+            write_progress(name, store, started, workers, samples)
+    return checkpoint
+
+
 def computing_runs(run) -> list[dict]:
     """The records of the other sweeps whose rows make up ``run`` when none of its rows was stored
     under its own name (a nested prefix of a larger design, analysed from that design's store):
@@ -862,13 +872,8 @@ def main(argv=None):
             load0 = os.getloadavg()[0]
             started = time.time()
 
-            def checkpoint(samples):   # run_sweep samples the 1-min load every LOAD_EVERY_S
-                # (15 s); every CHECKPOINT_SAMPLES-th sample (a minute) a checkpoint of the run
-                # (progress_record) for a nested prefix analysed while it goes on or after it
-                # was stopped
-                if len(samples) % CHECKPOINT_SAMPLES == 0:
-                    write_progress(args.spec, store, started, workers, samples)
-            run = run_sweep(SPEC, store, ex, on_load_sample=checkpoint)
+            run = run_sweep(SPEC, store, ex,
+                            on_load_sample=checkpointer(args.spec, store, started, workers))
             load1 = os.getloadavg()[0]
     analysis = analyse(run)
     out = write_outputs(run, ROOT / "sweeps" / run.spec.name)
