@@ -122,3 +122,18 @@ def test_the_computing_run_checkpoints_at_every_fourth_load_sample(tmp_path, mon
     assert written == [False, False, False, True, False, False, False, True]
     assert json.loads(path.read_text(encoding="utf-8"))["load"].startswith(
         "mean 4.5, min 1.0 and max 8.0 over 8 samples")
+
+
+def test_where_the_time_goes_says_nothing_without_a_converged_start(tmp_path):
+    """starts_text on a record whose starts all failed, or that has no start, or whose starts
+    ran another solver, gives no paragraph (rather than a division by zero or a wrong label);
+    one converged start gives one."""
+    head = "point,elapsed_s,method,start,exit_status,iterations,time_s\n"
+    cases = {"failed": "0,1.0,SLSQP,0,8,20,0.5\n", "none": "0,1.0,,,,,\n",
+             "sqp": "0,1.0,SQP,0,0,20,0.5\n", "one": "0,1.0,SLSQP,0,0,20,0.5\n"}
+    got = {}
+    for k, body in cases.items():
+        (tmp_path / f"{k}.csv").write_text(head + body, encoding="utf-8")
+        got[k] = tool.starts_text(tmp_path / f"{k}.csv")
+    assert got["failed"] == got["none"] == got["sqp"] == []
+    assert "take 50 % of the scenarios' wall time" in got["one"][0]

@@ -318,6 +318,8 @@ def starts_text(path) -> list[str]:
     t = np.array([float(r["time_s"]) for r in st])
     ex = np.array([int(r["exit_status"]) for r in st])
     it = np.array([int(r["iterations"]) for r in st])
+    if not (ex == 0).any() or t.sum() <= 0:   # nothing converged: no tail to speak of
+        return []
     by = {e: float(t[ex == e].sum()) / t.sum() for e in SLSQP_EXITS}
     other = 1.0 - sum(by.values())
     conv = ex == 0
@@ -925,12 +927,12 @@ def main(argv=None):
             plot_fractions(run, [o for o in FRACTIONS if o in run.spec.outputs],
                            stable_figure_path(args.spec))
         write_results_csv(run, results_path(args.spec))
-        if run.spec.method == "sobol":
-            write_starts_csv(run, starts_path(args.spec))
         # the computing run's summary (wall time, worker times by verdict, load): what the text's
         # timing line says, for the benchmark table (docs/performance.md) and the doc test
         atomic_write(run_json_path(args.spec), lambda p: p.write_text(
             json.dumps(summary, indent=2, default=list), encoding="utf-8"))
+    if run.spec.method == "sobol":   # what the paragraph on where the time goes reads
+        write_starts_csv(run, starts_path(args.spec))
     text = (sobol_text if run.spec.method == "sobol" else generated_text)(run, analysis)
     doc = DOC.read_text(encoding="utf-8") if DOC.exists() else "# Sensitivity\n"
     if START not in doc:
