@@ -450,6 +450,8 @@ def test_the_findings_read_the_indices():
     lead = top3(st(o))
     assert lead[:2] == ["Gp", "b"] and all(ix[o][f]["S1"] > ix[o][f]["S1_conf"] for f in lead[:2])
     assert ix[o]["Gp"]["ST"] - ix[o]["Gp"]["ST_conf"] > ix[o][lead[2]]["ST"] + ix[o][lead[2]]["ST_conf"]
+    fig = f"figures/sensitivity_{NAME}_tau_m.png"
+    assert f"]({fig})" in _region() and (ROOT / "docs" / fig).is_file()
     pct = np.array([num(r[o]) for r in rows])
     fin = np.isfinite(pct)
     for f, sign in (("Gp", -1), ("b", 1)):

@@ -593,6 +593,11 @@ def sobol_text(run, analysis) -> str:
                          "ST interval above 0": len(sig),
                          "pairs ordered oppositely": len(pairs),
                          "of them resolved by the ST intervals": len(resolved)})
+    if "tau_m_percentile" in sp.outputs and plot_tau_m(run, tau_m_figure_path(sp.name)):
+        fig = tau_m_figure_path(sp.name).name
+        lines += [f"![The delay margin τm against Gp (coloured by b) and against b (coloured by "
+                  f"Gp) at the design's A and B rows, log axis, the 60 ms reflex limit dashed]"
+                  f"(figures/{fig})", ""]
     lines += convergence_text(run, analysis)
     if comp:
         lines += [f"Agreement with the Morris screening of the same factors "
@@ -691,6 +696,55 @@ def plot_convergence(run, conv, path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def tau_m_figure_path(name):
+    return ROOT / "docs" / "figures" / f"sensitivity_{name}_tau_m.png"
+
+
+def plot_tau_m(run, path) -> bool:
+    """τm against Gp and against b at the design's A and B rows (independent uniform samples of
+    every factor), coloured by the other gain, on a log axis with the reflex limit drawn; τm = ∞
+    (stability independent of the delay) in a band above the axis's finite values, τm = 0 and
+    points without an optimum left out. False (nothing drawn) where the design lacks τm or
+    either gain."""
+    import numpy as np
+    from spine_ref.analysis.tdinvest import TAU_MIN_REFLEX
+    from spine_ref.pipeline.plots import pyplot, save
+    sp = run.spec
+    names = [f.name for f in sp.factors]
+    if "Gp" not in names or "b" not in names:
+        return False
+    k, step = len(names), len(names) + (2 * len(names) + 2 if sp.calc_second_order else 2)
+    rows = np.r_[np.arange(0, len(run.X), step), np.arange(step - 1, len(run.X), step)]
+    tau = run.Y("tau_m_s")[rows]
+    val = {f: np.array([sp.factors[names.index(f)].value(float(run.X[i, names.index(f)]))
+                        for i in rows]) for f in ("Gp", "b")}
+    fin = np.isfinite(tau) & (tau > 0)
+    inf = np.isinf(tau)
+    if not fin.any():
+        return False
+    top = float(tau[fin].max()) * 4.0
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    for ax, (x, c) in zip(axes, (("Gp", "b"), ("b", "Gp"))):
+        sc = ax.scatter(val[x][fin], tau[fin], c=val[c][fin], s=9, cmap="viridis",
+                        label="τm (finite)")
+        ax.scatter(val[x][inf], np.full(int(inf.sum()), top), c=val[c][inf], s=12,
+                   marker="^", cmap="viridis", vmin=sc.norm.vmin, vmax=sc.norm.vmax,
+                   label="τm = ∞ (delay-independent)")
+        ax.axhline(TAU_MIN_REFLEX, color="C3", lw=0.9, ls="--",
+                   label=f"reflex limit {TAU_MIN_REFLEX * 1e3:.0f} ms")
+        ax.set_yscale("log")
+        ax.set_xlabel(x)
+        ax.set_ylabel("delay margin τm (s)")
+        fig.colorbar(sc, ax=ax, label=c)
+        ax.legend(fontsize=7, loc="lower left" if x == "Gp" else "lower right")
+    fig.suptitle(f"{sp.name}: the delay margin at the design's A and B rows "
+                 f"({int(fin.sum())} finite, {int(inf.sum())} infinite, of {len(rows)})",
+                 fontsize=9)
+    save(fig, path)
+    return True
 
 
 def convergence_text(run, analysis) -> list[str]:
