@@ -400,12 +400,18 @@ def cmd_validate(args) -> int:
 
 
 def cmd_sweep(args) -> int:
+    from .base.errors import SpineRefInputError
     from .studies.executor import make_executor
     from .studies.sweep import analyse, load_spec, run_sweep, write_outputs
     from .studies.sweepstore import export_rows
 
     spec = load_spec(args.spec)
     store = args.store or str(Path(args.out) / f"{spec.name}.sqlite")
+    if args.prefix is not None and not args.analyse_only:
+        raise SpineRefInputError("--prefix analyses stored rows: give --analyse-only too",
+                                 parameter="--prefix")
+    if args.analyse_only:
+        return _sweep_analyse_only(spec, store, args)
     out = Path(args.out) / spec.name
     ex = make_executor("serial" if args.serial else "dask", scheduler=args.scheduler,
                        n_workers=args.workers)
@@ -423,6 +429,36 @@ def cmd_sweep(args) -> int:
     print(f"sweep {spec.name}: {len(set(run.keys))} points, {run.computed} computed, "
           f"{run.reused} from the store, {run.wall_s:.1f} s; store {store}; results in {out}")
     return 0 if run.complete else 2
+
+
+def _sweep_analyse_only(spec, store, args) -> int:
+    """``spine-ref sweep --analyse-only [--prefix N|largest]``: the indices from the store."""
+    from .base.errors import SpineRefInputError
+    from .studies.sweep import analyse, complete_prefix, run_from_store, sobol_prefix, write_outputs
+    from .studies.sweepstore import export_rows
+
+    if args.prefix is not None:
+        if args.prefix == "largest":
+            n = complete_prefix(spec, store)
+            if n is None:
+                raise SpineRefInputError(f"not even the first 2 base samples of {spec.name} are "
+                                         "in the store", file=store)
+        else:
+            try:
+                n = int(args.prefix)
+            except ValueError:
+                raise SpineRefInputError(f"must be a whole number or 'largest', got "
+                                         f"{args.prefix!r}", parameter="--prefix") from None
+        spec = sobol_prefix(spec, n)
+    run = run_from_store(spec, store)
+    out = Path(args.out) / spec.name
+    analyse(run)
+    write_outputs(run, out, plots=not args.no_plots)
+    if args.export:
+        export_rows([run.rows[k] for k in dict.fromkeys(run.keys)], args.export)
+    print(f"sweep {spec.name}: {len(run.keys)} design points ({len(set(run.keys))} distinct) "
+          f"from the store {store} (code version {run.version}), none computed; results in {out}")
+    return 0
 
 
 _VERBOSE_HELP = ("show third-party log lines (OpenSim's [info]) and keep OpenSim's log in "
@@ -627,6 +663,13 @@ def _add_sweep_parser(sub) -> None:
     w.add_argument("--export", metavar="FILE.csv", help="also export the rows (.csv; .parquet "
                    "needs pyarrow; default: no export)")
     w.add_argument("--no-plots", action="store_true", help="no PNG figures of the indices")
+    w.add_argument("--analyse-only", action="store_true",
+                   help="compute nothing: the indices of the design from the rows already in the "
+                        "store (matched by definition, whatever code version stored them)")
+    w.add_argument("--prefix", metavar="N|largest",
+                   help="with --analyse-only, a Sobol design's first N base samples (a power of "
+                        "2: the complete design of N), or the largest complete one; outputs in "
+                        "OUT/<name>.n<N>")
     w.set_defaults(fn=cmd_sweep)
 
 

@@ -165,11 +165,11 @@ def test_a_missing_or_empty_store_is_a_one_line_error(tmp_path):
     from spine_ref.studies.sweepstore import SQLiteStore
     spec = ROOT / "tools" / "sweeps" / "wide_morris_1000_sqp.toml"
     missing = tmp_path / "missing.sqlite"
-    with pytest.raises(SystemExit, match="missing.sqlite: no such results store"):
+    with pytest.raises(SystemExit, match="missing.sqlite': no such results store"):
         stored_run(missing, spec)
     assert not missing.exists()
     SQLiteStore(tmp_path / "empty.sqlite")
-    with pytest.raises(SystemExit, match="empty.sqlite: the results store holds no rows"):
+    with pytest.raises(SystemExit, match="empty.sqlite': the results store holds no rows"):
         stored_run(tmp_path / "empty.sqlite", spec)
 
 

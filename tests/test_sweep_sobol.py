@@ -18,8 +18,9 @@ import pytest
 
 from spine_ref.base.errors import SpineRefInputError
 from spine_ref.studies.executor import SerialExecutor
-from spine_ref.studies.sweep import (Evaluator, SweepRun, analyse, design_matrix, load_spec,
-                                     point_definition, run_sweep, write_outputs)
+from spine_ref.studies.sweep import (Evaluator, SweepRun, analyse, complete_prefix, design_matrix,
+                                     load_spec, point_definition, run_from_store, run_sweep,
+                                     sobol_prefix, write_outputs)
 from spine_ref.studies.sweep_analysis import sobol_partial
 from spine_ref.studies.sweepstore import SQLiteStore
 
@@ -240,3 +241,76 @@ def test_a_tiny_real_sobol_sweep_through_the_command(tmp_path, capsys):
         assert len(list(csv.DictReader(fh))) == 4
     assert main(["sweep", str(spec), "--serial", "--out", str(out), "--no-plots"]) == 0
     assert "4 points, 0 computed, 4 from the store" in capsys.readouterr().out
+    # the same design with n = 4: its first 2 base samples are that store's; --analyse-only
+    # refuses the whole design (naming the prefix), --prefix largest analyses the first 2
+    # (the same indices as the n = 2 run, under out/<name>.n2), computing nothing
+    big = tmp_path / "tiny_sobol4.toml"
+    big.write_text(spec.read_text(encoding="utf-8").replace('name = "tiny_sobol"',
+                                                            'name = "tiny_sobol4"')
+                   .replace("n = 2", "n = 4"), encoding="utf-8")
+    store = str(out / "tiny_sobol.sqlite")
+    code = main(["sweep", str(big), "--analyse-only", "--store", store, "--out", str(out),
+                 "--no-plots"])
+    assert code == 2 and "--prefix 2" in capsys.readouterr().err
+    assert main(["sweep", str(big), "--analyse-only", "--prefix", "largest", "--store", store,
+                 "--out", str(out), "--no-plots"]) == 0
+    assert "none computed" in capsys.readouterr().out
+    with open(out / "tiny_sobol4.n2" / "indices.csv", newline="", encoding="utf-8") as fh:
+        again = {r["output"]: r for r in csv.DictReader(fh)}
+    assert {o: (r["S1"], r["ST"]) for o, r in again.items()} == {
+        o: (r["S1"], r["ST"]) for o, r in rows.items()}
+    assert main(["sweep", str(big), "--prefix", "2", "--store", store]) == 2
+    assert "give --analyse-only too" in capsys.readouterr().err
+
+
+ISHIGAMI_8 = {"name": "ish8", "outputs": ["y"], "design": {"method": "sobol", "n": 8, "seed": 5},
+              "factors": {f"x{i}": [-math.pi, math.pi] for i in (1, 2, 3)}}
+
+
+def test_a_sobol_prefix_is_the_smaller_design_and_refuses_a_wrong_n():
+    """sobol_prefix(spec, n): the design of n, point for point the first n·(k + 2) rows of the
+    larger one (also with second order, n·(2k + 2)), named <name>.n<n>; n must be a power of 2
+    from 2 to design.n: 2 and 8 are, 1, 6 and 16 are not; a Morris spec has no prefix."""
+    X = design_matrix(load_spec(ISHIGAMI_8))
+    for n in (2, 4, 8):
+        sub = sobol_prefix(ISHIGAMI_8, n)
+        assert sub.n == n and sub.name == f"ish8.n{n}"
+        assert np.array_equal(design_matrix(sub), X[:n * 5])
+        assert np.array_equal(design_matrix(sub), design_matrix(load_spec({**ISHIGAMI_8, "design": {
+            **ISHIGAMI_8["design"], "n": n}})))
+    two = {**ISHIGAMI_8, "design": {**ISHIGAMI_8["design"], "calc_second_order": True}}
+    assert np.array_equal(design_matrix(sobol_prefix(two, 4)),
+                          design_matrix(load_spec(two))[:4 * 8])
+    for n in (1, 6, 16):
+        with pytest.raises(SpineRefInputError, match="power of 2 from 2 to design.n = 8"):
+            sobol_prefix(ISHIGAMI_8, n)
+    morris = {**ISHIGAMI_8, "design": {"method": "morris", "n": 4, "seed": 1}}
+    with pytest.raises(SpineRefInputError, match="needs a Sobol design, not 'morris'"):
+        sobol_prefix(morris, 2)
+
+
+def test_a_stored_prefix_is_analysed_like_its_own_run(tmp_path):
+    """A store holding only the first 4 base samples of the n = 8 design: complete_prefix says
+    4 (not 8, nor 2); the whole design is refused with how many points are missing and the
+    prefix to use; the prefix from the store is the run of the n = 4 design, indices equal; a
+    missing store is one line naming it (and is not created)."""
+    ev = Evaluator("ishigami", ishigami)
+    store = tmp_path / "s.sqlite"
+    four = {**ISHIGAMI_8, "design": {**ISHIGAMI_8["design"], "n": 4}}
+    direct = run_sweep(four, SQLiteStore(store), SerialExecutor(), evaluator=ev,
+                       progress=lambda m: None)
+    assert complete_prefix(ISHIGAMI_8, store, evaluator=ev) == 4
+    with pytest.raises(SpineRefInputError, match=r"20 of the 40 design points of ish8 are not in "
+                                                 r"the store .*--prefix 4"):
+        run_from_store(ISHIGAMI_8, store, evaluator=ev)
+    got = run_from_store(sobol_prefix(ISHIGAMI_8, 4), store, evaluator=ev)
+    assert got.keys == direct.keys and got.computed == 0 and got.complete
+    a, b = analyse(got, num_resamples=100)["y"], analyse(direct, num_resamples=100)["y"]
+    assert np.array_equal(a["ST"], b["ST"]) and np.array_equal(a["S1"], b["S1"])
+    # another evaluator's rows do not count
+    with pytest.raises(SpineRefInputError, match="holds no rows of the evaluator other"):
+        complete_prefix(ISHIGAMI_8, store, evaluator=Evaluator("other", ishigami))
+    missing = tmp_path / "none.sqlite"
+    with pytest.raises(SpineRefInputError, match="none.sqlite': no such results store"):
+        run_from_store(ISHIGAMI_8, missing, evaluator=ev)
+    assert not missing.exists()

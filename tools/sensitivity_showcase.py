@@ -857,42 +857,15 @@ def statistics_median(v):
 
 
 def stored_run(store, spec_file):
-    """The SweepRun of the spec from the rows already in ``store``, computing nothing. A design
-    point matches a stored row when their definitions agree on every field the stored one has
-    (Scenario fields added to the code since, at their defaults, are ignored); every point must
-    match, else this stops."""
-    from spine_ref.studies.sweep import SCENARIO, SweepRun, design_matrix, load_spec, point_definition
-    from spine_ref.studies.sweepstore import SQLiteStore, canonical_json
-
-    spec = load_spec(spec_file)
-    if not Path(store).is_file():          # (SQLiteStore would create an empty one)
-        raise SystemExit(f"{store}: no such results store — run the sweep of {spec_file} first")
-    # every row of the store (a nested Sobol design's rows may carry the larger design's name);
-    # a definition stored by several sweeps takes this sweep's row
-    rows = sorted(SQLiteStore(store).rows(), key=lambda r: r["sweep"] == spec.name)
-    by_def = {}
-    for r in rows:
-        d = json.loads(r["definition_json"])
-        by_def[canonical_json(d)] = r
-    if not rows:
-        raise SystemExit(f"{store}: the results store holds no rows — run the sweep of "
-                         f"{spec_file} first")
-    fields_ = set(json.loads(rows[0]["definition_json"]))
-    X = design_matrix(spec)
-    keys, got = [], {}
-    for i, u in enumerate(X):
-        d = SCENARIO.canon(point_definition(spec, u))
-        extra = {k: v for k, v in d.items() if k not in fields_}
-        if any(v is not None for v in extra.values()):
-            raise SystemExit(f"design point {i}: new fields {extra} are not at their defaults")
-        r = by_def.get(canonical_json({k: v for k, v in d.items() if k in fields_}))
-        if r is None:
-            raise SystemExit(f"design point {i} is not in the store: run without --analyse-only")
-        keys.append(r["key"])
-        got[r["key"]] = r
-    versions = {r["code_version"] for r in got.values()}
-    return SweepRun(spec=spec, X=X, keys=keys, rows=got, computed=0, reused=len(got), wall_s=0.0,
-                    complete=True, version=", ".join(sorted(versions)))
+    """The SweepRun of the spec from the rows already in ``store``, computing nothing
+    (spine_ref.studies.sweep.run_from_store: matched by definition, whatever code version stored
+    them); its input errors end the tool with their one line."""
+    from spine_ref.base.errors import SpineRefInputError
+    from spine_ref.studies.sweep import run_from_store
+    try:
+        return run_from_store(spec_file, store)
+    except SpineRefInputError as exc:
+        raise SystemExit(str(exc)) from None
 
 
 def main(argv=None):

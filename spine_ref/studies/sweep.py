@@ -71,7 +71,7 @@ import os
 import socket
 import sys
 import time
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Callable
@@ -785,6 +785,102 @@ DERIVED = {"inv_tau_m_1_s": ("tau_m_s", lambda t: 1.0 / t),
 
 def _num(v):
     return math.nan if v is None else float(v)
+
+
+def sobol_prefix(spec, n: int) -> SweepSpec:
+    """The first ``n`` base samples of the Sobol design ``spec``: the complete Sobol design of
+    ``n`` (SALib's scrambled Sobol' sequence with the same seed is a sequence, so the smaller
+    design is the larger one's first n·(k + 2) rows, n·(2k + 2) with second order; checked here,
+    not assumed). Named ``<name>.n<n>``. ``n`` must be a power of 2 from 2 to ``design.n``."""
+    spec = load_spec(spec)
+    if spec.method != "sobol":
+        raise SpineRefInputError(f"a prefix of base samples needs a Sobol design, not "
+                                 f"{spec.method!r}", file=spec.source, parameter="design.method")
+    if not isinstance(n, int) or n < 2 or n & (n - 1) or n > spec.n:
+        raise SpineRefInputError(f"the prefix must be a power of 2 from 2 to design.n = {spec.n}, "
+                                 f"got {n!r}", file=spec.source, parameter="design.n")
+    sub = replace(spec, n=n, name=f"{spec.name}.n{n}")
+    Xs = design_matrix(sub)
+    if not np.array_equal(Xs, design_matrix(spec)[:len(Xs)]):
+        raise SpineRefInputError(f"the design of n = {n} is not the first {n} base samples of "
+                                 f"n = {spec.n} (SALib's Saltelli sampling is not nested here)",
+                                 file=spec.source, parameter="design.n")
+    return sub
+
+
+def _stored_matches(spec: SweepSpec, store, evaluator=None) -> tuple[np.ndarray, list]:
+    """The design of ``spec`` and, per design point, its stored row or None. A point matches a
+    row of the spec's evaluator whose definition agrees on every field the stored one has
+    (fields added to Scenario since, at their default None, are ignored; one not at its default
+    is refused), whatever the code version and whichever sweep stored it (a nested design's rows
+    may carry the larger design's name; a definition stored by several sweeps takes this
+    sweep's row)."""
+    path = Path(store)
+    if not path.is_file():           # (opening it would create an empty store)
+        raise SpineRefInputError("no such results store — run the sweep first", file=path)
+    ev = evaluator if evaluator is not None else evaluator_of(spec)
+    rows = [r for r in open_store(path).rows() if r.get("evaluator") == ev.name]
+    if not rows:
+        raise SpineRefInputError(f"the results store holds no rows of the evaluator {ev.name} — "
+                                 "run the sweep first", file=path)
+    by_def = {}
+    for r in sorted(rows, key=lambda r: r.get("sweep") == spec.name):
+        by_def[canonical_json(json.loads(r["definition_json"]))] = r
+    have = set(json.loads(rows[0]["definition_json"]))
+    X = design_matrix(spec)
+    out = []
+    for i, u in enumerate(X):
+        d = ev.canon(point_definition(spec, u))
+        extra = {k: v for k, v in d.items() if k not in have}
+        if any(v is not None for v in extra.values()):
+            raise SpineRefInputError(f"design point {i}: the fields {sorted(extra)} are not in "
+                                     "the stored definitions and not at their defaults",
+                                     file=path)
+        out.append(by_def.get(canonical_json({k: v for k, v in d.items() if k in have})))
+    return X, out
+
+
+def run_from_store(spec, store, *, evaluator: Evaluator | None = None) -> SweepRun:
+    """The SweepRun of ``spec`` from the rows already in ``store``, computing nothing (matched by
+    definition: :func:`_stored_matches`); every design point must be stored, else a
+    SpineRefInputError says how many are missing and, for a Sobol design, the largest complete
+    prefix (:func:`complete_prefix`). ``version`` lists the stored rows' code versions;
+    ``evaluator`` (default: the spec's) is the one whose rows count."""
+    spec = load_spec(spec)
+    X, m = _stored_matches(spec, store, evaluator)
+    missing = [i for i, r in enumerate(m) if r is None]
+    if missing:
+        n = _complete_prefix(spec, m) if spec.method == "sobol" else None
+        raise SpineRefInputError(
+            f"{len(missing)} of the {len(m)} design points of {spec.name} are not in the store "
+            f"(the first: point {missing[0]})" + (
+                f"; its first {n} base samples are complete (--prefix {n})" if n else ""),
+            file=Path(store))
+    keys = [r["key"] for r in m]
+    rows = {r["key"]: r for r in m}
+    return SweepRun(spec=spec, X=X, keys=keys, rows=rows, computed=0, reused=len(rows),
+                    wall_s=0.0, complete=True,
+                    version=", ".join(sorted({r["code_version"] for r in rows.values()})))
+
+
+def _complete_prefix(spec: SweepSpec, matches: list) -> int | None:
+    per = len(matches) // spec.n
+    n = spec.n
+    while n >= 2:
+        if all(r is not None for r in matches[:n * per]):
+            return n
+        n //= 2
+    return None
+
+
+def complete_prefix(spec, store, *, evaluator: Evaluator | None = None) -> int | None:
+    """The largest power of 2 n ≤ design.n whose first n base samples of the Sobol design
+    ``spec`` are all in ``store`` (None if not even 2 are)."""
+    spec = load_spec(spec)
+    if spec.method != "sobol":
+        raise SpineRefInputError(f"a prefix of base samples needs a Sobol design, not "
+                                 f"{spec.method!r}", file=spec.source, parameter="design.method")
+    return _complete_prefix(spec, _stored_matches(spec, store, evaluator)[1])
 
 
 def run_sweep(spec, store, executor=None, *, evaluator: Evaluator | None = None, progress=None,
