@@ -137,3 +137,35 @@ def test_where_the_time_goes_says_nothing_without_a_converged_start(tmp_path):
         got[k] = tool.starts_text(tmp_path / f"{k}.csv")
     assert got["failed"] == got["none"] == got["sqp"] == []
     assert "take 50 % of the scenarios' wall time" in got["one"][0]
+
+
+def test_the_switch_to_a_larger_prefix_changes_only_the_name_n_and_links(tmp_path):
+    """tools/sobol_switch.py's spec and doc edits on the committed files: the new spec is the
+    current one with name and n changed (same factors, base, outputs, seed), its comment's
+    count right; the doc's markers and figure links move, nothing else; a doc whose marker is
+    not there once is refused."""
+    import re
+
+    import sobol_switch as sw
+    from spine_ref.studies.sweep import load_spec
+    text = sw.DOC.read_text(encoding="utf-8")
+    n = sw.current_n(text)
+    old = (sw.SWEEPS / f"wide_sobol_{n}.toml").read_text(encoding="utf-8")
+    new = sw.spec_text(old, n, 2 * n)
+    (tmp_path / f"wide_sobol_{2 * n}.toml").write_text(new, encoding="utf-8")
+    a, b = load_spec(sw.SWEEPS / f"wide_sobol_{n}.toml"), load_spec(tmp_path / f"wide_sobol_{2 * n}.toml")
+    assert (b.name, b.n) == (f"wide_sobol_{2 * n}", 2 * n)
+    assert (a.factors, a.base, a.outputs, a.seed, a.method, a.calc_second_order) == (
+        b.factors, b.base, b.outputs, b.seed, b.method, b.calc_second_order)
+    assert f"{2 * n} × (12 + 2) = {b.n_points:,} scenarios".replace(",", " ") in new
+    assert len([ln for ln in old.splitlines() if ln not in new.splitlines()]) == 2
+    moved = sw.doc_text(text, n, 2 * n, b.n_points)
+    assert sw.current_n(moved) == 2 * n and f"N = {2 * n} (" in moved
+    for fig in ("", "_convergence"):
+        assert f"](figures/sensitivity_wide_sobol_{2 * n}{fig}.png)" in moved.split(
+            f"<!-- generated:wide_sobol_{2 * n}:start -->")[0]       # above the region
+    # the rest of the doc is the same
+    strip = re.compile(r"wide_sobol_\d+|N = \d+ \([\d ,]+ points\)")
+    assert strip.sub("", moved) == strip.sub("", text)
+    with pytest.raises(SystemExit, match="is not there exactly once"):
+        sw.doc_text(text.replace(f"generated:wide_sobol_{n}:end", ""), n, 2 * n, b.n_points)
