@@ -456,6 +456,11 @@ def test_the_findings_read_the_indices():
     fin = np.isfinite(pct)
     for f, sign in (("Gp", -1), ("b", 1)):
         assert sign * _rho([float(r[f]) for r, u in zip(rows, fin) if u], pct[fin]) > 0, f
+    # the crossing frequency at τm rises with Gp and falls with b (where there is one)
+    wc = np.array([num(r["omega_c_rad_s"]) for r in rows])
+    has = np.isfinite(wc) & (wc > 0)
+    for f, sign in (("Gp", 1), ("b", -1)):
+        assert sign * _rho([float(r[f]) for r, u in zip(rows, has) if u], wc[has]) > 0, f
     # 1/τm: heavy-tailed, the widest intervals, the least settled and least Morris-like ranking
     y = np.array([num(r["inv_tau_m_1_s"]) for r in rows])
     y = y[np.isfinite(y)]

@@ -243,8 +243,8 @@ def write_results_csv(run, path):
 
     outs = [o for o in run.spec.outputs]
     cols = (["point"] + [f.name for f in run.spec.factors] + ["verdict"] + outs
-            + ["tau_m_s", "p1_min_abscissa_1_s", "cpu_s"])
-    Y = {o: run.Y(o) for o in outs + ["tau_m_s", "p1_min_abscissa_1_s"]}
+            + ["tau_m_s", "omega_c_rad_s", "p1_min_abscissa_1_s", "cpu_s"])
+    Y = {o: run.Y(o) for o in outs + ["tau_m_s", "omega_c_rad_s", "p1_min_abscissa_1_s"]}
 
     def w(p):
         with open(p, "w", newline="", encoding="utf-8") as fh:
@@ -254,8 +254,8 @@ def write_results_csv(run, path):
                 r = run.rows.get(k, {})
                 wr.writerow([i] + [f.value(float(x)) for f, x in zip(run.spec.factors, u)]
                             + [r.get("verdict")]
-                            + [f"{float(Y[o][i]):.10g}" for o in outs + ["tau_m_s",
-                                                                         "p1_min_abscissa_1_s"]]
+                            + [f"{float(Y[o][i]):.10g}" for o in outs + [
+                                "tau_m_s", "omega_c_rad_s", "p1_min_abscissa_1_s"]]
                             + [None if r.get("cpu_s") is None else f"{r['cpu_s']:.3f}"])
     atomic_write(Path(path), w)
 
