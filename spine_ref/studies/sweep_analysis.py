@@ -329,9 +329,9 @@ def plot_indices(analysis: dict, path) -> Path | None:
             ax.axhline(0.0, color="k", lw=0.5)
             # an index is a share of the variance (0 … 1): an interval far beyond is the
             # estimator's noise (1/τm's heavy tail gives 1e8) and would flatten every bar
-            ends = np.concatenate([np.asarray(r[c], float) + s * np.nan_to_num(
-                np.asarray(r[c + "_conf"], float)) for c in ("S1", "ST") if c in r
-                for s in (-1, 1)])
+            ends = np.concatenate([np.asarray(r[c], float) + sgn * np.nan_to_num(
+                np.asarray(r.get(c + "_conf", 0.0), float)) for c in ("S1", "ST") if c in r
+                for sgn in (-1, 1)])
             ends = ends[np.isfinite(ends)]
             lo, hi = INDEX_YLIM
             if ends.size and (ends.min() < lo or ends.max() > hi):
