@@ -169,3 +169,25 @@ def test_the_switch_to_a_larger_prefix_changes_only_the_name_n_and_links(tmp_pat
     assert strip.sub("", moved) == strip.sub("", text)
     with pytest.raises(SystemExit, match="is not there exactly once"):
         sw.doc_text(text.replace(f"generated:wide_sobol_{n}:end", ""), n, 2 * n, b.n_points)
+
+
+@pytest.mark.parametrize("second", [False, True])
+def test_the_tau_m_figure_takes_the_a_and_b_rows(second):
+    """ab_rows picks, per base sample, A and B of a Saltelli design: every AB_i row (the next
+    k rows after A) is A with factor i taken from B, with or without the second-order rows."""
+    import numpy as np
+    from spine_ref.studies.sweep import design_matrix, load_spec
+    sp = load_spec({"name": "t", "outputs": ["y"], "design": {
+        "method": "sobol", "n": 4, "seed": 1, "calc_second_order": second},
+        "factors": {"a": [0.0, 1.0], "b": [0.0, 2.0], "c": [5.0, 6.0]}})
+    X = design_matrix(sp)
+    rows = tool.ab_rows(sp, len(X))
+    A, B = X[rows[:4]], X[rows[4:]]
+    k, step = 3, 8 if second else 5
+    for j in range(4):
+        for i in range(k):
+            ab = X[j * step + 1 + i]
+            want = A[j].copy()
+            want[i] = B[j][i]
+            assert np.array_equal(ab, want), (j, i)
+    assert len(rows) == 8 and not np.array_equal(A, B)

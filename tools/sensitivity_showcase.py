@@ -702,6 +702,15 @@ def tau_m_figure_path(name):
     return ROOT / "docs" / "figures" / f"sensitivity_{name}_tau_m.png"
 
 
+def ab_rows(spec, n_points):
+    """The design rows of a Saltelli design's A and B samples: per base sample the first and the
+    last of its k + 2 rows (2k + 2 with second order)."""
+    import numpy as np
+    k = len(spec.factors)
+    step = 2 * k + 2 if spec.calc_second_order else k + 2
+    return np.r_[np.arange(0, n_points, step), np.arange(step - 1, n_points, step)]
+
+
 def plot_tau_m(run, path) -> bool:
     """τm against Gp and against b at the design's A and B rows (independent uniform samples of
     every factor), coloured by the other gain, on a log axis with the reflex limit drawn; τm = ∞
@@ -715,8 +724,7 @@ def plot_tau_m(run, path) -> bool:
     names = [f.name for f in sp.factors]
     if "Gp" not in names or "b" not in names:
         return False
-    k, step = len(names), len(names) + (2 * len(names) + 2 if sp.calc_second_order else 2)
-    rows = np.r_[np.arange(0, len(run.X), step), np.arange(step - 1, len(run.X), step)]
+    rows = ab_rows(sp, len(run.X))
     tau = run.Y("tau_m_s")[rows]
     val = {f: np.array([sp.factors[names.index(f)].value(float(run.X[i, names.index(f)]))
                         for i in rows]) for f in ("Gp", "b")}
