@@ -314,3 +314,31 @@ def test_a_stored_prefix_is_analysed_like_its_own_run(tmp_path):
     with pytest.raises(SpineRefInputError, match="none.sqlite': no such results store"):
         run_from_store(ISHIGAMI_8, missing, evaluator=ev)
     assert not missing.exists()
+
+
+def test_the_convergence_of_a_sobol_design_is_its_prefixes_analyses(tmp_path):
+    """sobol_convergence: on Ishigami at n = 64 the prefixes N' = 16, 32, 64; each N' entry is the
+    analysis of the design of N' itself (its own run, same seed), the full one the design's
+    analysis; write_outputs writes them to indices_convergence.csv; a design of n = 16 (below
+    2 × 16) has none, one of n = 32 has N' = 16 and 32."""
+    from spine_ref.studies.sweep_analysis import sobol_convergence
+    spec = {"name": "ish64", "outputs": ["y"], "design": {"method": "sobol", "n": 64, "seed": 4},
+            "factors": {f"x{i}": [-math.pi, math.pi] for i in (1, 2, 3)}}
+    run = _direct(spec, ishigami)
+    conv = sobol_convergence(run, num_resamples=200)
+    assert sorted(conv["y"]) == [16, 32, 64]
+    for m in (16, 32):
+        small = _direct({**spec, "design": {**spec["design"], "n": m}}, ishigami)
+        r = analyse(small, num_resamples=200)["y"]
+        np.testing.assert_allclose(conv["y"][m][0], r["ST"], rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(conv["y"][m][1], r["ST_conf"], rtol=1e-12, atol=1e-15)
+    r = analyse(run, num_resamples=200)["y"]
+    np.testing.assert_allclose(conv["y"][64][0], r["ST"], rtol=1e-12, atol=1e-15)
+    write_outputs(run, tmp_path / "o", plots=False)
+    with open(tmp_path / "o" / "indices_convergence.csv", newline="", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 3 * 3 and {r["base_samples"] for r in rows} == {"16", "32", "64"}
+    assert sobol_convergence(_direct({**spec, "design": {**spec["design"], "n": 16}},
+                                     ishigami)) == {}
+    assert sorted(sobol_convergence(_direct({**spec, "design": {**spec["design"], "n": 32}},
+                                            ishigami), num_resamples=50)["y"]) == [16, 32]

@@ -45,7 +45,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from spine_ref.studies.sweep_analysis import INDEX_YLIM  # noqa: E402  (after the path)
+from spine_ref.studies.sweep_analysis import (  # noqa: E402  (after the path)
+    CONVERGENCE_FROM as LIB_CONVERGENCE_FROM, INDEX_YLIM)
 
 DOC = ROOT / "docs" / "sensitivity.md"
 DEFAULT_SPEC = "thesis_morris_1000"
@@ -615,9 +616,8 @@ def sobol_text(run, analysis) -> str:
 #: a checkpoint (progress.json) at every 4th of run_sweep's load samples, 15 s
 #: (spine_ref.studies.sweep.LOAD_EVERY_S) apart: one a minute
 CHECKPOINT_SAMPLES = 4
-#: the smallest prefix the convergence table shows (16 base samples: below it an interval from
-#: 1000 resamples of a handful of base samples says little)
-CONVERGENCE_FROM = 16
+#: the smallest prefix the convergence table shows (spine_ref.studies.sweep_analysis's)
+CONVERGENCE_FROM = LIB_CONVERGENCE_FROM
 #: the convergence figure's ST axis (plot_convergence): the indices figure's
 YLIM_CONVERGENCE = INDEX_YLIM
 
@@ -627,29 +627,10 @@ def convergence_figure_path(name):
 
 
 def convergence(run) -> dict:
-    """ST and its interval on every nested prefix of a first-order Sobol design: {output: {N':
-    (ST, ST_conf)}} for N' = CONVERGENCE_FROM, 2·CONVERGENCE_FROM, …, N — the first N' base
-    samples are the design of N' (nested), so each prefix is that smaller design's analysis
-    (spine_ref.studies.sweep_analysis.sobol_partial, SALib's estimators and resamples; equal to
-    SALib's where every point is finite), seeded as the full analysis."""
-    import numpy as np
-    from spine_ref.studies.sweep_analysis import sobol_partial
-    sp = run.spec
-    k = len(sp.factors)
-    step = k + 2
-    sizes = []
-    n = CONVERGENCE_FROM
-    while n <= sp.n:
-        sizes.append(n)
-        n *= 2
-    out = {}
-    for o in sp.outputs:
-        y = run.Y(o)
-        out[o] = {}
-        for m in sizes:
-            r = sobol_partial(sp.problem, y[:m * step], seed=sp.seed)
-            out[o][m] = (np.asarray(r["ST"]), np.asarray(r["ST_conf"]))
-    return out
+    """ST and its interval on every nested prefix N' = CONVERGENCE_FROM, … N of the design
+    (spine_ref.studies.sweep_analysis.sobol_convergence)."""
+    from spine_ref.studies.sweep_analysis import sobol_convergence
+    return sobol_convergence(run, start=CONVERGENCE_FROM)
 
 
 def plot_convergence(run, conv, path) -> None:

@@ -220,6 +220,44 @@ def base_counts(finite, k: int, calc_second_order: bool = False) -> list[int]:
     return [int((f[:, 0] & f[:, step - 1] & f[:, i + 1]).sum()) for i in range(k)]
 
 
+#: the smallest nested prefix of a Sobol design whose indices :func:`sobol_convergence` gives (16
+#: base samples: below it an interval from 1000 resamples of a handful of samples says little)
+CONVERGENCE_FROM = 16
+
+
+def sobol_convergence(run, *, start: int = CONVERGENCE_FROM, conf_level: float = 0.95,
+                      num_resamples: int = 1000) -> dict:
+    """ST and its interval on every nested prefix of a first-order Sobol design: {output: {N':
+    (ST, ST_conf)}} for N' = start, 2·start, …, N. The first N' base samples are the design of N'
+    (nested), so each prefix gets that smaller design's analysis (:func:`sobol_partial`, SALib's
+    estimators and resamples; equal to SALib's where every point is finite), seeded as
+    :func:`analyse` seeds the full one. {} for a design with second order or fewer than 2·start
+    base samples."""
+    sp = run.spec
+    if sp.method != "sobol" or sp.calc_second_order or sp.n < 2 * start:
+        return {}
+    step = len(sp.factors) + 2
+    sizes = [start * 2 ** j for j in range(64) if start * 2 ** j <= sp.n]
+    out = {}
+    for o in sp.outputs:
+        y = run.Y(o)
+        out[o] = {}
+        for m in sizes:
+            r = sobol_partial(sp.problem, y[:m * step], seed=sp.seed, conf_level=conf_level,
+                              num_resamples=num_resamples)
+            out[o][m] = (np.asarray(r["ST"], dtype=float), np.asarray(r["ST_conf"], dtype=float))
+    return out
+
+
+def convergence_table(run, conv: dict) -> list[dict]:
+    """The rows of indices_convergence.csv: output, factor, base samples N', ST, ST_conf."""
+    names = [f.name for f in run.spec.factors]
+    return [{"output": o, "factor": f, "base_samples": m, "ST": float(st[i]),
+             "ST_conf": float(ci[i])}
+            for o, by in conv.items() for m, (st, ci) in sorted(by.items())
+            for i, f in enumerate(names)]
+
+
 def second_order_table(analysis: dict) -> list[dict]:
     """One row per (output, factor pair) with S2 and its confidence half-width (a Sobol design
     with ``calc_second_order``)."""
@@ -444,6 +482,17 @@ def write_outputs(run, out_dir, *, plots: bool = True) -> Path:
                 wr.writeheader()
                 wr.writerows(s2)
         atomic_write(out / "indices_second_order.csv", w2)
+    conv = sobol_convergence(run) if getattr(run.spec, "method", None) == "sobol" else {}
+    if conv:   # how the total indices settle over the nested prefixes N' = 16, 32, … N
+        import csv
+        rows = convergence_table(run, conv)
+
+        def w3(p):
+            with open(p, "w", newline="", encoding="utf-8") as fh:
+                wr = csv.DictWriter(fh, fieldnames=list(rows[0]))
+                wr.writeheader()
+                wr.writerows(rows)
+        atomic_write(out / "indices_convergence.csv", w3)
     if plots:
         plot_indices(run.analysis, out / "indices.png")
     verdicts = {}
