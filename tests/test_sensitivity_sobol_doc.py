@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 from doc_tables import csv_rows, generated_region, num, printed_close, table_after
+from spine_ref.analysis.optimality import SAME_OPTIMUM_REL
 from spine_ref.analysis.optimize import FMINCON_DEFAULTS, RESCUE_TIGHTENING
 from spine_ref.studies.sweep import design_matrix, load_spec
 
@@ -628,6 +629,24 @@ def test_where_a_scenarios_time_goes_by_hand():
         f"{100 * share:.0f} % of the converged starts' time" in line
     # the conclusion: the slow converged starts carry more of the time than all failing ones
     assert t[tail].sum() > t[~conv].sum() and share > 0.3
+    # one start instead of all: where start 0 alone reaches the best feasible power (to
+    # SAME_OPTIMUM_REL), and the cost with start 0's time only; far from the target's cut
+    hit = n_opt = 0
+    for rs in by.values():
+        own = [r for r in rs if r["start"] != ""]
+        feas = [float(r["power_W"]) for r in own if r["feasible"] == "1"]
+        if feas:
+            n_opt += 1
+            r0 = next(r for r in own if r["start"] == "0")
+            hit += r0["feasible"] == "1" and abs(float(r0["power_W"]) - min(feas)) <= \
+                SAME_OPTIMUM_REL * min(feas)
+    t0 = sum(float(r["time_s"]) for r in real if r["start"] == "0")
+    cheaper = wall / (wall - t.sum() + t0)
+    assert f"at {100 * hit / n_opt:.0f} % of the {n_opt} scenarios with a feasible start" in line
+    assert f"would cost {cheaper:.1f}× less" in line
+    run = json.loads(RUN.read_text(encoding="utf-8"))
+    need = TARGET_S * WORKERS / (TARGET_N * (2 * len(sp.factors) + 2))
+    assert cheaper < run["rows_mean_cpu_s"] / need
 
 PROBE = ROOT / "docs" / "sensitivity_wide_sobol_cost_probe.json"
 

@@ -128,15 +128,24 @@ def test_where_the_time_goes_says_nothing_without_a_converged_start(tmp_path):
     """starts_text on a record whose starts all failed, or that has no start, or whose starts
     ran another solver, gives no paragraph (rather than a division by zero or a wrong label);
     one converged start gives one."""
-    head = "point,elapsed_s,method,start,exit_status,iterations,time_s\n"
-    cases = {"failed": "0,1.0,SLSQP,0,8,20,0.5\n", "none": "0,1.0,,,,,\n",
-             "sqp": "0,1.0,SQP,0,0,20,0.5\n", "one": "0,1.0,SLSQP,0,0,20,0.5\n"}
+    head = "point,elapsed_s,method,start,exit_status,iterations,time_s,feasible,power_W\n"
+    cases = {"failed": "0,1.0,SLSQP,0,8,20,0.5,0,\n", "none": "0,1.0,,,,,,,\n",
+             "sqp": "0,1.0,SQP,0,0,20,0.5,1,30.0\n", "one": "0,1.0,SLSQP,0,0,20,0.5,1,30.0\n",
+             "two": "0,1.0,SLSQP,0,0,20,0.5,1,30.00031\n0,1.0,SLSQP,1,0,20,0.25,1,30.0\n",
+             "within": "0,1.0,SLSQP,0,0,20,0.5,1,30.00029\n0,1.0,SLSQP,1,0,20,0.25,1,30.0\n"}
     got = {}
     for k, body in cases.items():
         (tmp_path / f"{k}.csv").write_text(head + body, encoding="utf-8")
         got[k] = tool.starts_text(tmp_path / f"{k}.csv")
     assert got["failed"] == got["none"] == got["sqp"] == []
     assert "take 50 % of the scenarios' wall time" in got["one"][0]
+    # one start of one: it is the best, and one start costs what all do; of two, the first is
+    # 1.03e-5 relative above the best (just beyond SAME_OPTIMUM_REL): not counted; one start
+    # would cost 1 / (1 − 0.75 + 0.5) = 1.33× less
+    assert "at 100 % of the 1 scenarios with a feasible start" in got["one"][0]
+    assert "would cost 1.0× less" in got["one"][0]
+    assert "at 0 % of the 1 scenarios" in got["two"][0] and "1.3× less" in got["two"][0]
+    assert "at 100 % of the 1 scenarios" in got["within"][0]      # 0.97e-5 above: the same
 
 
 def test_the_switch_to_a_larger_prefix_changes_only_the_name_n_and_links(tmp_path):

@@ -282,7 +282,7 @@ def write_starts_csv(run, path):
         with open(p, "w", newline="", encoding="utf-8") as fh:
             wr = csv.writer(fh)
             wr.writerow(["point", "elapsed_s", "method", "start", "exit_status", "iterations",
-                         "time_s"])
+                         "time_s", "feasible", "power_W"])
             for k, i in first.items():
                 r = run.rows.get(k, {})
                 res = json.loads(r.get("result_json") or "null") or {}
@@ -290,10 +290,13 @@ def write_starts_csv(run, path):
                 el = f"{float(r['elapsed_s']):.4f}"
                 starts = opt.get("starts") or []
                 if not starts:
-                    wr.writerow([i, el, "", "", "", "", ""])
+                    wr.writerow([i, el, "", "", "", "", "", "", ""])
                 for st in starts:
+                    pw = st.get("power_W")
                     wr.writerow([i, el, opt.get("method"), st.get("index"), st.get("exit_status"),
-                                 st.get("iterations"), f"{float(st['time_s']):.4f}"])
+                                 st.get("iterations"), f"{float(st['time_s']):.4f}",
+                                 int(bool(st.get("feasible"))),
+                                 "" if pw is None else f"{float(pw):.12g}"])
     atomic_write(Path(path), w)
 
 
@@ -341,7 +344,36 @@ def starts_text(path) -> list[str]:
             f"of {k:.0f} iterations or more ({100 * tail.sum() / conv.sum():.0f} % of them) take "
             f"{100 * t[tail].sum() / t[conv].sum():.0f} % of the converged starts' time: the cost "
             "is carried by starts that converge slowly, not by starts that fail, so stopping the "
-            "failing starts early would not approach the target.", ""]
+            "failing starts early would not approach the target. " + one_start_words(rows, wall),
+            ""]
+
+
+def one_start_words(rows, wall) -> str:
+    """What one seeded start instead of all would give, from the per-start record: at how many
+    of the scenarios with a feasible start the first start alone reaches the best power (to
+    SAME_OPTIMUM_REL), and the cost of a scenario with its first start only (its time outside
+    the starts kept) against today's."""
+    from spine_ref.analysis.optimality import SAME_OPTIMUM_REL
+    by = {}
+    for r in rows:
+        if r["start"] != "":
+            by.setdefault(r["point"], []).append(r)
+    hit = n = 0
+    for rs in by.values():
+        feas = [float(r["power_W"]) for r in rs if r["feasible"] == "1" and r["power_W"] != ""]
+        if not feas:
+            continue
+        n += 1
+        first = next(r for r in rs if r["start"] == "0")
+        hit += first["feasible"] == "1" and abs(float(first["power_W"]) - min(feas)) <= \
+            SAME_OPTIMUM_REL * abs(min(feas))
+    starts = sum(float(r["time_s"]) for rs in by.values() for r in rs)
+    first = sum(float(r["time_s"]) for rs in by.values() for r in rs if r["start"] == "0")
+    cheaper = wall / (wall - starts + first)
+    return (f"Nor would fewer starts: the first seeded start alone reaches the best power (to "
+            f"{SAME_OPTIMUM_REL:g} relative) at {100 * hit / n:.0f} % of the {n} scenarios with a "
+            f"feasible start, and a scenario of one start would cost {cheaper:.1f}× less, not "
+            "the cut the target needs.")
 
 
 def generated_text(run, analysis) -> str:
