@@ -646,7 +646,7 @@ def test_where_a_scenarios_time_goes_by_hand():
     assert f"would cost {cheaper:.1f}× less" in line
     run = json.loads(RUN.read_text(encoding="utf-8"))
     need = TARGET_S * WORKERS / (TARGET_N * (2 * len(sp.factors) + 2))
-    assert cheaper < run["rows_mean_cpu_s"] / need
+    assert cheaper < run["rows_mean_cpu_s"] / need and hit < n_opt   # the last finding's words
 
 PROBE = ROOT / "docs" / "sensitivity_wide_sobol_cost_probe.json"
 
