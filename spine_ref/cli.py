@@ -669,7 +669,7 @@ def _add_sweep_parser(sub) -> None:
     w.add_argument("--prefix", metavar="N|largest",
                    help="with --analyse-only, a Sobol design's first N base samples (a power of "
                         "2: the complete design of N), or the largest complete one; outputs in "
-                        "OUT/<name>.n<N>")
+                        "OUT/<name>.n<N> (default: the whole design)")
     w.set_defaults(fn=cmd_sweep)
 
 
