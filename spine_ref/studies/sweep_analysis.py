@@ -17,7 +17,7 @@ import numpy as np
 
 from ..base.files import atomic_write
 from ..pipeline.plots import pyplot, save
-from .sweepstore import export_rows
+from .sweepstore import atomic_write_csv, export_rows
 
 
 def analyse(run, *, conf_level: float = 0.95, num_resamples: int = 1000) -> dict:
@@ -234,7 +234,7 @@ def sobol_convergence(run, *, start: int = CONVERGENCE_FROM, conf_level: float =
     :func:`analyse` seeds the full one. {} for a design with second order or fewer than 2·start
     base samples."""
     sp = run.spec
-    if sp.method != "sobol" or sp.calc_second_order or sp.n < 2 * start:
+    if getattr(sp, "method", None) != "sobol" or sp.calc_second_order or sp.n < 2 * start:
         return {}
     step = len(sp.factors) + 2
     sizes = [start * 2 ** j for j in range(64) if start * 2 ** j <= sp.n]
@@ -458,15 +458,8 @@ def write_outputs(run, out_dir, *, plots: bool = True) -> Path:
         analyse(run)
     table = indices_table(run.analysis)
     if table:
-        import csv
         cols = list(dict.fromkeys(c for r in table for c in r))
-
-        def w(p):
-            with open(p, "w", newline="", encoding="utf-8") as fh:
-                wr = csv.DictWriter(fh, fieldnames=cols)
-                wr.writeheader()
-                wr.writerows(table)
-        atomic_write(out / "indices.csv", w)
+        atomic_write_csv(out / "indices.csv", table, cols)
         md = tabulate([{c: r.get(c) for c in cols if c != "note"} for r in table],
                       headers="keys", tablefmt="github", floatfmt=".4g")
         notes = sorted({f"{r['output']}: {r['note']}" for r in table if r["note"]})
@@ -474,25 +467,10 @@ def write_outputs(run, out_dir, *, plots: bool = True) -> Path:
             md + "\n" + "".join(f"\n* {n}" for n in notes) + "\n", encoding="utf-8"))
     s2 = second_order_table(run.analysis)
     if s2:
-        import csv
-
-        def w2(p):
-            with open(p, "w", newline="", encoding="utf-8") as fh:
-                wr = csv.DictWriter(fh, fieldnames=list(s2[0]))
-                wr.writeheader()
-                wr.writerows(s2)
-        atomic_write(out / "indices_second_order.csv", w2)
-    conv = sobol_convergence(run) if getattr(run.spec, "method", None) == "sobol" else {}
+        atomic_write_csv(out / "indices_second_order.csv", s2)
+    conv = sobol_convergence(run)
     if conv:   # how the total indices settle over the nested prefixes N' = 16, 32, … N
-        import csv
-        rows = convergence_table(run, conv)
-
-        def w3(p):
-            with open(p, "w", newline="", encoding="utf-8") as fh:
-                wr = csv.DictWriter(fh, fieldnames=list(rows[0]))
-                wr.writeheader()
-                wr.writerows(rows)
-        atomic_write(out / "indices_convergence.csv", w3)
+        atomic_write_csv(out / "indices_convergence.csv", convergence_table(run, conv))
     if plots:
         plot_indices(run.analysis, out / "indices.png")
     verdicts = {}

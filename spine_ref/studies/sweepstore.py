@@ -185,6 +185,20 @@ def flatten(d: dict, prefix: str = "") -> dict:
     return out
 
 
+def atomic_write_csv(path, rows: list[dict], fieldnames=None) -> Path:
+    """Write ``rows`` (dicts) to the CSV ``path`` atomically (atomic_write): a header of
+    ``fieldnames`` (default: the first row's keys), then one line per row."""
+    cols = list(rows[0]) if fieldnames is None else list(fieldnames)
+
+    def w(p):
+        with open(p, "w", newline="", encoding="utf-8") as fh:
+            wr = csv.DictWriter(fh, fieldnames=cols)
+            wr.writeheader()
+            wr.writerows(rows)
+    atomic_write(path, w)
+    return Path(path)
+
+
 def export_rows(rows: list[dict], path) -> Path:
     """Write stored rows to ``path`` (``.csv``, or ``.parquet`` through pyarrow). Columns: key,
     code version, status, verdict, the scalar results, then the flattened definition
@@ -209,13 +223,7 @@ def export_rows(rows: list[dict], path) -> Path:
             pa.table({c: [r.get(c) for r in table] for c in cols}), str(p)))
         return path
 
-    def w(p):
-        with open(p, "w", newline="", encoding="utf-8") as fh:
-            wr = csv.DictWriter(fh, fieldnames=cols)
-            wr.writeheader()
-            wr.writerows(table)
-    atomic_write(path, w)
-    return path
+    return atomic_write_csv(path, table, cols)
 
 
 def open_store(spec) -> ResultStore:
