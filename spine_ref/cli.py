@@ -434,23 +434,18 @@ def cmd_sweep(args) -> int:
 def _sweep_analyse_only(spec, store, args) -> int:
     """``spine-ref sweep --analyse-only [--prefix N|largest]``: the indices from the store."""
     from .base.errors import SpineRefInputError
-    from .studies.sweep import analyse, complete_prefix, run_from_store, sobol_prefix, write_outputs
+    from .studies.sweep import analyse, run_from_store, write_outputs
     from .studies.sweepstore import export_rows
 
-    if args.prefix is not None:
-        if args.prefix == "largest":
-            n = complete_prefix(spec, store)
-            if n is None:
-                raise SpineRefInputError(f"not even the first 2 base samples of {spec.name} are "
-                                         "in the store", file=store)
-        else:
-            try:
-                n = int(args.prefix)
-            except ValueError:
-                raise SpineRefInputError(f"must be a whole number or 'largest', got "
-                                         f"{args.prefix!r}", parameter="--prefix") from None
-        spec = sobol_prefix(spec, n)
-    run = run_from_store(spec, store)
+    prefix = args.prefix
+    if prefix not in (None, "largest"):
+        try:
+            prefix = int(prefix)
+        except ValueError:
+            raise SpineRefInputError(f"must be a whole number or 'largest', got {prefix!r}",
+                                     parameter="--prefix") from None
+    run = run_from_store(spec, store, prefix=prefix)
+    spec = run.spec
     out = Path(args.out) / spec.name
     analyse(run)
     write_outputs(run, out, plots=not args.no_plots)

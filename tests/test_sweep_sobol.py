@@ -305,11 +305,19 @@ def test_a_stored_prefix_is_analysed_like_its_own_run(tmp_path):
         run_from_store(ISHIGAMI_8, store, evaluator=ev)
     got = run_from_store(sobol_prefix(ISHIGAMI_8, 4), store, evaluator=ev)
     assert got.keys == direct.keys and got.computed == 0 and got.complete
+    # the same through prefix= (a number, or the largest complete one from one match)
+    for pre in (4, "largest"):
+        by = run_from_store(ISHIGAMI_8, store, evaluator=ev, prefix=pre)
+        assert by.spec.name == "ish8.n4" and by.keys == direct.keys, pre
+        assert np.array_equal(by.X, got.X), pre
     a, b = analyse(got, num_resamples=100)["y"], analyse(direct, num_resamples=100)["y"]
     assert np.array_equal(a["ST"], b["ST"]) and np.array_equal(a["S1"], b["S1"])
     # another evaluator's rows do not count
     with pytest.raises(SpineRefInputError, match="holds no rows of the evaluator other"):
         complete_prefix(ISHIGAMI_8, store, evaluator=Evaluator("other", ishigami))
+    two = {**ISHIGAMI_8, "design": {**ISHIGAMI_8["design"], "seed": 6}}   # none of it stored
+    with pytest.raises(SpineRefInputError, match="not even the first 2 base samples of ish8"):
+        run_from_store(two, store, evaluator=ev, prefix="largest")
     missing = tmp_path / "none.sqlite"
     with pytest.raises(SpineRefInputError, match="none.sqlite': no such results store"):
         run_from_store(ISHIGAMI_8, missing, evaluator=ev)

@@ -787,15 +787,19 @@ def _num(v):
     return math.nan if v is None else float(v)
 
 
+def _require_sobol(spec: SweepSpec) -> None:
+    if spec.method != "sobol":
+        raise SpineRefInputError(f"a prefix of base samples needs a Sobol design, not "
+                                 f"{spec.method!r}", file=spec.source, parameter="design.method")
+
+
 def sobol_prefix(spec, n: int) -> SweepSpec:
     """The first ``n`` base samples of the Sobol design ``spec``: the complete Sobol design of
     ``n`` (SALib's scrambled Sobol' sequence with the same seed is a sequence, so the smaller
     design is the larger one's first n·(k + 2) rows, n·(2k + 2) with second order; checked here,
     not assumed). Named ``<name>.n<n>``. ``n`` must be a power of 2 from 2 to ``design.n``."""
     spec = load_spec(spec)
-    if spec.method != "sobol":
-        raise SpineRefInputError(f"a prefix of base samples needs a Sobol design, not "
-                                 f"{spec.method!r}", file=spec.source, parameter="design.method")
+    _require_sobol(spec)
     if not isinstance(n, int) or n < 2 or n & (n - 1) or n > spec.n:
         raise SpineRefInputError(f"the prefix must be a power of 2 from 2 to design.n = {spec.n}, "
                                  f"got {n!r}", file=spec.source, parameter="design.n")
@@ -840,14 +844,29 @@ def _stored_matches(spec: SweepSpec, store, evaluator=None) -> tuple[np.ndarray,
     return X, out
 
 
-def run_from_store(spec, store, *, evaluator: Evaluator | None = None) -> SweepRun:
+def run_from_store(spec, store, *, evaluator: Evaluator | None = None,
+                   prefix: int | str | None = None) -> SweepRun:
     """The SweepRun of ``spec`` from the rows already in ``store``, computing nothing (matched by
     definition: :func:`_stored_matches`); every design point must be stored, else a
     SpineRefInputError says how many are missing and, for a Sobol design, the largest complete
-    prefix (:func:`complete_prefix`). ``version`` lists the stored rows' code versions;
-    ``evaluator`` (default: the spec's) is the one whose rows count."""
+    prefix (:func:`complete_prefix`). ``prefix``: the run of :func:`sobol_prefix` (spec, prefix)
+    instead, ``"largest"`` for the largest complete one (the store matched once). ``version``
+    lists the stored rows' code versions; ``evaluator`` (default: the spec's) is the one whose
+    rows count."""
     spec = load_spec(spec)
-    X, m = _stored_matches(spec, store, evaluator)
+    if prefix == "largest":
+        _require_sobol(spec)
+        X, m = _stored_matches(spec, store, evaluator)
+        n = _complete_prefix(spec, m)
+        if n is None:
+            raise SpineRefInputError(f"not even the first 2 base samples of {spec.name} are in "
+                                     "the store", file=Path(store))
+        spec = sobol_prefix(spec, n)       # nested: its points are the first ones of X
+        X, m = X[:spec.n_points], m[:spec.n_points]
+    else:
+        if prefix is not None:
+            spec = sobol_prefix(spec, prefix)
+        X, m = _stored_matches(spec, store, evaluator)
     missing = [i for i, r in enumerate(m) if r is None]
     if missing:
         n = _complete_prefix(spec, m) if spec.method == "sobol" else None
@@ -877,9 +896,7 @@ def complete_prefix(spec, store, *, evaluator: Evaluator | None = None) -> int |
     """The largest power of 2 n ≤ design.n whose first n base samples of the Sobol design
     ``spec`` are all in ``store`` (None if not even 2 are)."""
     spec = load_spec(spec)
-    if spec.method != "sobol":
-        raise SpineRefInputError(f"a prefix of base samples needs a Sobol design, not "
-                                 f"{spec.method!r}", file=spec.source, parameter="design.method")
+    _require_sobol(spec)
     return _complete_prefix(spec, _stored_matches(spec, store, evaluator)[1])
 
 
