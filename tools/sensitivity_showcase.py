@@ -46,7 +46,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from spine_ref.studies.sweep_analysis import (  # noqa: E402  (after the path)
-    CONVERGENCE_FROM as LIB_CONVERGENCE_FROM, INDEX_YLIM)
+    CONVERGENCE_FROM as LIB_CONVERGENCE_FROM, INDEX_YLIM, sobol_convergence)
 
 DOC = ROOT / "docs" / "sensitivity.md"
 DEFAULT_SPEC = "thesis_morris_1000"
@@ -658,13 +658,6 @@ def convergence_figure_path(name):
     return ROOT / "docs" / "figures" / f"sensitivity_{name}_convergence.png"
 
 
-def convergence(run) -> dict:
-    """ST and its interval on every nested prefix N' = CONVERGENCE_FROM, … N of the design
-    (spine_ref.studies.sweep_analysis.sobol_convergence)."""
-    from spine_ref.studies.sweep_analysis import sobol_convergence
-    return sobol_convergence(run, start=CONVERGENCE_FROM)
-
-
 def plot_convergence(run, conv, path) -> None:
     """ST ± interval against N' per factor, one panel per output (log2 axis)."""
     import numpy as np
@@ -779,7 +772,8 @@ def convergence_text(run, analysis) -> list[str]:
     sp = run.spec
     if sp.calc_second_order or sp.n < 2 * CONVERGENCE_FROM:
         return []
-    conv = convergence(run)
+    # write_outputs computed it (indices_convergence.csv), from the library's CONVERGENCE_FROM
+    conv = run.convergence or sobol_convergence(run, start=CONVERGENCE_FROM)
     plot_convergence(run, conv, convergence_figure_path(sp.name))
     names = [f.name for f in sp.factors]
     rows = []

@@ -749,6 +749,9 @@ class SweepRun:
     analysis: dict = field(default_factory=dict)
     #: the 1-min load average during the run (Progress.load; empty for a run not computed here)
     load: dict = field(default_factory=dict)
+    #: a first-order Sobol design's ST on its nested prefixes (sweep_analysis.sobol_convergence;
+    #: filled by write_outputs, so a caller after it need not compute it again)
+    convergence: dict = field(default_factory=dict)
 
     def Y(self, output: str) -> np.ndarray:
         """Output ``output`` per design point (NaN where missing). Derived outputs:

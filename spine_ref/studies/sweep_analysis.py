@@ -468,7 +468,7 @@ def write_outputs(run, out_dir, *, plots: bool = True) -> Path:
     s2 = second_order_table(run.analysis)
     if s2:
         atomic_write_csv(out / "indices_second_order.csv", s2)
-    conv = sobol_convergence(run)
+    conv = run.convergence = run.convergence or sobol_convergence(run)
     if conv:   # how the total indices settle over the nested prefixes N' = 16, 32, … N
         atomic_write_csv(out / "indices_convergence.csv", convergence_table(run, conv))
     if plots:
