@@ -142,6 +142,18 @@ def test_the_wide_screening_factors_and_outputs():
     assert sp.outputs == mo.outputs + ("tau_m_percentile",)
 
 
+def _ranks_by_hand(t):
+    """Per value of t that is not NaN: how many values are below it and how many equal it, and
+    its percentile (midrank − ½)/n, midrank = below + (equal + 1)/2 (NaN where t is)."""
+    ok = ~np.isnan(t)
+    v = np.sort(t[ok])
+    below = np.searchsorted(v, t[ok], side="left")
+    equal = np.searchsorted(v, t[ok], side="right") - below
+    p = np.full(t.shape, math.nan)
+    p[ok] = (below + (equal + 1) / 2 - 0.5) / ok.sum()
+    return ok, equal, p
+
+
 def test_the_percentile_of_tau_m_by_hand():
     """tau_m_percentile in the results file is τm's percentile among the design's points,
     (midrank − ½)/n over the points with a τm (τm = ∞ ties at the top), NaN where τm is: here
@@ -150,18 +162,15 @@ def test_the_percentile_of_tau_m_by_hand():
     rows = _rows()
     t = np.array([num(r["tau_m_s"]) for r in rows])
     p = np.array([num(r["tau_m_percentile"]) for r in rows])
-    ok = ~np.isnan(t)
+    ok, equal, hand = _ranks_by_hand(t)
     assert np.array_equal(np.isnan(p), ~ok)
-    v = np.sort(t[ok])
-    below = np.searchsorted(v, t[ok], side="left")
-    equal = np.searchsorted(v, t[ok], side="right") - below
     # midrank = below + (equal + 1)/2. The file keeps 10 significant digits: values equal there
     # but not in the run (two scenarios that differ only in a reading the delay margin does not
     # use give τm equal to round-off) are ranked apart by the run, each within its group of
     # `equal` ranks, so at most (equal − 1)/2n from the group's mean; a value with no equal in
     # the file has its own rank exactly (to the file's 10 digits)
     n = int(ok.sum())
-    off = np.abs(p[ok] - (below + (equal + 1) / 2 - 0.5) / n)
+    off = np.abs(p[ok] - hand[ok])
     assert np.all(off <= (equal - 1) / (2 * n) + 1e-9), off.max()
     assert np.all(off[equal == 1] <= 1e-9)
     assert np.all(p[ok][np.isinf(t[ok])] == p[ok].max()) and 0 < p[ok].min() < p[ok].max() < 1
@@ -719,11 +728,7 @@ def test_morris_on_the_percentile_of_tau_m_puts_gp_and_b_first():
     names = [f.name for f in load_spec(SPEC).factors]
     mrows = csv_rows(MORRIS_RESULTS)
     t = np.array([num(r["tau_m_s"]) for r in mrows])
-    ok = ~np.isnan(t)
-    v = np.sort(t[ok])
-    p = np.full(t.shape, math.nan)
-    below = np.searchsorted(v, t[ok], side="left")
-    p[ok] = (below + (np.searchsorted(v, t[ok], side="right") - below + 1) / 2 - 0.5) / ok.sum()
+    _, _, p = _ranks_by_hand(t)
     idx = {id(r): i for i, r in enumerate(mrows)}
     mu = {}
     for f in names:
